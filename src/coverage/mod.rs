@@ -1,0 +1,239 @@
+//! Exact clipping coverage (paper §3.2.2, Figure 8): takes a receiver point p and one silhouette
+//! edge, both in the light's frame, produces the fraction of the rectangular light covered by the
+//! edge's hard shadow quad projected from p — "the area of the light that lies beyond the clipped
+//! edge inside the sector from the light centre through its endpoints", divided by the light's
+//! area.
+//!
+//! Light frame: origin at the light centre, x along û, y along v̂, z along n = û × v̂ (the
+//! emitting side); the light is `[-hu, hu] × [-hv, hv]` at z = 0.
+//!
+//! Derivation (checked by the tests). Projecting an edge point e from p onto z = 0 gives the
+//! homogeneous 2D point `A = (h_p·e_xy − h_e·p_xy, h_p − h_e)`, which is affine in e, so the
+//! part of the edge "between p and the light" (0 ≤ h_e ≤ h_p) is exactly the part with
+//! `0 ≤ W ≤ h_p`: clipping needs no division and an endpoint level with p becomes a point at
+//! infinity (W = 0) with no special case. With O = (0, 0, 1) the light centre,
+//! `orient(O, A, B) = h_p · ((e0 − l_c) × (e1 − l_c)) · (p − l_c)` — the sign of the side of p
+//! w.r.t. the plane of the hard shadow quad. The region is L ∩ {s·orient(O,A,x) ≥ 0} ∩
+//! {s·orient(O,x,B) ≥ 0} ∩ {s·orient(A,B,x) ≤ 0} with `s` that side; taking `s` from the SAME
+//! plane test as pass 1 (instead of the 2D orientation) keeps both passes consistent when p is
+//! on the plane (then the two one-sided limits sum to one, so the V-buffer is continuous).
+//!
+//! Why this is the whole story: with edges oriented as the cap traverses them, the occluded area
+//! seen from p is `Σ_i −s_i·|tri(O, A_i, B_i) ∩ L|`, and `tri = sector − beyond`; the sectors
+//! sum to the winding number of the projected silhouette about O, i.e. the hard shadow H(p) of
+//! pass 1. Hence `V = 1 − H − Σ_i m_i·s_i·cov_i`: pass 1 writes `1 − H`, pass 2 adds
+//! `−m·s·cov` per wedge. When the projected edge misses L, cov = 0 (L is convex and contains O),
+//! so only points in the edge's penumbra volume need evaluating: that is what wedges bound.
+
+/// The scalar operations the coverage kernel needs, for `f32` (the renderer) and `f64`
+/// (the accuracy oracle).
+pub trait Real:
+    Copy
+    + PartialOrd
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + std::ops::Neg<Output = Self>
+{
+    const ZERO: Self;
+    const ONE: Self;
+    fn from_f64(v: f64) -> Self;
+}
+impl Real for f32 {
+    const ZERO: f32 = 0.0;
+    const ONE: f32 = 1.0;
+    fn from_f64(v: f64) -> f32 {
+        v as f32
+    }
+}
+impl Real for f64 {
+    const ZERO: f64 = 0.0;
+    const ONE: f64 = 1.0;
+    fn from_f64(v: f64) -> f64 {
+        v
+    }
+}
+
+/// Homogeneous 2D point or line.
+type H<T> = [T; 3];
+
+#[inline]
+fn cross<T: Real>(a: H<T>, b: H<T>) -> H<T> {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+#[inline]
+fn lerp<T: Real>(a: H<T>, b: H<T>, t: T) -> H<T> {
+    [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t]
+}
+
+/// Clips the segment `[a, b]` to `f ≥ 0` where `f` is affine along it (`fa`, `fb`); `false`
+/// when nothing is left.
+#[inline]
+fn clip_segment<T: Real>(a: &mut H<T>, b: &mut H<T>, fa: T, fb: T) -> bool {
+    let z = T::ZERO;
+    if fa < z && fb < z {
+        return false;
+    }
+    if fa < z {
+        *a = lerp(*a, *b, fa / (fa - fb));
+    } else if fb < z {
+        *b = lerp(*b, *a, fb / (fb - fa));
+    }
+    true
+}
+
+/// Convex polygon in 2D with at most 8 vertices (a rectangle clipped by 3 lines has ≤ 7).
+#[derive(Clone, Copy)]
+struct Poly<T> {
+    v: [[T; 2]; 8],
+    n: usize,
+}
+
+impl<T: Real> Poly<T> {
+    /// Keeps the part with `l·(x, y, 1) ≥ 0`.
+    #[inline]
+    fn clip(&self, l: H<T>) -> Poly<T> {
+        let mut out = Poly { v: [[T::ZERO; 2]; 8], n: 0 };
+        if self.n == 0 {
+            return out;
+        }
+        let f = |p: [T; 2]| l[0] * p[0] + l[1] * p[1] + l[2];
+        let mut prev = self.v[self.n - 1];
+        let mut fp = f(prev);
+        for i in 0..self.n {
+            let cur = self.v[i];
+            let fc = f(cur);
+            let (pin, cin) = (fp >= T::ZERO, fc >= T::ZERO);
+            if pin != cin && out.n < 8 {
+                let t = fp / (fp - fc);
+                out.v[out.n] = [prev[0] + (cur[0] - prev[0]) * t, prev[1] + (cur[1] - prev[1]) * t];
+                out.n += 1;
+            }
+            if cin && out.n < 8 {
+                out.v[out.n] = cur;
+                out.n += 1;
+            }
+            prev = cur;
+            fp = fc;
+        }
+        out
+    }
+    #[inline]
+    fn area(&self) -> T {
+        let mut a = T::ZERO;
+        for i in 0..self.n {
+            let p = self.v[i];
+            let q = self.v[(i + 1) % self.n];
+            a = a + (p[0] * q[1] - q[0] * p[1]);
+        }
+        let half = T::from_f64(0.5);
+        if a < T::ZERO { -a * half } else { a * half }
+    }
+}
+
+/// Coverage of the rectangular light `[-hu, hu] × [-hv, hv]` by the hard shadow quad of the edge
+/// `e0 → e1` seen from `p` (all in the light frame), given `s = ±1`, the side of p w.r.t. the quad's
+/// plane (see the module doc). Returns a value in [0, 1].
+#[inline]
+pub fn rect_edge_coverage<T: Real>(hu: T, hv: T, p: [T; 3], e0: [T; 3], e1: [T; 3], s: T) -> T {
+    let z = T::ZERO;
+    let hp = p[2];
+    if !(hp > z) {
+        return z; // behind the emitting plane: nothing to cover
+    }
+    // Homogeneous projections of the endpoints from p onto the light plane.
+    let proj = |e: [T; 3]| -> H<T> { [hp * e[0] - e[2] * p[0], hp * e[1] - e[2] * p[1], hp - e[2]] };
+    let mut a = proj(e0);
+    let mut b = proj(e1);
+    // 0 ≤ h_e  ⇔  W ≤ h_p ;  h_e ≤ h_p  ⇔  W ≥ 0.
+    let (ga, gb) = (hp - a[2], hp - b[2]);
+    if !clip_segment(&mut a, &mut b, ga, gb) {
+        return z;
+    }
+    let (wa, wb) = (a[2], b[2]);
+    if !clip_segment(&mut a, &mut b, wa, wb) {
+        return z;
+    }
+    if a[2] < z {
+        a[2] = z;
+    }
+    if b[2] < z {
+        b[2] = z;
+    }
+    // Half-planes (l·x ≥ 0): sector side of O→A, sector side of O→B, beyond the edge line.
+    let l1 = [-a[1] * s, a[0] * s, z];
+    let l2 = [b[1] * s, -b[0] * s, z];
+    let ab = cross(a, b);
+    let l3 = [-ab[0] * s, -ab[1] * s, -ab[2] * s];
+    let rect = Poly { v: [[-hu, -hv], [hu, -hv], [hu, hv], [-hu, hv], [z; 2], [z; 2], [z; 2], [z; 2]], n: 4 };
+    let r = rect.clip(l3);
+    if r.n == 0 {
+        return z;
+    }
+    let r = r.clip(l1).clip(l2);
+    let c = r.area() / (T::from_f64(4.0) * hu * hv);
+    if c > T::ONE { T::ONE } else { c }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Brute-force oracle: fraction of light sample points whose segment to p crosses the
+    /// semi-infinite quad {l_c + λ(e − l_c): e on the edge, λ ≥ 1}.
+    fn brute(hu: f64, hv: f64, p: [f64; 3], e0: [f64; 3], e1: [f64; 3], n: usize) -> f64 {
+        use glam::DVec3;
+        let (p, e0, e1) = (DVec3::from(p), DVec3::from(e0), DVec3::from(e1));
+        let nq = e0.cross(e1);
+        let mut hit = 0usize;
+        for i in 0..n {
+            for j in 0..n {
+                let l = DVec3::new(-hu + 2.0 * hu * (i as f64 + 0.5) / n as f64, -hv + 2.0 * hv * (j as f64 + 0.5) / n as f64, 0.0);
+                // Segment l→p meets the quad plane (through the origin) at x.
+                let (fl, fp) = (nq.dot(l), nq.dot(p));
+                if (fl > 0.0) == (fp > 0.0) {
+                    continue;
+                }
+                let x = l + (p - l) * (fl / (fl - fp));
+                // x = λ(αe0 + βe1)... solve x in basis e0, e1 within the plane.
+                let m = glam::DMat3::from_cols(e0, e1, nq);
+                let c = m.inverse() * x;
+                if c.x >= 0.0 && c.y >= 0.0 && c.x + c.y >= 1.0 {
+                    hit += 1;
+                }
+            }
+        }
+        hit as f64 / (n * n) as f64
+    }
+
+    #[test]
+    fn coverage_matches_brute_force_sampling() {
+        let mut seed = 0x9e3779b97f4a7c15u64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let n = 200;
+        let mut worst = 0.0f64;
+        for _ in 0..200 {
+            let (hu, hv) = (0.2 + rnd(), 0.2 + rnd());
+            let p = [4.0 * rnd() - 2.0, 4.0 * rnd() - 2.0, 2.0 + 2.0 * rnd()];
+            let e0 = [3.0 * rnd() - 1.5, 3.0 * rnd() - 1.5, 0.2 + 2.5 * rnd()];
+            let e1 = [3.0 * rnd() - 1.5, 3.0 * rnd() - 1.5, 0.2 + 2.5 * rnd()];
+            let nq = glam::DVec3::from(e0).cross(e1.into());
+            let s = if nq.dot(p.into()) >= 0.0 { 1.0 } else { -1.0 };
+            let exact = rect_edge_coverage(hu, hv, p, e0, e1, s);
+            let b = brute(hu, hv, p, e0, e1, n);
+            worst = worst.max((exact - b).abs());
+        }
+        // The oracle is midpoint quadrature on an n×n grid of a polygon with straight sides: its
+        // error is a boundary-cell effect far below the 1/n cell fraction (measured 1.3e-4 at
+        // n = 200). A wrong sign, a wrong sector side or a missed clip errs by ≥ 0.05 on many
+        // of the 200 cases, so 1e-3 separates "exact" from "wrong" with a wide margin.
+        assert!(worst < 1e-3, "worst {worst}");
+    }
+}

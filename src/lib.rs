@@ -1,0 +1,27 @@
+//! penumbra: the soft shadow volume algorithm of Assarsson & Akenine-Möller,
+//! "A Geometry-based Soft Shadow Volume Algorithm using Graphics Hardware" (SIGGRAPH 2003),
+//! on a tiled, rayon-parallel CPU software rasterizer, with an obvhs ray tracer as ground truth.
+//!
+//! The pipeline (see [`pipeline::render`]) reads like the paper:
+//! scene → [`raster`] (depth) → [`shading`] (diffuse + specular from the light centre) →
+//! [`silhouette`] (edges seen from the light centre) → [`pass1`] (hard shadow quads, §3.2.1) →
+//! [`pass2`] (penumbra wedges, §3.1 and §3.2.2, with [`coverage`]) → [`resolve`] (Figure 3) → image.
+
+pub mod coverage;
+pub mod error;
+pub mod metrics;
+pub mod output;
+pub mod pass1;
+pub mod pass2;
+pub mod pipeline;
+pub mod raster;
+pub mod reference;
+pub mod report;
+pub mod resolve;
+pub mod scene;
+pub mod shading;
+pub mod silhouette;
+
+pub use error::{Error, Result};
+pub use pipeline::{Frame, Method, RenderOptions, Stats, render};
+pub use scene::Scene;

@@ -1,0 +1,292 @@
+//! The `penumbra` command line: takes a scene file (or the built-in default scene) and options,
+//! produces PNG/EXR images, an optional V-buffer EXR, and optional statistics.
+
+use clap::{Args, Parser, Subcommand};
+use penumbra::scene::MAX_IMAGE_SIDE;
+use penumbra::{Error, Frame, Method, RenderOptions, Result, Scene, Stats};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+const MAIN_EXAMPLES: &str = "\
+Examples:
+  penumbra render                              built-in default scene -> penumbra.png
+  penumbra render scenes/box.toml -o box.png   render a scene file
+  penumbra render --method rt:1024 -o ref.png  ray-traced ground truth, 1024 rays per pixel
+  penumbra render --help                       all render options";
+
+const RENDER_EXAMPLES: &str = "\
+Examples:
+  penumbra render
+      The built-in default scene with soft shadow volumes, to penumbra.png.
+  penumbra render scene.toml -o out.png --exr out.exr --width 1280 --height 720
+      A scene file at 1280x720, as an sRGB PNG and a linear float32 EXR.
+  penumbra render --method hard --stats
+      Hard shadows from the light centres, then a table of counts and per-pass times.
+  penumbra render --method accum:256 --vbuffer v.exr
+      Average of 256 hard shadow images; the first light's V-buffer to v.exr.
+  penumbra render --threads 1 -o gold.png
+      The sequential gold path (same pixels as any thread count).
+
+Errors name the file at fault and exit with status 1.";
+
+/// Soft shadow volumes (Assarsson & Akenine-Möller 2003) on a CPU software rasterizer,
+/// with a ray-traced ground truth.
+#[derive(Parser, Debug)]
+#[command(name = "penumbra", version, about, after_help = MAIN_EXAMPLES)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Render a scene to an image (PNG, optionally EXR and the V-buffer).
+    #[command(after_help = RENDER_EXAMPLES)]
+    Render(RenderArgs),
+    // TODO(report): add `Compare(penumbra::report::CompareArgs)` dispatching to
+    // `penumbra::report::run_compare(&args)` once src/report exposes them.
+}
+
+#[derive(Args, Debug)]
+struct RenderArgs {
+    /// Scene file (TOML). Without it, the built-in default scene is rendered.
+    #[arg(value_name = "SCENE.toml")]
+    scene: Option<PathBuf>,
+
+    /// Output image: 8-bit sRGB PNG.
+    #[arg(short = 'o', long = "output", value_name = "OUT.png", default_value = "penumbra.png")]
+    output: PathBuf,
+
+    /// Also write the image as linear float32 RGB OpenEXR.
+    #[arg(long, value_name = "OUT.exr")]
+    exr: Option<PathBuf>,
+
+    /// Write the first light's resolved V-buffer (visibility, 0 = fully shadowed,
+    /// 1 = fully lit) as linear float32 RGB OpenEXR. The scene must have a light.
+    #[arg(long, value_name = "V.exr")]
+    vbuffer: Option<PathBuf>,
+
+    /// Image width in pixels; overrides the scene camera's.
+    #[arg(long, value_name = "W")]
+    width: Option<u32>,
+
+    /// Image height in pixels; overrides the scene camera's.
+    #[arg(long, value_name = "H")]
+    height: Option<u32>,
+
+    /// Worker threads. 1 runs the sequential gold path; the image is the same for every count.
+    /// Default: one per CPU core.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=4096))]
+    threads: Option<u32>,
+
+    /// Visibility method: `hard` (shadow volumes from the light centre), `ssv` (soft shadow
+    /// volumes, the paper's algorithm), `rt:N` (ray-traced reference, N shadow rays per pixel),
+    /// `accum:N` (average of N hard shadow images from points on the light).
+    #[arg(long, value_name = "METHOD", default_value = "ssv", value_parser = parse_method)]
+    method: Method,
+
+    /// Print the frame statistics: counts, shadow-pass bandwidth, and time per pass.
+    #[arg(long)]
+    stats: bool,
+
+    /// Print the render plan.
+    #[arg(long)]
+    plan: bool,
+
+    /// Show a progress bar (default: on for rt/accum when stderr is a terminal).
+    #[arg(long, overrides_with = "quiet")]
+    progress: bool,
+
+    /// No progress bar and no summary lines; errors are still printed.
+    #[arg(short = 'q', long, overrides_with = "progress")]
+    quiet: bool,
+}
+
+fn parse_method(s: &str) -> std::result::Result<Method, String> {
+    Method::parse(s)
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Render(args) => run_render(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn check_side(flag: &str, value: u32) -> Result<()> {
+    if value == 0 || value > MAX_IMAGE_SIDE {
+        return Err(Error::invalid(format!("{flag} {value}: must be between 1 and {MAX_IMAGE_SIDE} pixels")));
+    }
+    Ok(())
+}
+
+fn load(args: &RenderArgs) -> Result<Scene> {
+    let mut scene = match &args.scene {
+        Some(path) => penumbra::scene::file::load_scene(path)?,
+        None => penumbra::scene::file::default_scene(),
+    };
+    if let Some(w) = args.width {
+        check_side("--width", w)?;
+        scene.camera.width = w;
+    }
+    if let Some(h) = args.height {
+        check_side("--height", h)?;
+        scene.camera.height = h;
+    }
+    scene.validate().map_err(|e| match &args.scene {
+        Some(path) => e.in_file(path),
+        None => e,
+    })?;
+    Ok(scene)
+}
+
+fn run_render(args: &RenderArgs) -> Result<()> {
+    let start = Instant::now();
+    let scene = load(args)?;
+    if args.vbuffer.is_some() && scene.lights.is_empty() {
+        let what = args.scene.as_deref().map_or("the default scene".to_string(), |p| p.display().to_string());
+        return Err(Error::invalid(format!("--vbuffer: {what} has no light, so there is no V-buffer to write")));
+    }
+
+    let long_method = matches!(args.method, Method::Rt { .. } | Method::Accum { .. });
+    let progress = !args.quiet && (args.progress || (long_method && std::io::stderr().is_terminal()));
+    let opts = RenderOptions {
+        method: args.method.clone(),
+        sequential: args.threads == Some(1),
+        progress,
+    };
+
+    let render_start = Instant::now();
+    let frame = match args.threads {
+        Some(n) => {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(n as usize)
+                .build()
+                .map_err(|e| Error::invalid(format!("--threads {n}: cannot start the thread pool: {e}")))?;
+            pool.install(|| penumbra::render(&scene, &opts))?
+        }
+        None => penumbra::render(&scene, &opts)?,
+    };
+    let render_time = render_start.elapsed();
+
+    write_outputs(args, &frame)?;
+
+    if args.stats {
+        print!("{}", stats_table(&frame.stats, render_time));
+    }
+    if args.plan {
+        println!("plan printing not available yet");
+    }
+    if !args.quiet {
+        println!(
+            "wrote {} ({}x{}, {}) in {} (render {})",
+            args.output.display(),
+            frame.width,
+            frame.height,
+            args.method.label(),
+            fmt_duration(start.elapsed()),
+            fmt_duration(render_time)
+        );
+        if let Some(p) = &args.exr {
+            println!("wrote {}", p.display());
+        }
+        if let Some(p) = &args.vbuffer {
+            println!("wrote {}", p.display());
+        }
+    }
+    Ok(())
+}
+
+fn write_outputs(args: &RenderArgs, frame: &Frame) -> Result<()> {
+    penumbra::output::write_png(&args.output, frame.width, frame.height, &frame.color)?;
+    if let Some(p) = &args.exr {
+        penumbra::output::write_exr(p, frame.width, frame.height, &frame.color)?;
+    }
+    if let Some(p) = &args.vbuffer {
+        write_vbuffer(p, frame)?;
+    }
+    Ok(())
+}
+
+fn write_vbuffer(path: &Path, frame: &Frame) -> Result<()> {
+    let v = frame
+        .vbuffers
+        .first()
+        .ok_or_else(|| Error::invalid_in(path, "the frame has no V-buffer (no light)"))?;
+    penumbra::output::write_exr(path, frame.width, frame.height, v)
+}
+
+fn fmt_duration(d: Duration) -> String {
+    let ms = d.as_secs_f64() * 1e3;
+    if ms >= 10_000.0 { format!("{:.2} s", ms / 1e3) } else { format!("{ms:.1} ms") }
+}
+
+/// Groups digits by thousands: 1234567 → "1,234,567".
+fn grouped(n: impl ToString) -> String {
+    let s = n.to_string();
+    let (sign, digits) = s.strip_prefix('-').map_or(("", s.as_str()), |d| ("-", d));
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    format!("{sign}{out}")
+}
+
+fn stats_table(s: &Stats, render_time: Duration) -> String {
+    use std::fmt::Write;
+    let mut t = String::new();
+    let row = |t: &mut String, name: &str, value: String| {
+        let _ = writeln!(t, "  {name:<34} {value:>16}");
+    };
+    t.push_str("stats\n");
+    row(&mut t, "triangles", grouped(s.triangles));
+    row(&mut t, "silhouette edges", grouped(s.silhouette_edges));
+    row(&mut t, "wedges", grouped(s.wedges));
+    row(&mut t, "wedges with fallback planes", grouped(s.wedge_fallback_planes));
+    row(&mut t, "eye-in-volume count", grouped(s.eye_volume_count));
+    row(&mut t, "pixels, depth pass", grouped(s.pixels_depth));
+    row(&mut t, "pixels, pass 1 (hard quads)", grouped(s.pixels_pass1));
+    row(&mut t, "pixels, pass 2 (wedges)", grouped(s.pixels_pass2));
+    row(&mut t, "pixel-wedge coverage evaluations", grouped(s.pixel_wedge_evaluations));
+    row(&mut t, "shadow-pass bandwidth", format!("{:.2} MB", s.shadow_bandwidth_bytes as f64 / 1e6));
+    if !s.times.is_empty() {
+        t.push_str("time per pass\n");
+        for (name, d) in &s.times {
+            row(&mut t, name, format!("{:.2} ms", d.as_secs_f64() * 1e3));
+        }
+    }
+    row(&mut t, "render (wall)", format!("{:.2} ms", render_time.as_secs_f64() * 1e3));
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cli_is_well_formed() {
+        use clap::CommandFactory;
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn digits_grouped() {
+        assert_eq!(grouped(0), "0");
+        assert_eq!(grouped(999), "999");
+        assert_eq!(grouped(1000), "1,000");
+        assert_eq!(grouped(1234567), "1,234,567");
+        assert_eq!(grouped(-1234), "-1,234");
+    }
+}

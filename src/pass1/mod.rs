@@ -1,0 +1,208 @@
+//! Visibility pass 1 (paper §3.2.1): takes silhouette edges and the G-buffer, produces the
+//! V-buffer's hard shadow term `1 − H(p)`. The V-buffer starts at `1 − (volumes containing the
+//! eye)`; each hard shadow quad (the edge extruded away from the light point to infinity) is
+//! rasterized from the eye through the tile bins, and where the eye ray crosses it before
+//! reaching p, front-facing quads subtract their multiplicity and back-facing ones add it.
+//!
+//! Robustness (instead of z-fail, and provably equivalent to counting the volume along the
+//! whole segment eye→p): the quad footprint is rasterized with eye-space edge functions over
+//! its homogeneous vertices (finite edge points and the two points at infinity), so it needs no
+//! near-plane clipping and loses nothing when the near plane cuts a volume; "the quad is in front
+//! of p" is decided by the exact side test of p against the quad's plane (the same function
+//! pass 2 uses for its sign, so both passes always agree). Caps are never crossed on eye→p (p is
+//! the first surface on that segment), and the count at the eye comes from
+//! [`crate::silhouette::Silhouette::eye_count`]. Hence `H(p) = count(eye) + Σ signed crossings`.
+
+use crate::raster::edge::EdgeFn;
+use crate::raster::tiles::{Bins, PixelRect, TILE_PIXELS, TiledBuffer};
+use crate::raster::{GBuffer, View, receiver_point};
+use crate::scene::Scene;
+use crate::silhouette::{self, SilhouetteEdge};
+use glam::{DVec3, DVec4, Vec3};
+
+/// The semi-infinite hard shadow quad of one silhouette edge, seen from light point `lc`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShadowQuad {
+    pub e0: Vec3,
+    pub e1: Vec3,
+    pub lc: Vec3,
+    /// `(e0 − lc) × (e1 − lc)`: points out of the shadow volume.
+    pub n: Vec3,
+    pub mult: i32,
+}
+
+impl ShadowQuad {
+    pub fn new(e: &SilhouetteEdge, lc: Vec3) -> ShadowQuad {
+        let n = ((e.e0 - lc).as_dvec3().cross((e.e1 - lc).as_dvec3())).as_vec3();
+        ShadowQuad { e0: e.e0, e1: e.e1, lc, n, mult: e.mult }
+    }
+    /// Signed side of `p` w.r.t. the quad's plane (≥ 0: outside the volume, "positive half
+    /// space"). The one definition both passes use.
+    #[inline]
+    pub fn side(&self, p: Vec3) -> f32 {
+        self.n.dot(p - self.lc)
+    }
+}
+
+/// A quad after screen setup.
+#[derive(Clone, Copy, Debug)]
+pub struct QuadRaster {
+    pub edges: [EdgeFn; 4],
+    pub eye_positive: bool,
+    /// Added to V where the eye ray crosses the quad before p.
+    pub delta: f32,
+    pub rect: PixelRect,
+}
+
+/// Footprint test for a polygon given as a LINE test (either orientation), with the exact tie
+/// rule of [`EdgeFn::inside`] applied in the orientation the other edges agree on.
+#[inline]
+pub fn line_footprint(edges: &[EdgeFn; 4], x: f32, rows: &[f32; 4]) -> bool {
+    let e = [edges[0].a * x + rows[0], edges[1].a * x + rows[1], edges[2].a * x + rows[2], edges[3].a * x + rows[3]];
+    let pos = e.iter().zip(edges).all(|(&v, f)| f.inside(v));
+    if pos {
+        return true;
+    }
+    e.iter().zip(edges).all(|(&v, f)| f.neg().inside(-v))
+}
+
+/// Conservative pixel rectangle of a convex polygon given by eye-space homogeneous vertices
+/// (w = 1 finite, w = 0 at infinity): the part in front of the eye, projected. Anything not
+/// representable (NaN) gives the whole screen, never nothing.
+pub fn homogeneous_rect(view: &View, verts: &[DVec4]) -> Option<PixelRect> {
+    let full = PixelRect { x0: 0, y0: 0, x1: view.width, y1: view.height };
+    // Keep the part with −z ≥ ε·w.
+    let eps = view.near * 1e-3;
+    let f = |v: &DVec4| -v.z - eps * v.w;
+    let n = verts.len();
+    let mut clipped: Vec<DVec4> = Vec::with_capacity(n + 2);
+    for i in 0..n {
+        let (a, b) = (verts[i], verts[(i + 1) % n]);
+        let (fa, fb) = (f(&a), f(&b));
+        if fa >= 0.0 {
+            clipped.push(a);
+        }
+        if (fa >= 0.0) != (fb >= 0.0) {
+            let (pin, pout, din, dout) = if fa >= 0.0 { (a, b, fa, fb) } else { (b, a, fb, fa) };
+            clipped.push(pin + (pout - pin) * (din / (din - dout)));
+        }
+    }
+    if clipped.is_empty() {
+        return None;
+    }
+    let r = &view.rays;
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for v in &clipped {
+        let w = -v.z;
+        if w <= 1e-300 {
+            // At infinity parallel to the image plane: unbounded in the direction (x, y).
+            let (dx, dy) = (v.x / r.bx, v.y / r.by);
+            if dx > 0.0 { x1 = f64::INFINITY } else if dx < 0.0 { x0 = f64::NEG_INFINITY }
+            if dy > 0.0 { y1 = f64::INFINITY } else if dy < 0.0 { y0 = f64::NEG_INFINITY }
+            continue;
+        }
+        let (sx, sy) = r.project(DVec3::new(v.x, v.y, v.z));
+        x0 = x0.min(sx);
+        x1 = x1.max(sx);
+        y0 = y0.min(sy);
+        y1 = y1.max(sy);
+    }
+    if x0.is_nan() || x1.is_nan() || y0.is_nan() || y1.is_nan() {
+        return Some(full);
+    }
+    PixelRect::from_screen_bounds(x0, y0, x1, y1, view.width, view.height)
+}
+
+/// Screen setup of a shadow quad.
+pub fn setup_quad(view: &View, q: &ShadowQuad) -> Option<QuadRaster> {
+    let r0 = view.to_eye(q.e0.as_dvec3());
+    let r1 = view.to_eye(q.e1.as_dvec3());
+    let r2 = view.dir_to_eye((q.e1 - q.lc).as_dvec3());
+    let r3 = view.dir_to_eye((q.e0 - q.lc).as_dvec3());
+    let rect = homogeneous_rect(view, &[r0.extend(1.0), r1.extend(1.0), r2.extend(0.0), r3.extend(0.0)])?;
+    let vs = [r0, r1, r2, r3];
+    let edges = std::array::from_fn(|i| EdgeFn::new(&view.rays, vs[i], vs[(i + 1) % 4]));
+    let eye_positive = q.side(view.eye) >= 0.0;
+    let delta = if eye_positive { -(q.mult as f32) } else { q.mult as f32 };
+    Some(QuadRaster { edges, eye_positive, delta, rect })
+}
+
+/// Receiver points of one tile (NaN where nothing was hit).
+pub fn tile_points(view: &View, gbuf: &GBuffer, c: crate::raster::tiles::TileCoord) -> Vec<Vec3> {
+    let g = gbuf.pixels.tile(c.index);
+    let mut pts = vec![Vec3::NAN; TILE_PIXELS];
+    for y in c.y0..c.y1 {
+        for x in c.x0..c.x1 {
+            let i = c.local(x, y);
+            if g[i].is_hit() {
+                pts[i] = receiver_point(view, x, y, g[i].t);
+            }
+        }
+    }
+    pts
+}
+
+/// Pass 1 over all tiles: `vbuf` must hold `1 − eye_count` on entry. Returns the number of
+/// pixels whose footprint test ran.
+pub fn render(quads: &[ShadowQuad], view: &View, gbuf: &GBuffer, vbuf: &mut TiledBuffer<f32>, sequential: bool) -> u64 {
+    let setups: Vec<Option<QuadRaster>> = quads.iter().map(|q| setup_quad(view, q)).collect();
+    let rects: Vec<Option<PixelRect>> = setups.iter().map(|s| s.map(|s| s.rect)).collect();
+    let bins = Bins::build(&vbuf.grid, &rects);
+    let tested = std::sync::atomic::AtomicU64::new(0);
+    vbuf.for_each_tile(sequential, |c, tile| {
+        let list = &bins.lists[c.index];
+        if list.is_empty() {
+            return;
+        }
+        let pts = tile_points(view, gbuf, c);
+        let tr = PixelRect { x0: c.x0, y0: c.y0, x1: c.x1, y1: c.y1 };
+        let mut n = 0u64;
+        for &qi in list {
+            let q = &quads[qi as usize];
+            let s = setups[qi as usize].as_ref().unwrap();
+            let r = s.rect.intersect(&tr);
+            for y in r.y0..r.y1 {
+                let yf = y as f32;
+                let rows = [s.edges[0].row(yf), s.edges[1].row(yf), s.edges[2].row(yf), s.edges[3].row(yf)];
+                for x in r.x0..r.x1 {
+                    let i = c.local(x, y);
+                    let p = pts[i];
+                    if p.x.is_nan() {
+                        continue;
+                    }
+                    n += 1;
+                    if (q.side(p) >= 0.0) != s.eye_positive && line_footprint(&s.edges, x as f32, &rows) {
+                        tile[i] += s.delta;
+                    }
+                }
+            }
+        }
+        tested.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+    });
+    tested.into_inner()
+}
+
+/// Hard shadow visibility (1 lit, 0 shadowed) of every pixel from a point light at `point`,
+/// computed with the hard shadow volume pass (silhouettes from `point`, shadow quads).
+/// Row-major, `width * height`; background pixels are 1.
+pub fn point_light_visibility(scene: &Scene, view: &View, gbuf: &GBuffer, point: Vec3, sequential: bool) -> Vec<f32> {
+    let adj = silhouette::adjacency_for(scene);
+    point_light_visibility_with(scene, &adj, view, gbuf, point, sequential)
+}
+
+/// As [`point_light_visibility`], with precomputed adjacency (for many samples per frame).
+pub fn point_light_visibility_with(
+    scene: &Scene,
+    adjacency: &[Option<silhouette::Adjacency>],
+    view: &View,
+    gbuf: &GBuffer,
+    point: Vec3,
+    sequential: bool,
+) -> Vec<f32> {
+    let sil = silhouette::find(scene, adjacency, point, view.eye);
+    let quads: Vec<ShadowQuad> = sil.edges.iter().map(|e| ShadowQuad::new(e, point)).collect();
+    let mut v = TiledBuffer::new(view.width, view.height, 1.0 - sil.eye_count as f32);
+    render(&quads, view, gbuf, &mut v, sequential);
+    let mask = gbuf.pixels.to_row_major();
+    v.to_row_major().iter().zip(mask).map(|(&v, g)| if g.is_hit() { v.clamp(0.0, 1.0) } else { 1.0 }).collect()
+}

@@ -1,0 +1,146 @@
+//! Visibility pass 2 (paper §3.2.2): takes the wedges of all silhouette edges and the G-buffer,
+//! adds each wedge's compensation to the V-buffer: for every pixel whose receiver point p lies
+//! inside a wedge, `V −= m·s·coverage(p)` where s = +1 on the positive side of the edge's hard
+//! shadow quad (subtract) and −1 on the umbra side (add), m the edge's multiplicity.
+//!
+//! Wedges go through the same tile machinery as triangles and quads: each wedge is clipped to
+//! the bounds of the receivers in view and to the half-space in front of the eye, its vertices are
+//! projected and it is binned into the tiles its screen rectangle overlaps (coarse raster); per
+//! pixel the exact "is p inside the wedge" plane test replaces the paper's rasterization of the
+//! wedge's front faces plus the same test (fine raster). This is also what closes the wedge when
+//! the eye is inside it: nothing depends on which faces are front-facing.
+
+pub mod wedge;
+
+use crate::coverage::rect_edge_coverage;
+use crate::pass1::{ShadowQuad, tile_points};
+use crate::raster::tiles::{Bins, PixelRect, TILE_PIXELS, TiledBuffer};
+use crate::raster::{GBuffer, View};
+use crate::scene::Aabb;
+use glam::{DMat3, DVec3, Vec3};
+pub use wedge::{LightFrame, Wedge};
+
+/// Screen rectangle of the convex region {wedge planes} ∩ `bounds` ∩ {in front of the eye}, by
+/// enumerating the vertices of the polytope (intersections of plane triples inside all planes).
+pub fn wedge_rect(view: &View, w: &Wedge, bounds: &Aabb) -> Option<PixelRect> {
+    let mut planes: Vec<(DVec3, f64)> = w.planes().iter().map(|p| (DVec3::new(p.x as f64, p.y as f64, p.z as f64), p.w as f64)).collect();
+    let (lo, hi) = (bounds.min.as_dvec3(), bounds.max.as_dvec3());
+    let pad = 1e-4 * (hi - lo).length().max(1e-6);
+    for a in 0..3 {
+        let mut e = DVec3::ZERO;
+        e[a] = 1.0;
+        planes.push((e, -(lo[a] - pad)));
+        planes.push((-e, hi[a] + pad));
+    }
+    let eye = view.eye.as_dvec3();
+    planes.push((view.forward, -view.forward.dot(eye) - view.near * 1e-3));
+    let scale = 1.0 + (hi - lo).length() + eye.length();
+    let tol = 1e-7 * scale;
+    let mut pts: Vec<DVec3> = Vec::new();
+    let n = planes.len();
+    for i in 0..n {
+        for j in i + 1..n {
+            for k in j + 1..n {
+                let m = DMat3::from_cols(planes[i].0, planes[j].0, planes[k].0).transpose();
+                let det = m.determinant();
+                if det.abs() < 1e-12 {
+                    continue;
+                }
+                let x = m.inverse() * -DVec3::new(planes[i].1, planes[j].1, planes[k].1);
+                if planes.iter().all(|(nn, d)| nn.dot(x) + d >= -tol) {
+                    pts.push(x);
+                }
+            }
+        }
+    }
+    if pts.is_empty() {
+        return None;
+    }
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for p in pts {
+        let (sx, sy) = view.rays.project(view.to_eye(p));
+        x0 = x0.min(sx);
+        x1 = x1.max(sx);
+        y0 = y0.min(sy);
+        y1 = y1.max(sy);
+    }
+    if [x0, x1, y0, y1].iter().any(|v| v.is_nan()) {
+        return Some(PixelRect { x0: 0, y0: 0, x1: view.width, y1: view.height });
+    }
+    PixelRect::from_screen_bounds(x0, y0, x1, y1, view.width, view.height)
+}
+
+/// Counters of one pass-2 run.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Pass2Counts {
+    pub pixels_tested: u64,
+    pub evaluations: u64,
+}
+
+/// Pass 2 over all tiles, accumulating into `vbuf` (which holds pass 1's `1 − H`).
+pub fn render(
+    wedges: &[Wedge],
+    light: &LightFrame,
+    view: &View,
+    gbuf: &GBuffer,
+    bounds: &Aabb,
+    vbuf: &mut TiledBuffer<f32>,
+    sequential: bool,
+) -> Pass2Counts {
+    use rayon::prelude::*;
+    let rects: Vec<Option<PixelRect>> = if sequential {
+        wedges.iter().map(|w| wedge_rect(view, w, bounds)).collect()
+    } else {
+        wedges.par_iter().map(|w| wedge_rect(view, w, bounds)).collect()
+    };
+    let bins = Bins::build(&vbuf.grid, &rects);
+    let tested = std::sync::atomic::AtomicU64::new(0);
+    let evals = std::sync::atomic::AtomicU64::new(0);
+    let (hu, hv) = (light.hu, light.hv);
+    vbuf.for_each_tile(sequential, |c, tile| {
+        let list = &bins.lists[c.index];
+        if list.is_empty() {
+            return;
+        }
+        let pts = tile_points(view, gbuf, c);
+        let pl: Vec<[f32; 3]> = pts.iter().map(|&p| if p.x.is_nan() { [f32::NAN; 3] } else { light.to_light(p) }).collect();
+        debug_assert_eq!(pl.len(), TILE_PIXELS);
+        let tr = PixelRect { x0: c.x0, y0: c.y0, x1: c.x1, y1: c.y1 };
+        let (mut nt, mut ne) = (0u64, 0u64);
+        for &wi in list {
+            let w = &wedges[wi as usize];
+            let r = rects[wi as usize].unwrap().intersect(&tr);
+            let m = w.quad.mult as f32;
+            for y in r.y0..r.y1 {
+                for x in r.x0..r.x1 {
+                    let i = c.local(x, y);
+                    let p = pts[i];
+                    if p.x.is_nan() {
+                        continue;
+                    }
+                    nt += 1;
+                    if !w.contains(p) {
+                        continue;
+                    }
+                    ne += 1;
+                    let s = if w.quad.side(p) >= 0.0 { 1.0 } else { -1.0 };
+                    let cov = rect_edge_coverage(hu, hv, pl[i], w.e0l, w.e1l, s);
+                    tile[i] -= m * s * cov;
+                }
+            }
+        }
+        tested.fetch_add(nt, std::sync::atomic::Ordering::Relaxed);
+        evals.fetch_add(ne, std::sync::atomic::Ordering::Relaxed);
+    });
+    Pass2Counts { pixels_tested: tested.into_inner(), evaluations: evals.into_inner() }
+}
+
+/// Wedges for all quads of one rectangular light.
+pub fn build_wedges(quads: &[ShadowQuad], light: &LightFrame) -> Vec<Wedge> {
+    quads.iter().map(|q| wedge::build(q, light)).collect()
+}
+
+/// Convenience for tests: is `p` inside the wedge (world space)?
+pub fn wedge_contains(w: &Wedge, p: Vec3) -> bool {
+    w.contains(p)
+}

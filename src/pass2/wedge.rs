@@ -1,0 +1,166 @@
+//! Penumbra wedges (paper §3.1, Figure 5): takes one silhouette edge and a rectangular light,
+//! produces a convex bounding volume of the edge's exact penumbra volume (the swept cone
+//! {x + λ(x − l) : x on the edge, l on the light, λ ≥ 0}), as half-spaces `n·x + d ≥ 0`.
+//!
+//! Construction, as in the paper: the vertex farther from the light centre is moved towards it
+//! to the distance of the other (e0'); front and back planes contain the new top edge and are
+//! rotated about it until they barely touch the light; the right (left) plane contains e0' (e1)
+//! and the direction perpendicular to both the top edge and the direction to the light centre,
+//! rotated about that axis until it barely touches the light. Added: a near plane parallel to
+//! the light through the edge vertex nearest to it (no penumbra point lies between).
+//!
+//! Why each plane is a valid bound (so the wedge contains the penumbra volume whatever the edge
+//! does — the stiff cases of Figure 2 included): for an affine f with f ≤ 0 on the whole light
+//! and f ≥ 0 on the whole original edge, every cone point has
+//! `f(x + λ(x − l)) = (1 + λ) f(x) − λ f(l) ≥ 0`. Each candidate plane is built with the light
+//! on its non-positive side and accepted only if both original vertices are on the
+//! non-negative side (for planes through e0', f(e0) = (1 − k) f(l_c) ≥ 0 with k ≥ 1 holds
+//! automatically). A plane that cannot be built that way (the top edge's line pierces the
+//! light, degenerate axes) is left out and counted: the wedge is then looser, never wrong.
+//! Independent per edge, no shared planes between neighbours (the source of the old
+//! algorithm's robustness problems).
+
+use crate::pass1::ShadowQuad;
+use glam::{DVec3, Vec3, Vec4};
+
+/// The rectangular light as the wedge and coverage code see it.
+#[derive(Clone, Copy, Debug)]
+pub struct LightFrame {
+    pub lc: Vec3,
+    pub u_hat: Vec3,
+    pub v_hat: Vec3,
+    pub n: Vec3,
+    pub hu: f32,
+    pub hv: f32,
+}
+
+impl LightFrame {
+    pub fn rect(lc: Vec3, u: Vec3, v: Vec3) -> LightFrame {
+        let u_hat = u.normalize();
+        let v_hat = v.normalize();
+        LightFrame { lc, u_hat, v_hat, n: u_hat.cross(v_hat), hu: u.length() * 0.5, hv: v.length() * 0.5 }
+    }
+    #[inline]
+    pub fn to_light(&self, p: Vec3) -> [f32; 3] {
+        let q = p - self.lc;
+        [q.dot(self.u_hat), q.dot(self.v_hat), q.dot(self.n)]
+    }
+    pub fn corners(&self) -> [DVec3; 4] {
+        let (c, u, v) = (self.lc.as_dvec3(), (self.u_hat * self.hu).as_dvec3(), (self.v_hat * self.hv).as_dvec3());
+        [c - u - v, c + u - v, c + u + v, c - u + v]
+    }
+}
+
+pub const MAX_PLANES: usize = 7;
+
+/// One penumbra wedge: the edge's shadow quad (for the sign and the coverage), the edge in the
+/// light frame, and the bounding half-spaces.
+#[derive(Clone, Copy, Debug)]
+pub struct Wedge {
+    pub quad: ShadowQuad,
+    pub e0l: [f32; 3],
+    pub e1l: [f32; 3],
+    pub planes: [Vec4; MAX_PLANES],
+    pub n_planes: u8,
+    /// Planes of the paper's four that could not be built (the wedge is looser there).
+    pub missing: u8,
+}
+
+impl Wedge {
+    /// Is p inside every bounding half-space?
+    #[inline]
+    pub fn contains(&self, p: Vec3) -> bool {
+        self.planes[..self.n_planes as usize].iter().all(|pl| pl.x * p.x + pl.y * p.y + pl.z * p.z + pl.w >= 0.0)
+    }
+    pub fn planes(&self) -> &[Vec4] {
+        &self.planes[..self.n_planes as usize]
+    }
+}
+
+/// Plane through `o` with normal `n` oriented so that all light corners are on the
+/// non-positive side; `None` if the corners straddle it.
+fn support(o: DVec3, n: DVec3, corners: &[DVec3; 4], tol: f64) -> Option<DVec3> {
+    let nl = n.length();
+    if !(nl > 0.0) {
+        return None;
+    }
+    let n = n / nl;
+    let f: Vec<f64> = corners.iter().map(|c| n.dot(*c - o)).collect();
+    if f.iter().all(|&v| v <= tol) {
+        Some(n)
+    } else if f.iter().all(|&v| v >= -tol) {
+        Some(-n)
+    } else {
+        None
+    }
+}
+
+/// Builds the wedge of `quad`'s edge for the rectangular light `light`.
+pub fn build(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
+    let lc = light.lc.as_dvec3();
+    let (e0, e1) = (quad.e0.as_dvec3(), quad.e1.as_dvec3());
+    let corners = light.corners();
+    let scale = (e0 - lc).length().max((e1 - lc).length()).max((light.hu.max(light.hv)) as f64);
+    let tol = 1e-9 * scale;
+    // Top edge: move the farther vertex towards the light centre to the nearer one's distance.
+    let (d0, d1) = ((e0 - lc).length(), (e1 - lc).length());
+    let (t0, t1) = if d0 > d1 { (lc + (e0 - lc) * (d1 / d0), e1) } else { (e0, lc + (e1 - lc) * (d0 / d1)) };
+    let mut planes: Vec<(DVec3, DVec3)> = Vec::with_capacity(MAX_PLANES); // (normal, point)
+    let mut missing = 0u8;
+    let accept = |n: DVec3, o: DVec3| n.dot(e0 - o) >= -tol && n.dot(e1 - o) >= -tol;
+    let push_unique = |planes: &mut Vec<(DVec3, DVec3)>, n: DVec3, o: DVec3| {
+        if !planes.iter().any(|(m, q)| m.dot(n) > 1.0 - 1e-12 && m.dot(o - *q).abs() <= tol) {
+            planes.push((n, o));
+        }
+    };
+    // Front and back: planes through the top edge and one light corner, light on one side.
+    let dir = t1 - t0;
+    let mut fb = 0;
+    for c in &corners {
+        if let Some(n) = support(t0, dir.cross(*c - t0), &corners, tol) {
+            if accept(n, t0) {
+                let before = planes.len();
+                push_unique(&mut planes, n, t0);
+                fb += planes.len() - before;
+            }
+        }
+    }
+    missing += 2u8.saturating_sub(fb as u8);
+    // Right and left: through t0 (t1), containing w = top edge × direction to the light centre.
+    for (o, other) in [(t0, t1), (t1, t0)] {
+        let w = (other - o).cross(lc - o);
+        let mut got = false;
+        let mut best: Option<(f64, DVec3)> = None;
+        for c in &corners {
+            if let Some(n) = support(o, w.cross(*c - o), &corners, tol) {
+                // Keep the one facing along the edge (towards the other end), if valid.
+                let along = n.dot((other - o).normalize_or_zero());
+                if accept(n, o) && best.is_none_or(|(a, _)| along > a) {
+                    best = Some((along, n));
+                }
+            }
+        }
+        if let Some((_, n)) = best {
+            push_unique(&mut planes, n, o);
+            got = true;
+        }
+        if !got {
+            missing += 1;
+        }
+    }
+    // Near plane: parallel to the light, through the edge vertex nearest to it.
+    let nl = light.n.as_dvec3();
+    let h_min = nl.dot(e0 - lc).min(nl.dot(e1 - lc));
+    if h_min > 0.0 {
+        planes.push((nl, lc + nl * h_min));
+    }
+    let mut out = [Vec4::ZERO; MAX_PLANES];
+    let n_planes = planes.len().min(MAX_PLANES);
+    for (i, (n, o)) in planes.iter().take(MAX_PLANES).enumerate() {
+        // Written in f32 with a margin of a few ulps of the scene scale, outwards: the wedge may
+        // only grow by rounding, never shrink.
+        let d = -n.dot(*o) + 4.0 * f32::EPSILON as f64 * (scale + o.length());
+        out[i] = Vec4::new(n.x as f32, n.y as f32, n.z as f32, d as f32);
+    }
+    Wedge { quad: *quad, e0l: light.to_light(quad.e0), e1l: light.to_light(quad.e1), planes: out, n_planes: n_planes as u8, missing }
+}

@@ -1,0 +1,210 @@
+//! The top-level frame: takes a [`Scene`] and [`RenderOptions`], produces a [`Frame`]
+//! (linear colour, resolved V-buffer per light, receiver mask, stats). It reads like the paper:
+//! raster (depth) → shading → per light: silhouettes → pass 1 (hard shadow quads, §3.2.1) →
+//! pass 2 (wedges, §3.2.2) → resolve (Figure 3).
+
+use crate::error::Result;
+use crate::scene::Scene;
+use glam::Vec3;
+use std::time::Duration;
+
+/// Which visibility method fills the V-buffer.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Method {
+    /// Hard shadow volumes from the light centre (pass 1 only).
+    Hard,
+    /// Soft shadow volumes with exact clipping coverage (the paper's software version).
+    Ssv,
+    /// Ray-traced reference: `samples` shadow rays per pixel (stratified on rects).
+    Rt { samples: u32 },
+    /// Average of `samples` hard shadow images from points on the light (§5.1).
+    Accum { samples: u32 },
+}
+
+impl Method {
+    /// Parses `hard`, `ssv`, `rt:N`, `accum:N`.
+    pub fn parse(s: &str) -> std::result::Result<Method, String> {
+        let (name, arg) = match s.split_once(':') {
+            Some((a, b)) => (a, Some(b)),
+            None => (s, None),
+        };
+        let samples = |default: u32| -> std::result::Result<u32, String> {
+            match arg {
+                None => Ok(default),
+                Some(a) => match a.parse::<u32>() {
+                    Ok(n) if n >= 1 && n <= 1 << 20 => Ok(n),
+                    _ => Err(format!("'{s}': sample count must be an integer in 1..=1048576")),
+                },
+            }
+        };
+        match name {
+            "hard" if arg.is_none() => Ok(Method::Hard),
+            "ssv" if arg.is_none() => Ok(Method::Ssv),
+            "rt" => Ok(Method::Rt { samples: samples(256)? }),
+            "accum" => Ok(Method::Accum { samples: samples(256)? }),
+            _ => Err(format!("unknown method '{s}': expected hard, ssv, rt[:N] or accum[:N]")),
+        }
+    }
+    pub fn label(&self) -> String {
+        match self {
+            Method::Hard => "hard".into(),
+            Method::Ssv => "ssv".into(),
+            Method::Rt { samples } => format!("rt:{samples}"),
+            Method::Accum { samples } => format!("accum:{samples}"),
+        }
+    }
+}
+
+/// How to render.
+#[derive(Clone, Debug)]
+pub struct RenderOptions {
+    pub method: Method,
+    /// `Some(1)`: the sequential gold path (no rayon). Otherwise rayon's current pool.
+    pub sequential: bool,
+    /// Show a progress bar on long work (reference renders).
+    pub progress: bool,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions { method: Method::Ssv, sequential: false, progress: false }
+    }
+}
+
+/// Counters a user tunes by, and time per pass.
+#[derive(Clone, Debug, Default)]
+pub struct Stats {
+    pub triangles: usize,
+    pub silhouette_edges: usize,
+    pub wedges: usize,
+    /// Wedges for which a paper plane could not be built and a looser bound was used.
+    pub wedge_fallback_planes: usize,
+    /// Shadow volumes containing the eye (per light, summed).
+    pub eye_volume_count: i64,
+    pub pixels_depth: u64,
+    pub pixels_pass1: u64,
+    pub pixels_pass2: u64,
+    /// Receiver points tested against a wedge that were inside it (coverage evaluations).
+    pub pixel_wedge_evaluations: u64,
+    /// Bytes of depth and V-buffer read and written by the shadow passes (paper §5.2).
+    pub shadow_bandwidth_bytes: u64,
+    pub times: Vec<(String, Duration)>,
+}
+
+impl Stats {
+    pub fn time(&mut self, name: &str, d: Duration) {
+        self.times.push((name.to_string(), d));
+    }
+}
+
+/// A rendered frame. All buffers are row-major, `width * height` long, pixel (0,0) top-left.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    pub width: u32,
+    pub height: u32,
+    /// Linear RGB colour.
+    pub color: Vec<Vec3>,
+    /// Resolved V-buffer per light (RGB; equal channels for an uncoloured light). 1.0 on
+    /// background and unshadowed pixels.
+    pub vbuffers: Vec<Vec<Vec3>>,
+    /// True where a surface was hit (the pixels metrics are computed over).
+    pub receiver: Vec<bool>,
+    pub stats: Stats,
+}
+
+/// Render `scene` with `opts`.
+pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<Frame> {
+    use crate::raster::tiles::TiledBuffer;
+    use crate::scene::LightShape;
+    use crate::{pass1, pass2, raster, resolve, shading, silhouette};
+    use std::time::Instant;
+
+    scene.validate()?;
+    let seq = opts.sequential;
+    let mut stats = Stats { triangles: scene.triangle_count(), ..Stats::default() };
+    let view = raster::View::new(&scene.camera);
+
+    // Raster: depth (the eye view every later stage reads).
+    let t = Instant::now();
+    let (gbuf, depth_px) = raster::rasterize(scene, &view, seq);
+    stats.pixels_depth = depth_px;
+    stats.time("depth", t.elapsed());
+    let receiver = gbuf.receiver_mask();
+
+    // Shading: diffuse + specular from each light's centre, ambient.
+    let t = Instant::now();
+    let shade = shading::shade(scene, &view, &gbuf, seq);
+    stats.time("shading", t.elapsed());
+
+    let needs_volumes = matches!(opts.method, Method::Hard | Method::Ssv | Method::Accum { .. });
+    let has_casters = scene.meshes.iter().any(|m| m.material.casts_shadow);
+    let adjacency = if needs_volumes && has_casters {
+        let t = Instant::now();
+        let a = silhouette::adjacency_for(scene);
+        stats.time("adjacency", t.elapsed());
+        a
+    } else {
+        Vec::new()
+    };
+    let bounds = gbuf.receiver_bounds(&view);
+    let pixels = (view.width * view.height) as u64;
+
+    let mut vbuffers = Vec::with_capacity(scene.lights.len());
+    for (li, light) in scene.lights.iter().enumerate() {
+        let all_lit = || vec![Vec3::ONE; pixels as usize];
+        if !has_casters || bounds.is_none() {
+            vbuffers.push(all_lit());
+            continue;
+        }
+        match &opts.method {
+            Method::Hard | Method::Ssv => {
+                let t = Instant::now();
+                let sil = silhouette::find(scene, &adjacency, light.center, view.eye);
+                stats.silhouette_edges += sil.edges.len();
+                stats.eye_volume_count += sil.eye_count as i64;
+                stats.time("silhouettes", t.elapsed());
+                if sil.edges.is_empty() && sil.eye_count == 0 {
+                    vbuffers.push(all_lit());
+                    continue;
+                }
+                let quads: Vec<pass1::ShadowQuad> = sil.edges.iter().map(|e| pass1::ShadowQuad::new(e, light.center)).collect();
+                let t = Instant::now();
+                let mut v = TiledBuffer::new(view.width, view.height, 1.0 - sil.eye_count as f32);
+                stats.pixels_pass1 += pass1::render(&quads, &view, &gbuf, &mut v, seq);
+                stats.time("pass1", t.elapsed());
+                // Depth read + V read/write per tested pixel (§5.2 style accounting).
+                stats.shadow_bandwidth_bytes += stats.pixels_pass1 * 12;
+                if opts.method == Method::Ssv {
+                    match &light.shape {
+                        LightShape::Rect { u, v: lv } => {
+                            let frame = pass2::LightFrame::rect(light.center, *u, *lv);
+                            let t = Instant::now();
+                            let wedges = pass2::build_wedges(&quads, &frame);
+                            stats.wedges += wedges.len();
+                            stats.wedge_fallback_planes += wedges.iter().map(|w| w.missing as usize).sum::<usize>();
+                            stats.time("wedges", t.elapsed());
+                            let t = Instant::now();
+                            let c = pass2::render(&wedges, &frame, &view, &gbuf, bounds.as_ref().unwrap(), &mut v, seq);
+                            stats.pixels_pass2 += c.pixels_tested;
+                            stats.pixel_wedge_evaluations += c.evaluations;
+                            stats.shadow_bandwidth_bytes += c.pixels_tested * 4 + c.evaluations * 8;
+                            stats.time("pass2", t.elapsed());
+                        }
+                        LightShape::Sphere { .. } => {
+                            return Err(crate::Error::invalid(format!("light {li}: sphere lights are not supported by --method ssv yet")));
+                        }
+                    }
+                }
+                vbuffers.push(resolve::scalar_to_rgb(&v, &receiver));
+            }
+            m @ (Method::Rt { .. } | Method::Accum { .. }) => {
+                let v = crate::reference::visibility(scene, &view, &gbuf, li, m, opts.progress, seq, &mut stats);
+                vbuffers.push(v);
+            }
+        }
+    }
+    let t = Instant::now();
+    let color = resolve::resolve(&shade, &vbuffers);
+    stats.time("resolve", t.elapsed());
+    Ok(Frame { width: view.width, height: view.height, color, vbuffers, receiver, stats })
+}

@@ -1,0 +1,63 @@
+//! The paper's reference (§5.1, "1024-sample shadow"): takes a [`Scene`], the eye-view
+//! [`GBuffer`] and one light, produces the V-buffer as the (weighted) average of `N` hard shadow
+//! images, one per point sample on the light, each rendered with the project's hard shadow
+//! volume pass [`crate::pass1::point_light_visibility`]. Unlike [`super::rt`], the sample set is
+//! global (the same `N` light points for every pixel: stratified jittered with the fixed seed
+//! [`super::sampling::SEED`]), so its error shows as `N` overlapping hard shadows (banding), as
+//! in the paper's Figure 14. Texture weighting as in [`super::sampling`].
+
+use super::sampling::{LightSampler, SEED, SplitMix64, for_each_stratified, normalize};
+use crate::raster::{GBuffer, View};
+use crate::scene::{LightShape, Scene};
+use glam::Vec3;
+
+/// The global sample set of light `light_index`: `samples` points with RGB weights.
+///
+/// For a sphere light a single disk must serve every pixel; it is taken perpendicular to the
+/// direction from the centre of the receivers in view (bounds centre of the G-buffer points; the
+/// eye if nothing is hit) to the light centre. That matches [`super::sampling`]'s per-pixel disk
+/// only approximately away from that centre.
+pub fn sample_set(scene: &Scene, view: &View, gbuf: &GBuffer, light_index: usize, samples: u32) -> Vec<(Vec3, Vec3)> {
+    let light = &scene.lights[light_index];
+    let sampler = LightSampler::new(light);
+    let (nu, nv) = sampler.grid(samples.max(1));
+    let anchor = match light.shape {
+        LightShape::Sphere { .. } => gbuf.receiver_bounds(view).map_or(view.eye, |b| (b.min + b.max) * 0.5),
+        LightShape::Rect { .. } => light.center,
+    };
+    let mut rng = SplitMix64::new(SEED ^ (light_index as u64).wrapping_mul(0xA076_1D64_78BD_642F));
+    let mut set = Vec::with_capacity(samples as usize);
+    for_each_stratified(nu, nv, &mut rng, |s, t| set.push(sampler.sample(anchor, s, t)));
+    set
+}
+
+/// Accumulated V-buffer of light `light_index`: row-major `width × height`, background = 1.
+/// `V_c = Σ_k hard_k · w_kc / Σ_k w_kc` over the global sample set. Each hard shadow image is
+/// parallel inside pass 1 unless `sequential`; `progress` shows a bar over the samples.
+pub fn visibility(
+    scene: &Scene,
+    view: &View,
+    gbuf: &GBuffer,
+    light_index: usize,
+    samples: u32,
+    progress: bool,
+    sequential: bool,
+) -> Vec<Vec3> {
+    let set = sample_set(scene, view, gbuf, light_index, samples);
+    let n = gbuf.width as usize * gbuf.height as usize;
+    let mut vis = vec![Vec3::ZERO; n];
+    let mut wsum = Vec3::ZERO;
+    let bar = super::rt::progress_bar(progress, set.len() as u64, &format!("accum:{samples}"));
+    for &(point, w) in &set {
+        wsum += w;
+        let hard = crate::pass1::point_light_visibility(scene, view, gbuf, point, sequential);
+        debug_assert_eq!(hard.len(), n);
+        for (acc, &h) in vis.iter_mut().zip(&hard) {
+            *acc += w * h;
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let mask = gbuf.receiver_mask();
+    vis.iter().zip(&mask).map(|(&v, &m)| if m { normalize(v, wsum) } else { Vec3::ONE }).collect()
+}

@@ -1,0 +1,545 @@
+//! TOML scene files: takes a scene file (text + the folder its paths are relative to), produces
+//! a validated [`Scene`], loading the OBJ/glTF meshes and PNG light textures it names.
+//!
+//! ```toml
+//! ambient = [0.05, 0.05, 0.05]   # optional, default [0, 0, 0]
+//! background = [0.0, 0.0, 0.0]   # optional, default [0, 0, 0]
+//!
+//! [camera]                       # required
+//! eye = [0.0, 3.0, 4.5]          # required
+//! target = [0.0, 0.4, 0.0]       # required
+//! up = [0.0, 1.0, 0.0]           # optional, default +Y
+//! fov_y = 40.0                   # optional, vertical field of view in degrees, default 40
+//! width = 512                    # optional, pixels, 1..=MAX_IMAGE_SIDE, default 512
+//! height = 512                   # optional, pixels, 1..=MAX_IMAGE_SIDE, default 512
+//! near = 0.01                    # optional, default 0.01
+//!
+//! [[light]]                      # at least one
+//! kind = "rect"                  # "rect" or "sphere"
+//! center = [1.2, 3.0, 0.8]
+//! u = [1.0, 0.0, 0.0]            # rect: full edge vectors (perpendicular); emits on the side of u × v
+//! v = [0.0, 0.0, 1.0]
+//! # radius = 0.3                 # sphere: radius
+//! color = [1.0, 1.0, 1.0]        # optional, default white
+//! intensity = 1.0                # optional, default 1
+//! # texture = "fire.png"         # rect only, optional: PNG (sRGB), relative to the scene file
+//!
+//! [[object]]                     # at least one
+//! mesh = "models/bunny.obj"      # .obj, .gltf or .glb, relative to the scene file
+//! # primitive = "sphere"         # instead of mesh, see below
+//! scale = 10.0                   # uniform or [x, y, z]; default 1
+//! rotate = [0.0, 0.0, 0.0]       # Euler degrees, X then Y then Z, applied after scale
+//! translate = [0.0, 0.0, 0.0]    # applied last
+//! color = [0.8, 0.8, 0.8]        # linear RGB; overrides the file's base colour (default 0.8)
+//! specular = 0.0
+//! shininess = 32.0
+//! casts_shadow = true
+//! two_sided = false              # default: glTF doubleSided, else false
+//! ```
+//!
+//! Primitives (object space, centred at the origin, axis +Y, see [`super::primitives`]):
+//!
+//! | primitive  | keys (defaults)                                                              |
+//! |------------|------------------------------------------------------------------------------|
+//! | `plane`    | `size` = number or `[x, z]` (1): faces +Y                                    |
+//! | `quad`     | same as `plane`                                                              |
+//! | `triangle` | `size` = side length (1): equilateral, faces +Y                              |
+//! | `box`      | `size` = number or `[x, y, z]` (1)                                           |
+//! | `sphere`   | `radius` (0.5), `segments` (32), `rings` (16)                                |
+//! | `cylinder` | `radius` (0.5), `height` (1), `segments` (32): y in [-height/2, height/2]    |
+//! | `cone`     | `radius` (0.5), `height` (1), `segments` (32): base at -height/2, apex up    |
+//! | `torus`    | `radius` (0.5, ring), `tube_radius` (0.2), `segments` (48), `rings` (24)     |
+//!
+//! A key that does not apply to the chosen primitive (or any primitive key on a `mesh`
+//! object) is an error. Every error names the scene file; TOML errors carry line and column.
+
+use super::gltf::load_gltf;
+use super::obj::{LoadedMesh, load_obj};
+use super::primitives::{self, Geometry};
+use super::{Camera, Light, LightShape, LightTexture, MAX_IMAGE_SIDE, Material, Mesh, Scene};
+use crate::error::{Error, Result};
+use glam::{Mat4, Vec3};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Most segments or rings a primitive may have.
+pub const MAX_SEGMENTS: u32 = 2048;
+
+/// Top level of a scene file.
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct SceneDef {
+    /// Ambient term `[r, g, b]`, multiplied by each surface's base colour (default 0).
+    ambient: Option<[f32; 3]>,
+    /// Background colour `[r, g, b]` (linear) where no geometry is hit (default 0).
+    background: Option<[f32; 3]>,
+    /// The `[camera]` table (required).
+    camera: Option<CameraDef>,
+    /// The `[[light]]` tables (at least one).
+    #[serde(default)]
+    light: Vec<LightDef>,
+    /// The `[[object]]` tables (at least one).
+    #[serde(default)]
+    object: Vec<ObjectDef>,
+}
+
+/// `[camera]`: a pinhole camera.
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct CameraDef {
+    /// Eye position (required).
+    eye: [f32; 3],
+    /// Point looked at (required).
+    target: [f32; 3],
+    /// Up direction (default `[0, 1, 0]`).
+    up: Option<[f32; 3]>,
+    /// Vertical field of view in degrees, in (0, 179) (default 40).
+    fov_y: Option<f32>,
+    /// Image width in pixels, 1..=16384 (default 512).
+    width: Option<u32>,
+    /// Image height in pixels, 1..=16384 (default 512).
+    height: Option<u32>,
+    /// Near clipping distance, > 0 (default 0.01).
+    near: Option<f32>,
+}
+
+#[derive(Deserialize, Debug, Clone, Copy, PartialEq)]
+#[serde(rename_all = "lowercase")]
+enum LightKind {
+    Rect,
+    Sphere,
+}
+
+/// `[[light]]`: an area light.
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct LightDef {
+    /// `"rect"` or `"sphere"` (required).
+    kind: LightKind,
+    /// Centre of the light (required).
+    center: [f32; 3],
+    /// Rect: first full edge vector (required for rect).
+    u: Option<[f32; 3]>,
+    /// Rect: second full edge vector, perpendicular to `u`; the light emits on the side of
+    /// `u × v` (required for rect).
+    v: Option<[f32; 3]>,
+    /// Sphere: radius > 0 (required for sphere).
+    radius: Option<f32>,
+    /// Linear RGB colour (default `[1, 1, 1]`).
+    color: Option<[f32; 3]>,
+    /// Scale of the colour, >= 0 (default 1).
+    intensity: Option<f32>,
+    /// Rect only: PNG texture (sRGB, decoded to linear) relative to the scene file.
+    texture: Option<String>,
+}
+
+/// A number or a list of numbers (`size`).
+#[derive(Deserialize, Debug, Clone)]
+#[serde(untagged, expecting = "a number or an array of numbers")]
+enum NumOrList {
+    Num(f32),
+    List(Vec<f32>),
+}
+
+/// `scale`: uniform or per axis.
+#[derive(Deserialize, Debug, Clone, Copy)]
+#[serde(untagged, expecting = "a number or an array of 3 numbers")]
+enum ScaleDef {
+    Uniform(f32),
+    Xyz([f32; 3]),
+}
+
+#[derive(Deserialize, Debug, Clone, Copy, PartialEq)]
+#[serde(rename_all = "lowercase")]
+enum PrimitiveKind {
+    Plane,
+    Quad,
+    Triangle,
+    Box,
+    Sphere,
+    Cylinder,
+    Cone,
+    Torus,
+}
+
+impl PrimitiveKind {
+    fn name(self) -> &'static str {
+        match self {
+            PrimitiveKind::Plane => "plane",
+            PrimitiveKind::Quad => "quad",
+            PrimitiveKind::Triangle => "triangle",
+            PrimitiveKind::Box => "box",
+            PrimitiveKind::Sphere => "sphere",
+            PrimitiveKind::Cylinder => "cylinder",
+            PrimitiveKind::Cone => "cone",
+            PrimitiveKind::Torus => "torus",
+        }
+    }
+    /// The shape keys this primitive reads.
+    fn keys(self) -> &'static [&'static str] {
+        match self {
+            PrimitiveKind::Plane | PrimitiveKind::Quad | PrimitiveKind::Triangle | PrimitiveKind::Box => &["size"],
+            PrimitiveKind::Sphere => &["radius", "segments", "rings"],
+            PrimitiveKind::Cylinder | PrimitiveKind::Cone => &["radius", "height", "segments"],
+            PrimitiveKind::Torus => &["radius", "tube_radius", "segments", "rings"],
+        }
+    }
+}
+
+/// `[[object]]`: a mesh file or a primitive, with a transform and a material.
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct ObjectDef {
+    /// Optional name (default: the file stem or the primitive's name).
+    name: Option<String>,
+    /// Mesh file (`.obj`, `.gltf`, `.glb`) relative to the scene file. Exactly one of `mesh`
+    /// and `primitive` is required.
+    mesh: Option<String>,
+    /// Built-in shape: plane, quad, triangle, box, sphere, cylinder, cone, torus.
+    primitive: Option<PrimitiveKind>,
+    /// plane/quad: number or `[x, z]`; triangle: side length; box: number or `[x, y, z]`.
+    size: Option<NumOrList>,
+    /// sphere/cylinder/cone: radius; torus: ring radius (centre to tube centre).
+    radius: Option<f32>,
+    /// torus: radius of the tube.
+    tube_radius: Option<f32>,
+    /// cylinder/cone: height along Y.
+    height: Option<f32>,
+    /// sphere/cylinder/cone/torus: subdivisions around the Y axis.
+    segments: Option<u32>,
+    /// sphere: subdivisions pole to pole; torus: subdivisions around the tube.
+    rings: Option<u32>,
+    /// Uniform factor or `[x, y, z]` (default 1); applied first. Components must be non-zero.
+    scale: Option<ScaleDef>,
+    /// Euler angles in degrees `[x, y, z]`, applied X then Y then Z, after scale.
+    rotate: Option<[f32; 3]>,
+    /// Translation `[x, y, z]`, applied last.
+    translate: Option<[f32; 3]>,
+    /// Linear RGB base colour; overrides the file's (default 0.8 grey).
+    color: Option<[f32; 3]>,
+    /// Blinn-Phong specular strength >= 0 (default 0).
+    specular: Option<f32>,
+    /// Blinn-Phong exponent > 0 (default 32).
+    shininess: Option<f32>,
+    /// Whether the object casts shadows (default true); it always receives.
+    casts_shadow: Option<bool>,
+    /// Both faces cast (sheets that may face away from the light). Default: glTF
+    /// `doubleSided`, else false.
+    two_sided: Option<bool>,
+}
+
+/// Load and validate a scene file; relative paths in it are relative to its folder.
+pub fn load_scene(path: &Path) -> Result<Scene> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    parse_scene(&text, &base, path)
+}
+
+/// The built-in default scene (`scenes/default.toml`, primitives only).
+pub fn default_scene() -> Scene {
+    let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    parse_scene(include_str!("../../scenes/default.toml"), &base, Path::new("scenes/default.toml"))
+        .expect("the built-in default scene is valid (tested in tests/loaders.rs)")
+}
+
+/// Parse a scene from TOML text. Paths in it are relative to `base_dir`; errors name
+/// `path_for_errors`.
+pub fn parse_scene(text: &str, base_dir: &Path, path_for_errors: &Path) -> Result<Scene> {
+    let file = path_for_errors;
+    let def: SceneDef = toml::from_str(text).map_err(|e| Error::parse(file, format!("invalid scene file: {}", e.to_string().trim_end())))?;
+    let bad = |msg: String| Error::invalid_in(file, msg);
+
+    let ambient = color(file, "ambient", def.ambient, Vec3::ZERO)?;
+    let background = color(file, "background", def.background, Vec3::ZERO)?;
+
+    let c = def.camera.ok_or_else(|| bad("missing [camera] table (with at least eye and target)".into()))?;
+    let camera = Camera {
+        eye: finite3(file, "camera.eye", c.eye)?,
+        target: finite3(file, "camera.target", c.target)?,
+        up: finite3(file, "camera.up", c.up.unwrap_or([0.0, 1.0, 0.0]))?,
+        fov_y: finite(file, "camera.fov_y", c.fov_y.unwrap_or(40.0))?,
+        width: c.width.unwrap_or(512),
+        height: c.height.unwrap_or(512),
+        near: finite(file, "camera.near", c.near.unwrap_or(0.01))?,
+    };
+    for (key, v) in [("width", camera.width), ("height", camera.height)] {
+        if v == 0 || v > MAX_IMAGE_SIDE {
+            return Err(bad(format!("camera.{key} = {v}: the image {key} must be between 1 and {MAX_IMAGE_SIDE} pixels")));
+        }
+    }
+
+    if def.light.is_empty() {
+        return Err(bad("no [[light]]: a scene needs at least one light".into()));
+    }
+    let lights = def.light.iter().enumerate().map(|(i, l)| light(file, base_dir, i, l)).collect::<Result<Vec<_>>>()?;
+
+    if def.object.is_empty() {
+        return Err(bad("no [[object]]: a scene needs at least one object".into()));
+    }
+    let mut meshes = Vec::new();
+    for (i, o) in def.object.iter().enumerate() {
+        object(file, base_dir, i, o, &mut meshes)?;
+    }
+
+    let scene = Scene { meshes, camera, lights, ambient, background };
+    scene.validate().map_err(|e| e.in_file(file))?;
+    Ok(scene)
+}
+
+fn finite(file: &Path, key: &str, v: f32) -> Result<f32> {
+    if v.is_finite() { Ok(v) } else { Err(Error::invalid_in(file, format!("{key} = {v} is not a finite number (NaN or infinite)"))) }
+}
+
+fn finite3(file: &Path, key: &str, v: [f32; 3]) -> Result<Vec3> {
+    if v.iter().all(|c| c.is_finite()) {
+        Ok(Vec3::from_array(v))
+    } else {
+        Err(Error::invalid_in(file, format!("{key} = {v:?} is not finite (NaN or infinite component)")))
+    }
+}
+
+fn color(file: &Path, key: &str, v: Option<[f32; 3]>, default: Vec3) -> Result<Vec3> {
+    let Some(v) = v else { return Ok(default) };
+    let c = finite3(file, key, v)?;
+    if c.min_element() < 0.0 {
+        return Err(Error::invalid_in(file, format!("{key} = {v:?}: colour components must be >= 0")));
+    }
+    Ok(c)
+}
+
+fn non_negative(file: &Path, key: &str, v: f32) -> Result<f32> {
+    let v = finite(file, key, v)?;
+    if v < 0.0 { Err(Error::invalid_in(file, format!("{key} = {v} must be >= 0"))) } else { Ok(v) }
+}
+
+fn positive(file: &Path, key: &str, v: f32) -> Result<f32> {
+    let v = finite(file, key, v)?;
+    if v > 0.0 { Ok(v) } else { Err(Error::invalid_in(file, format!("{key} = {v} must be > 0"))) }
+}
+
+/// Re-targets an error from a file the scene references so that it names both files.
+fn referenced_by(e: Error, scene: &Path, by: &str) -> Error {
+    let note = format!("(referenced by {by} of {})", scene.display());
+    match e {
+        Error::Io { path, source } => Error::io(path, std::io::Error::new(source.kind(), format!("{source} {note}"))),
+        Error::Parse { path, message } => Error::parse(path, format!("{message} {note}")),
+        Error::Invalid { path: Some(path), message } => Error::invalid_in(path, format!("{message} {note}")),
+        Error::Invalid { path: None, message } => Error::invalid_in(scene, format!("{by}: {message}")),
+    }
+}
+
+fn light(file: &Path, base_dir: &Path, i: usize, l: &LightDef) -> Result<Light> {
+    let k = |key: &str| format!("light[{i}].{key}");
+    let bad = |msg: String| Error::invalid_in(file, format!("light[{i}]: {msg}"));
+    let center = finite3(file, &k("center"), l.center)?;
+    let shape = match l.kind {
+        LightKind::Rect => {
+            if l.radius.is_some() {
+                return Err(bad("`radius` is for sphere lights; a rect light takes `u` and `v`".into()));
+            }
+            let (Some(u), Some(v)) = (l.u, l.v) else {
+                return Err(bad("a rect light needs both edge vectors `u` and `v`".into()));
+            };
+            let (u, v) = (finite3(file, &k("u"), u)?, finite3(file, &k("v"), v)?);
+            if u.length_squared() == 0.0 || v.length_squared() == 0.0 {
+                return Err(bad(format!("edge vectors u = {u} and v = {v} must be non-zero")));
+            }
+            LightShape::Rect { u, v }
+        }
+        LightKind::Sphere => {
+            if l.u.is_some() || l.v.is_some() {
+                return Err(bad("`u`/`v` are for rect lights; a sphere light takes `radius`".into()));
+            }
+            if l.texture.is_some() {
+                return Err(bad("`texture` is only supported on rect lights".into()));
+            }
+            let r = l.radius.ok_or_else(|| bad("a sphere light needs `radius`".into()))?;
+            LightShape::Sphere { radius: positive(file, &k("radius"), r)? }
+        }
+    };
+    let texture = match &l.texture {
+        Some(t) => Some(Arc::new(load_light_texture(&base_dir.join(t)).map_err(|e| referenced_by(e, file, &format!("light[{i}].texture")))?)),
+        None => None,
+    };
+    Ok(Light {
+        center,
+        shape,
+        color: color(file, &k("color"), l.color, Vec3::ONE)?,
+        intensity: non_negative(file, &k("intensity"), l.intensity.unwrap_or(1.0))?,
+        texture,
+        video: None,
+    })
+}
+
+/// sRGB transfer function → linear.
+fn srgb_to_linear(c: f32) -> f32 {
+    if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
+}
+
+/// Load a PNG as a light texture: linear RGB (sRGB-decoded), alpha ignored. Texel `(x, y)` is
+/// image column `x`, row `y` (row 0 = top row of the image), stored row-major.
+pub fn load_light_texture(path: &Path) -> Result<LightTexture> {
+    let img = image::open(path).map_err(|e| match e {
+        image::ImageError::IoError(io) => Error::io(path, io),
+        other => Error::parse(path, format!("cannot decode light texture: {other}")),
+    })?;
+    let (width, height) = (img.width(), img.height());
+    if width == 0 || height == 0 || width > MAX_IMAGE_SIDE || height > MAX_IMAGE_SIDE {
+        return Err(Error::invalid_in(path, format!("light texture size {width}x{height} must be 1..={MAX_IMAGE_SIDE} per side")));
+    }
+    let rgb = img.to_rgb16();
+    let texels = rgb.pixels().map(|p| Vec3::from_array(p.0.map(|c| srgb_to_linear(c as f32 / 65535.0)))).collect();
+    Ok(LightTexture { width, height, texels })
+}
+
+/// Scale, then rotate X, Y, Z (degrees), then translate.
+fn object_transform(file: &Path, i: usize, o: &ObjectDef) -> Result<Mat4> {
+    let k = |key: &str| format!("object[{i}].{key}");
+    let scale = match o.scale {
+        None => Vec3::ONE,
+        Some(ScaleDef::Uniform(s)) => Vec3::splat(finite(file, &k("scale"), s)?),
+        Some(ScaleDef::Xyz(s)) => finite3(file, &k("scale"), s)?,
+    };
+    if scale.cmpeq(Vec3::ZERO).any() {
+        return Err(Error::invalid_in(file, format!("{} = {scale}: scale components must be non-zero", k("scale"))));
+    }
+    let r = finite3(file, &k("rotate"), o.rotate.unwrap_or([0.0; 3]))?;
+    let t = finite3(file, &k("translate"), o.translate.unwrap_or([0.0; 3]))?;
+    let rotation = Mat4::from_rotation_z(r.z.to_radians()) * Mat4::from_rotation_y(r.y.to_radians()) * Mat4::from_rotation_x(r.x.to_radians());
+    Ok(Mat4::from_translation(t) * rotation * Mat4::from_scale(scale))
+}
+
+/// The shape keys set on an object, by name.
+fn shape_keys(o: &ObjectDef) -> Vec<&'static str> {
+    let mut keys = Vec::new();
+    if o.size.is_some() {
+        keys.push("size");
+    }
+    if o.radius.is_some() {
+        keys.push("radius");
+    }
+    if o.tube_radius.is_some() {
+        keys.push("tube_radius");
+    }
+    if o.height.is_some() {
+        keys.push("height");
+    }
+    if o.segments.is_some() {
+        keys.push("segments");
+    }
+    if o.rings.is_some() {
+        keys.push("rings");
+    }
+    keys
+}
+
+fn build_primitive(file: &Path, i: usize, o: &ObjectDef, kind: PrimitiveKind) -> Result<Geometry> {
+    let k = |key: &str| format!("object[{i}].{key}");
+    let bad = |msg: String| Error::invalid_in(file, format!("object[{i}] ({}): {msg}", kind.name()));
+    if let Some(key) = shape_keys(o).into_iter().find(|key| !kind.keys().contains(key)) {
+        return Err(bad(format!("key `{key}` does not apply to a {} (it takes: {})", kind.name(), kind.keys().join(", "))));
+    }
+    let len = |key: &str, v: Option<f32>, default: f32| positive(file, &k(key), v.unwrap_or(default));
+    let count = |key: &str, v: Option<u32>, default: u32, min: u32| -> Result<u32> {
+        let n = v.unwrap_or(default);
+        if n < min || n > MAX_SEGMENTS {
+            return Err(bad(format!("{key} = {n} must be between {min} and {MAX_SEGMENTS}")));
+        }
+        Ok(n)
+    };
+    let size: Option<Vec<f32>> = match &o.size {
+        None => None,
+        Some(NumOrList::Num(s)) => Some(vec![*s]),
+        Some(NumOrList::List(l)) => Some(l.clone()),
+    };
+    let sizes = |n: usize, what: &str| -> Result<Vec<f32>> {
+        let s = size.clone().unwrap_or_else(|| vec![1.0]);
+        let s = match s.len() {
+            1 => vec![s[0]; n],
+            m if m == n => s,
+            m => return Err(bad(format!("`size` has {m} components; expected a number or {what}"))),
+        };
+        s.iter().map(|&v| positive(file, &k("size"), v)).collect()
+    };
+    Ok(match kind {
+        PrimitiveKind::Plane | PrimitiveKind::Quad => {
+            let s = sizes(2, "[x, z]")?;
+            primitives::plane(s[0], s[1])
+        }
+        PrimitiveKind::Triangle => primitives::triangle(sizes(1, "a single side length")?[0]),
+        PrimitiveKind::Box => {
+            let s = sizes(3, "[x, y, z]")?;
+            primitives::boxx(Vec3::new(s[0], s[1], s[2]))
+        }
+        PrimitiveKind::Sphere => {
+            primitives::sphere(len("radius", o.radius, 0.5)?, count("segments", o.segments, 32, 3)?, count("rings", o.rings, 16, 2)?)
+        }
+        PrimitiveKind::Cylinder => {
+            primitives::cylinder(len("radius", o.radius, 0.5)?, len("height", o.height, 1.0)?, count("segments", o.segments, 32, 3)?)
+        }
+        PrimitiveKind::Cone => primitives::cone(len("radius", o.radius, 0.5)?, len("height", o.height, 1.0)?, count("segments", o.segments, 32, 3)?),
+        PrimitiveKind::Torus => {
+            let (r, t) = (len("radius", o.radius, 0.5)?, len("tube_radius", o.tube_radius, 0.2)?);
+            if t >= r {
+                return Err(bad(format!("tube_radius = {t} must be smaller than radius = {r}")));
+            }
+            primitives::torus(r, t, count("segments", o.segments, 48, 3)?, count("rings", o.rings, 24, 3)?)
+        }
+    })
+}
+
+fn load_mesh_file(path: &Path) -> Result<Vec<LoadedMesh>> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default();
+    match ext.as_str() {
+        "obj" => load_obj(path),
+        "gltf" | "glb" => load_gltf(path),
+        _ => Err(Error::invalid_in(path, format!("unsupported mesh format '.{ext}': expected .obj, .gltf or .glb"))),
+    }
+}
+
+fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<Mesh>) -> Result<()> {
+    let k = |key: &str| format!("object[{i}].{key}");
+    let transform = object_transform(file, i, o)?;
+    let mirrored = transform.determinant() < 0.0;
+    let material = |file_color: Option<Vec3>, file_two_sided: bool| -> Result<Material> {
+        Ok(Material {
+            base_color: match o.color {
+                Some(c) => color(file, &k("color"), Some(c), Vec3::ZERO)?,
+                None => file_color.unwrap_or(Vec3::splat(0.8)),
+            },
+            specular: non_negative(file, &k("specular"), o.specular.unwrap_or(0.0))?,
+            shininess: positive(file, &k("shininess"), o.shininess.unwrap_or(32.0))?,
+            casts_shadow: o.casts_shadow.unwrap_or(true),
+            two_sided: o.two_sided.unwrap_or(file_two_sided),
+        })
+    };
+    // A mirroring scale flips the winding: flip it back so triangles stay CCW-outward.
+    let wind = |idx: Vec<[u32; 3]>| if mirrored { idx.into_iter().map(|[a, b, c]| [a, c, b]).collect() } else { idx };
+    match (&o.mesh, o.primitive) {
+        (Some(_), Some(_)) => Err(Error::invalid_in(file, format!("object[{i}]: give either `mesh` or `primitive`, not both"))),
+        (None, None) => Err(Error::invalid_in(file, format!("object[{i}]: needs `mesh = \"file\"` or `primitive = \"...\"`"))),
+        (None, Some(kind)) => {
+            let (positions, normals, indices) = build_primitive(file, i, o, kind)?;
+            let name = o.name.clone().unwrap_or_else(|| kind.name().to_string());
+            let mesh = Mesh::new(name, positions, Some(normals), wind(indices), transform, material(None, false)?).map_err(|e| e.in_file(file))?;
+            out.push(mesh);
+            Ok(())
+        }
+        (Some(rel), None) => {
+            if let Some(key) = shape_keys(o).first() {
+                return Err(Error::invalid_in(file, format!("object[{i}]: key `{key}` is for primitives, not for `mesh` objects")));
+            }
+            let path: PathBuf = base_dir.join(rel);
+            let loaded = load_mesh_file(&path).map_err(|e| referenced_by(e, file, &format!("object[{i}].mesh")))?;
+            let stem = o.name.clone().unwrap_or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default());
+            for m in loaded {
+                let name = if m.name.is_empty() { stem.clone() } else { format!("{stem}/{}", m.name) };
+                let mat = material(m.base_color, m.double_sided)?;
+                let mesh = Mesh::new(name, m.positions, m.normals, wind(m.indices), transform, mat).map_err(|e| referenced_by(e, file, &format!("object[{i}]")))?;
+                out.push(mesh);
+            }
+            Ok(())
+        }
+    }
+}

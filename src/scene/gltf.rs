@@ -1,0 +1,167 @@
+//! glTF 2.0 loader: takes a `.gltf` (JSON, with `.bin` or data-URI buffers) or `.glb` path,
+//! produces one [`LoadedMesh`] per triangle primitive of every mesh node in the default scene,
+//! with the node's world transform (whole hierarchy) baked into positions and normals,
+//! plus `baseColorFactor` and `doubleSided`. Images are never loaded.
+
+use super::obj::LoadedMesh;
+use crate::error::{Error, Result};
+use gltf::accessor::{DataType, Dimensions};
+use glam::{Mat4, Vec3};
+use std::path::Path;
+
+/// Deepest node hierarchy followed (guards against cyclic or absurd files).
+const MAX_DEPTH: usize = 256;
+
+/// Load a `.gltf` or `.glb` file. Only `TRIANGLES` primitives are loaded (others are skipped
+/// with a warning on stderr). Every error names the file.
+pub fn load_gltf(path: &Path) -> Result<Vec<LoadedMesh>> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(&bytes).map_err(|e| Error::parse(path, format!("invalid glTF: {e}")))?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    let buffers = gltf::import_buffers(&document, Some(base), blob).map_err(|e| Error::parse(path, format!("cannot load glTF buffers: {e}")))?;
+    let buffers: Vec<&[u8]> = buffers.iter().map(|b| &b.0[..]).collect();
+
+    // Roots: the default scene, else the first scene, else every node that is nobody's child.
+    let roots: Vec<gltf::Node> = match document.default_scene().or_else(|| document.scenes().next()) {
+        Some(scene) => scene.nodes().collect(),
+        None => {
+            let mut is_child = vec![false; document.nodes().len()];
+            for n in document.nodes() {
+                for c in n.children() {
+                    if let Some(f) = is_child.get_mut(c.index()) {
+                        *f = true;
+                    }
+                }
+            }
+            document.nodes().filter(|n| !is_child[n.index()]).collect()
+        }
+    };
+
+    let mut out = Vec::new();
+    let mut visited = vec![false; document.nodes().len()];
+    let mut stack: Vec<(gltf::Node, Mat4, usize)> = roots.into_iter().rev().map(|n| (n, Mat4::IDENTITY, 0)).collect();
+    while let Some((node, parent, depth)) = stack.pop() {
+        if visited[node.index()] {
+            eprintln!("warning: {}: node {} is reachable twice (cycle or shared child); using its first occurrence", path.display(), node.index());
+            continue;
+        }
+        visited[node.index()] = true;
+        if depth > MAX_DEPTH {
+            return Err(Error::invalid_in(path, format!("node hierarchy deeper than {MAX_DEPTH} levels")));
+        }
+        let local = Mat4::from_cols_array_2d(&node.transform().matrix());
+        let world = parent * local;
+        if !world.is_finite() {
+            return Err(Error::invalid_in(path, format!("node {} has a non-finite transform", node.index())));
+        }
+        if let Some(mesh) = node.mesh() {
+            let label = mesh.name().or(node.name()).map(str::to_owned).unwrap_or_else(|| format!("mesh{}", mesh.index()));
+            for prim in mesh.primitives() {
+                if let Some(m) = load_primitive(path, &buffers, &prim, world, &label)? {
+                    out.push(m);
+                }
+            }
+        }
+        let children: Vec<gltf::Node> = node.children().collect();
+        for c in children.into_iter().rev() {
+            stack.push((c, world, depth + 1));
+        }
+    }
+    if out.is_empty() {
+        return Err(Error::invalid_in(path, "glTF file contains no triangle meshes in its scene"));
+    }
+    Ok(out)
+}
+
+/// Checks an accessor before gltf's reader touches it (its debug assertions would panic on a
+/// malformed file): sparse-free, expected shape and type, and in bounds of its buffer.
+fn check_accessor(path: &Path, buffers: &[&[u8]], acc: &gltf::Accessor, what: &str, dims: Dimensions, types: &[DataType]) -> Result<()> {
+    let bad = |msg: String| Err(Error::invalid_in(path, format!("accessor {} ({what}): {msg}", acc.index())));
+    if acc.sparse().is_some() {
+        return bad("sparse accessors are not supported".into());
+    }
+    if acc.dimensions() != dims || !types.contains(&acc.data_type()) {
+        return bad(format!("has type {:?} {:?}, expected {dims:?} of {types:?}", acc.dimensions(), acc.data_type()));
+    }
+    if acc.normalized() && what != "indices" {
+        return bad("normalized integer data is not supported".into());
+    }
+    let Some(view) = acc.view() else {
+        return bad("has no buffer view".into());
+    };
+    let size = acc.size();
+    let stride = view.stride().unwrap_or(size);
+    if acc.count() == 0 {
+        return bad("is empty".into());
+    }
+    if stride < size {
+        return bad(format!("byte stride {stride} is smaller than the element size {size}"));
+    }
+    let end = stride
+        .checked_mul(acc.count() - 1)
+        .and_then(|v| v.checked_add(size))
+        .and_then(|v| v.checked_add(acc.offset()));
+    if end.is_none_or(|e| e > view.length()) {
+        return bad("runs past the end of its buffer view".into());
+    }
+    let data_len = buffers.get(view.buffer().index()).map_or(0, |b| b.len());
+    if view.offset().checked_add(view.length()).is_none_or(|e| e > data_len) {
+        return bad(format!("buffer view {} runs past the end of its buffer", view.index()));
+    }
+    Ok(())
+}
+
+fn load_primitive(path: &Path, buffers: &[&[u8]], prim: &gltf::Primitive, world: Mat4, label: &str) -> Result<Option<LoadedMesh>> {
+    let name = format!("{label}#{}", prim.index());
+    if prim.mode() != gltf::mesh::Mode::Triangles {
+        eprintln!("warning: {}: primitive '{name}' has mode {:?}; only TRIANGLES are loaded, skipping it", path.display(), prim.mode());
+        return Ok(None);
+    }
+    let Some(pos_acc) = prim.get(&gltf::Semantic::Positions) else {
+        eprintln!("warning: {}: primitive '{name}' has no POSITION attribute, skipping it", path.display());
+        return Ok(None);
+    };
+    check_accessor(path, buffers, &pos_acc, "POSITION", Dimensions::Vec3, &[DataType::F32])?;
+    let normals_ok = match prim.get(&gltf::Semantic::Normals) {
+        Some(acc) => {
+            check_accessor(path, buffers, &acc, "NORMAL", Dimensions::Vec3, &[DataType::F32])?;
+            true
+        }
+        None => false,
+    };
+    if let Some(acc) = prim.indices() {
+        check_accessor(path, buffers, &acc, "indices", Dimensions::Scalar, &[DataType::U8, DataType::U16, DataType::U32])?;
+    }
+    let reader = prim.reader(|b| buffers.get(b.index()).copied());
+    let positions: Vec<Vec3> = match reader.read_positions() {
+        Some(it) => it.map(|p| world.transform_point3(Vec3::from_array(p))).collect(),
+        None => return Err(Error::invalid_in(path, format!("primitive '{name}': POSITION data cannot be read"))),
+    };
+    let normal_matrix = world.inverse().transpose();
+    let normals: Option<Vec<Vec3>> = if normals_ok {
+        reader
+            .read_normals()
+            .map(|it| it.map(|n| normal_matrix.transform_vector3(Vec3::from_array(n)).normalize_or_zero()).collect::<Vec<_>>())
+            .filter(|n| n.len() == positions.len() && n.iter().all(|v| v.is_finite()))
+    } else {
+        None
+    };
+    let flat: Vec<u32> = match reader.read_indices() {
+        Some(it) => it.into_u32().collect(),
+        None => (0..positions.len() as u32).collect(),
+    };
+    if flat.len() % 3 != 0 {
+        eprintln!("warning: {}: primitive '{name}' has {} indices, not a multiple of 3; ignoring the rest", path.display(), flat.len());
+    }
+    // A mirroring transform flips the winding: flip it back so triangles stay CCW-outward.
+    let mirrored = world.determinant() < 0.0;
+    let indices: Vec<[u32; 3]> = flat.chunks_exact(3).map(|c| if mirrored { [c[0], c[2], c[1]] } else { [c[0], c[1], c[2]] }).collect();
+    let material = prim.material();
+    let base_color = material.index().map(|_| {
+        let [r, g, b, _] = material.pbr_metallic_roughness().base_color_factor();
+        Vec3::new(r, g, b)
+    });
+    let mesh = LoadedMesh { name, positions, normals, indices, base_color, double_sided: material.double_sided() };
+    mesh.check(path)?;
+    Ok((!mesh.indices.is_empty()).then_some(mesh))
+}

@@ -1,0 +1,297 @@
+//! Scene model: takes loaded or built-in geometry, produces the plain values every stage reads
+//! (world-space meshes with a welded topology, one camera, area lights).
+//!
+//! The core never touches files: `file` (TOML), `obj` (tobj) and `gltf` load into these types,
+//! `primitives` builds meshes without files.
+
+pub mod file;
+pub mod gltf;
+pub mod obj;
+pub mod primitives;
+pub mod weld;
+
+use crate::error::{Error, Result};
+use glam::{Mat4, Vec3};
+use std::sync::Arc;
+
+/// Largest image side accepted (pixels). Larger sizes are refused with a clear error.
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+
+/// Surface description shared by all triangles of a mesh.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    /// Linear RGB albedo.
+    pub base_color: Vec3,
+    /// Blinn-Phong specular strength (0 = none).
+    pub specular: f32,
+    /// Blinn-Phong exponent.
+    pub shininess: f32,
+    /// Whether the mesh is a shadow caster (it always receives).
+    pub casts_shadow: bool,
+    /// A sheet that may face away from the light: triangles facing away are flipped for
+    /// silhouette detection, so both faces cast. Closed meshes leave this off.
+    pub two_sided: bool,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Material { base_color: Vec3::splat(0.8), specular: 0.0, shininess: 32.0, casts_shadow: true, two_sided: false }
+    }
+}
+
+/// A triangle mesh in world space.
+///
+/// `positions`/`normals`/`indices` are the render buffers (split at seams as the file had them).
+/// `topology` is the welded index buffer: the same triangles, but every index replaced by the
+/// representative of its welded position group, so that edges across UV/normal seams are shared.
+/// Silhouette detection uses `topology`; the rasterizer uses `indices`.
+#[derive(Clone, Debug)]
+pub struct Mesh {
+    pub name: String,
+    pub positions: Vec<Vec3>,
+    /// Per-vertex shading normals (same length as `positions`), unit length.
+    pub normals: Vec<Vec3>,
+    pub indices: Vec<[u32; 3]>,
+    pub topology: Vec<[u32; 3]>,
+    pub material: Material,
+}
+
+impl Mesh {
+    /// Build a world-space mesh from object-space data: applies `transform` to positions and
+    /// normals, computes normals when absent, welds the topology, and validates everything.
+    pub fn new(
+        name: impl Into<String>,
+        positions: Vec<Vec3>,
+        normals: Option<Vec<Vec3>>,
+        indices: Vec<[u32; 3]>,
+        transform: Mat4,
+        material: Material,
+    ) -> Result<Mesh> {
+        let name = name.into();
+        if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite()) {
+            return Err(Error::invalid(format!("mesh '{name}': vertex {i} has a non-finite coordinate {p}")));
+        }
+        if let Some((t, tri)) = indices.iter().enumerate().find(|(_, t)| t.iter().any(|&i| i as usize >= positions.len())) {
+            return Err(Error::invalid(format!(
+                "mesh '{name}': triangle {t} indexes vertex {} but there are only {} vertices",
+                tri.iter().max().unwrap(),
+                positions.len()
+            )));
+        }
+        if !transform.is_finite() {
+            return Err(Error::invalid(format!("mesh '{name}': transform is not finite")));
+        }
+        let positions: Vec<Vec3> = positions.iter().map(|&p| transform.transform_point3(p)).collect();
+        if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite()) {
+            return Err(Error::invalid(format!("mesh '{name}': transformed vertex {i} is not finite ({p})")));
+        }
+        let normal_matrix = transform.inverse().transpose();
+        let normals = match normals {
+            Some(n) if n.len() == positions.len() && n.iter().all(|v| v.is_finite()) => n
+                .iter()
+                .map(|&v| normal_matrix.transform_vector3(v).normalize_or_zero())
+                .collect(),
+            _ => weld::vertex_normals(&positions, &indices),
+        };
+        let topology = weld::weld(&positions, &indices);
+        Ok(Mesh { name, positions, normals, indices, topology, material })
+    }
+
+    pub fn triangle(&self, t: usize) -> [Vec3; 3] {
+        let [a, b, c] = self.indices[t];
+        [self.positions[a as usize], self.positions[b as usize], self.positions[c as usize]]
+    }
+
+    pub fn bounds(&self) -> Aabb {
+        Aabb::from_points(self.positions.iter().copied())
+    }
+}
+
+/// Axis-aligned bounding box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aabb {
+    pub min: Vec3,
+    pub max: Vec3,
+}
+
+impl Aabb {
+    pub const EMPTY: Aabb = Aabb { min: Vec3::INFINITY, max: Vec3::NEG_INFINITY };
+    pub fn from_points(points: impl IntoIterator<Item = Vec3>) -> Aabb {
+        points.into_iter().fold(Aabb::EMPTY, |b, p| Aabb { min: b.min.min(p), max: b.max.max(p) })
+    }
+    pub fn union(self, o: Aabb) -> Aabb {
+        Aabb { min: self.min.min(o.min), max: self.max.max(o.max) }
+    }
+    pub fn is_empty(&self) -> bool {
+        !(self.min.cmple(self.max).all())
+    }
+    pub fn diagonal(&self) -> f32 {
+        if self.is_empty() { 0.0 } else { (self.max - self.min).length() }
+    }
+}
+
+/// Pinhole camera. Pixel (0,0) is the top-left pixel; primary rays go through pixel centres.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Camera {
+    pub eye: Vec3,
+    pub target: Vec3,
+    pub up: Vec3,
+    /// Vertical field of view in degrees; aspect = width / height.
+    pub fov_y: f32,
+    pub width: u32,
+    pub height: u32,
+    /// Near clipping distance for the depth pass (the shadow passes need none).
+    pub near: f32,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Camera {
+            eye: Vec3::new(0.0, 3.0, 4.5),
+            target: Vec3::new(0.0, 0.4, 0.0),
+            up: Vec3::Y,
+            fov_y: 40.0,
+            width: 512,
+            height: 512,
+            near: 0.01,
+        }
+    }
+}
+
+/// The shape of an area light.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LightShape {
+    /// Rectangle centred on the light centre with full edge vectors `u` and `v`
+    /// (perpendicular); it emits on the side of `u × v`.
+    Rect { u: Vec3, v: Vec3 },
+    /// Sphere of `radius` around the centre, emitting everywhere.
+    Sphere { radius: f32 },
+}
+
+/// An RGB light texture: `width × height` linear radiance texels, row 0 at the `-v/2` edge... see
+/// [`LightTexture::texel_center`]. Each texel acts as a small rectangular light.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LightTexture {
+    pub width: u32,
+    pub height: u32,
+    pub texels: Vec<Vec3>,
+}
+
+/// A sequence of light textures played at `fps` frames per second.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VideoTexture {
+    pub frames: Vec<Arc<LightTexture>>,
+    pub fps: f32,
+}
+
+/// An area light source.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Light {
+    pub center: Vec3,
+    pub shape: LightShape,
+    /// Linear RGB colour, multiplied by `intensity`.
+    pub color: Vec3,
+    pub intensity: f32,
+    /// Optional texture (rect lights only).
+    pub texture: Option<Arc<LightTexture>>,
+    /// Optional video texture (rect lights only); overrides `texture` when rendering frames.
+    pub video: Option<VideoTexture>,
+}
+
+impl Light {
+    pub fn rect(center: Vec3, u: Vec3, v: Vec3) -> Light {
+        Light { center, shape: LightShape::Rect { u, v }, color: Vec3::ONE, intensity: 1.0, texture: None, video: None }
+    }
+    pub fn sphere(center: Vec3, radius: f32) -> Light {
+        Light { center, shape: LightShape::Sphere { radius }, color: Vec3::ONE, intensity: 1.0, texture: None, video: None }
+    }
+    /// Radiance scale: colour × intensity.
+    pub fn emission(&self) -> Vec3 {
+        self.color * self.intensity
+    }
+}
+
+/// A complete scene: what every renderer (raster, ssv, reference) takes.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub meshes: Vec<Mesh>,
+    pub camera: Camera,
+    pub lights: Vec<Light>,
+    /// Ambient term, multiplied by each surface's base colour.
+    pub ambient: Vec3,
+    /// Background colour (linear RGB) where no geometry is hit.
+    pub background: Vec3,
+}
+
+impl Scene {
+    /// Checks everything the renderers rely on; called by every loader and by `render`.
+    pub fn validate(&self) -> Result<()> {
+        let c = &self.camera;
+        if c.width == 0 || c.height == 0 {
+            return Err(Error::invalid(format!("image size {}x{} is empty: width and height must be at least 1", c.width, c.height)));
+        }
+        if c.width > MAX_IMAGE_SIDE || c.height > MAX_IMAGE_SIDE {
+            return Err(Error::invalid(format!(
+                "image size {}x{} is too large: at most {MAX_IMAGE_SIDE} pixels per side",
+                c.width, c.height
+            )));
+        }
+        if !(c.eye.is_finite() && c.target.is_finite() && c.up.is_finite()) {
+            return Err(Error::invalid("camera eye, target and up must be finite"));
+        }
+        if (c.target - c.eye).length_squared() <= 0.0 {
+            return Err(Error::invalid("camera target equals eye: no view direction"));
+        }
+        if (c.target - c.eye).cross(c.up).length_squared() <= 1e-12 * (c.target - c.eye).length_squared() * c.up.length_squared() {
+            return Err(Error::invalid("camera up is parallel to the view direction (or zero)"));
+        }
+        if !(c.fov_y > 0.0 && c.fov_y < 179.0) {
+            return Err(Error::invalid(format!("camera fov_y = {} degrees: must be in (0, 179)", c.fov_y)));
+        }
+        if !(c.near > 0.0 && c.near.is_finite()) {
+            return Err(Error::invalid(format!("camera near = {}: must be positive", c.near)));
+        }
+        if !self.ambient.is_finite() || !self.background.is_finite() {
+            return Err(Error::invalid("ambient and background must be finite"));
+        }
+        for (i, l) in self.lights.iter().enumerate() {
+            if !l.center.is_finite() || !l.color.is_finite() || !l.intensity.is_finite() || l.intensity < 0.0 {
+                return Err(Error::invalid(format!("light {i}: centre, colour and intensity must be finite (intensity >= 0)")));
+            }
+            match &l.shape {
+                LightShape::Rect { u, v } => {
+                    if !(u.is_finite() && v.is_finite()) || u.length() <= 0.0 || v.length() <= 0.0 {
+                        return Err(Error::invalid(format!("light {i}: rect edge vectors u and v must be finite and non-zero")));
+                    }
+                    if u.normalize().dot(v.normalize()).abs() > 1e-4 {
+                        return Err(Error::invalid(format!("light {i}: rect edge vectors u = {u} and v = {v} must be perpendicular")));
+                    }
+                }
+                LightShape::Sphere { radius } => {
+                    if !(radius.is_finite() && *radius > 0.0) {
+                        return Err(Error::invalid(format!("light {i}: sphere radius {radius} must be positive")));
+                    }
+                }
+            }
+            if let Some(t) = &l.texture {
+                if t.width == 0 || t.height == 0 || t.texels.len() != (t.width * t.height) as usize {
+                    return Err(Error::invalid(format!("light {i}: texture has inconsistent size")));
+                }
+            }
+        }
+        for m in &self.meshes {
+            debug_assert_eq!(m.positions.len(), m.normals.len());
+            debug_assert_eq!(m.indices.len(), m.topology.len());
+        }
+        Ok(())
+    }
+
+    /// Bounds of all geometry (receivers and casters).
+    pub fn bounds(&self) -> Aabb {
+        self.meshes.iter().fold(Aabb::EMPTY, |b, m| b.union(m.bounds()))
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.meshes.iter().map(|m| m.indices.len()).sum()
+    }
+}

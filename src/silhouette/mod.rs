@@ -1,0 +1,236 @@
+//! Silhouettes seen from a point (paper §3.1, "we only use the shadow casting objects'
+//! silhouette edges as seen from a single point, often the center, of the light source"):
+//! takes the casters' welded topology and a light point, produces signed silhouette edges.
+//!
+//! Rule (generalizes "one adjacent triangle faces the light and the other does not" to open and
+//! non-manifold meshes): the triangles facing the light form the *cap*; every edge gets a signed
+//! multiplicity, the sum over its light-facing triangles of +1 where the triangle traverses it
+//! a→b and −1 where b→a. The silhouette is the boundary of the cap: edges with nonzero
+//! multiplicity, oriented so the multiplicity is positive (i.e. as the cap's triangles traverse
+//! them, counter-clockwise seen from the light). For a closed mesh this is exactly the classic
+//! rule; a hole in the part facing away from the light changes nothing; a boundary edge of an
+//! open sheet facing the light is a silhouette edge. Triangles of a `two_sided` material that
+//! face away are flipped into the cap, so a sheet casts the same shadow from either side.
+//! Degenerate triangles (zero area) never join the cap.
+
+use crate::scene::{Mesh, Scene};
+use glam::{DVec3, Vec3};
+
+/// Edge list of a mesh's welded topology.
+#[derive(Clone, Debug)]
+pub struct Adjacency {
+    /// Undirected edges `[a, b]` with `a < b` (indices into the mesh's positions).
+    pub edges: Vec<[u32; 2]>,
+    /// For every triangle, its three edges and the direction it traverses each (+1: a→b).
+    pub tri_edges: Vec<[(u32, i8); 3]>,
+}
+
+impl Adjacency {
+    pub fn new(mesh: &Mesh) -> Adjacency {
+        let mut keyed: Vec<(u64, u32)> = Vec::with_capacity(mesh.topology.len() * 3);
+        for (t, tri) in mesh.topology.iter().enumerate() {
+            for k in 0..3 {
+                let (a, b) = (tri[k], tri[(k + 1) % 3]);
+                let (lo, hi) = (a.min(b), a.max(b));
+                keyed.push((((lo as u64) << 32) | hi as u64, (t * 3 + k) as u32));
+            }
+        }
+        keyed.sort_unstable();
+        let mut edges = Vec::new();
+        let mut tri_edges = vec![[(u32::MAX, 0i8); 3]; mesh.topology.len()];
+        let mut i = 0;
+        while i < keyed.len() {
+            let key = keyed[i].0;
+            let e = edges.len() as u32;
+            edges.push([(key >> 32) as u32, key as u32]);
+            while i < keyed.len() && keyed[i].0 == key {
+                let slot = keyed[i].1 as usize;
+                let (t, k) = (slot / 3, slot % 3);
+                let tri = mesh.topology[t];
+                let a = tri[k];
+                let b = tri[(k + 1) % 3];
+                tri_edges[t][k] = (e, if a == b { 0 } else if a < b { 1 } else { -1 });
+                i += 1;
+            }
+        }
+        Adjacency { edges, tri_edges }
+    }
+}
+
+/// A silhouette edge, oriented as the cap's boundary, with its multiplicity (> 0).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SilhouetteEdge {
+    pub e0: Vec3,
+    pub e1: Vec3,
+    pub mult: i32,
+}
+
+/// Silhouette of all casters from one point.
+#[derive(Clone, Debug, Default)]
+pub struct Silhouette {
+    pub edges: Vec<SilhouetteEdge>,
+    /// Number of shadow volumes containing `eye` (signed crossings of the segment from the light
+    /// point to the eye with the cap): the count the V-buffer starts from (−1 per volume).
+    pub eye_count: i32,
+    pub cap_triangles: usize,
+}
+
+/// +1 if triangle `t` faces `point` (or is flipped towards it, for two-sided materials),
+/// −1 for a flipped one, 0 if it is not in the cap.
+#[inline]
+fn cap_orientation(p: [DVec3; 3], point: DVec3, two_sided: bool) -> i8 {
+    let n = (p[1] - p[0]).cross(p[2] - p[0]);
+    let f = n.dot(point - p[0]);
+    if f > 0.0 {
+        1
+    } else if f < 0.0 && two_sided {
+        -1
+    } else {
+        0
+    }
+}
+
+/// Does the open segment `a → b` cross triangle `p` (either side)? (Möller–Trumbore, f64.)
+fn segment_crosses(a: DVec3, b: DVec3, p: [DVec3; 3]) -> bool {
+    let d = b - a;
+    let e1 = p[1] - p[0];
+    let e2 = p[2] - p[0];
+    let h = d.cross(e2);
+    let det = e1.dot(h);
+    if det == 0.0 {
+        return false;
+    }
+    let inv = 1.0 / det;
+    let s = a - p[0];
+    let u = s.dot(h) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return false;
+    }
+    let q = s.cross(e1);
+    let v = d.dot(q) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return false;
+    }
+    let t = e2.dot(q) * inv;
+    t > 0.0 && t < 1.0
+}
+
+/// Finds the silhouette of every caster of `scene` seen from `point`, and how many shadow
+/// volumes contain `eye`. `adjacency[i]` is `Some` for every caster mesh `i`.
+pub fn find(scene: &Scene, adjacency: &[Option<Adjacency>], point: Vec3, eye: Vec3) -> Silhouette {
+    let pd = point.as_dvec3();
+    let ed = eye.as_dvec3();
+    let mut out = Silhouette::default();
+    for (mesh, adj) in scene.meshes.iter().zip(adjacency) {
+        let Some(adj) = adj else { continue };
+        let mut mult = vec![0i32; adj.edges.len()];
+        for (t, tri) in mesh.topology.iter().enumerate() {
+            let p = tri.map(|i| mesh.positions[i as usize].as_dvec3());
+            let o = cap_orientation(p, pd, mesh.material.two_sided);
+            if o == 0 {
+                continue;
+            }
+            out.cap_triangles += 1;
+            if segment_crosses(pd, ed, p) {
+                out.eye_count += 1;
+            }
+            for &(e, dir) in &adj.tri_edges[t] {
+                if e != u32::MAX {
+                    mult[e as usize] += (dir * o) as i32;
+                }
+            }
+        }
+        for (e, &m) in adj.edges.iter().zip(&mult) {
+            if m == 0 {
+                continue;
+            }
+            let (a, b) = (mesh.positions[e[0] as usize], mesh.positions[e[1] as usize]);
+            let (e0, e1) = if m > 0 { (a, b) } else { (b, a) };
+            out.edges.push(SilhouetteEdge { e0, e1, mult: m.abs() });
+        }
+    }
+    out
+}
+
+/// Adjacency for every caster mesh (None for meshes that cast no shadow: nothing to plan).
+pub fn adjacency_for(scene: &Scene) -> Vec<Option<Adjacency>> {
+    use rayon::prelude::*;
+    scene.meshes.par_iter().map(|m| m.material.casts_shadow.then(|| Adjacency::new(m))).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Camera, Material, Mesh};
+    use glam::Mat4;
+
+    fn scene_of(mesh: Mesh) -> Scene {
+        Scene { meshes: vec![mesh], camera: Camera::default(), lights: vec![], ambient: Vec3::ZERO, background: Vec3::ZERO }
+    }
+    fn cube(two_sided: bool, drop_bottom: bool) -> Mesh {
+        let p: Vec<Vec3> = (0..8).map(|i| Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32)).collect();
+        // Outward CCW faces of the unit cube.
+        let mut f: Vec<[u32; 3]> = vec![
+            [0, 2, 3], [0, 3, 1], // z=0
+            [4, 5, 7], [4, 7, 6], // z=1
+            [0, 1, 5], [0, 5, 4], // y=0 (bottom)
+            [2, 6, 7], [2, 7, 3], // y=1 (top)
+            [0, 4, 6], [0, 6, 2], // x=0
+            [1, 3, 7], [1, 7, 5], // x=1
+        ];
+        if drop_bottom {
+            f.remove(4);
+            f.remove(4);
+        }
+        Mesh::new("cube", p, None, f, Mat4::IDENTITY, Material { two_sided, ..Material::default() }).unwrap()
+    }
+
+    #[test]
+    fn cube_from_above_has_four_edge_loop_and_hole_below_changes_nothing() {
+        let light = Vec3::new(0.5, 5.0, 0.5);
+        for drop_bottom in [false, true] {
+            let s = scene_of(cube(false, drop_bottom));
+            let adj = adjacency_for(&s);
+            let sil = find(&s, &adj, light, Vec3::new(0.5, 0.5, 10.0));
+            assert_eq!(sil.edges.len(), 4, "drop_bottom={drop_bottom}");
+            assert!(sil.edges.iter().all(|e| e.mult == 1 && e.e0.y == 1.0 && e.e1.y == 1.0));
+            // Oriented loop: CCW seen from above (the light).
+            let area: f32 = sil.edges.iter().map(|e| e.e0.x * e.e1.z - e.e1.x * e.e0.z).sum();
+            assert!(area < 0.0, "CCW seen from +y means negative x-z shoelace: {area}");
+            assert_eq!(sil.eye_count, 0);
+        }
+    }
+
+    #[test]
+    fn eye_inside_shadow_volume_is_counted() {
+        let s = scene_of(cube(false, false));
+        let adj = adjacency_for(&s);
+        let sil = find(&s, &adj, Vec3::new(0.5, 5.0, 0.5), Vec3::new(0.5, -3.0, 0.5));
+        assert_eq!(sil.eye_count, 1);
+    }
+
+    #[test]
+    fn two_sided_sheet_facing_away_casts_like_facing() {
+        let p = vec![Vec3::new(0.0, 1.0, 0.0), Vec3::new(1.0, 1.0, 0.0), Vec3::new(1.0, 1.0, 1.0), Vec3::new(0.0, 1.0, 1.0)];
+        let up = vec![[0u32, 2, 1], [0, 3, 2]]; // faces +y
+        let down = vec![[0u32, 1, 2], [0, 2, 3]]; // faces -y
+        let light = Vec3::new(0.5, 5.0, 0.5);
+        let m_up = Mesh::new("up", p.clone(), None, up, Mat4::IDENTITY, Material::default()).unwrap();
+        let m_down = Mesh::new("down", p, None, down, Mat4::IDENTITY, Material { two_sided: true, ..Material::default() }).unwrap();
+        let a = scene_of(m_up);
+        let b = scene_of(m_down);
+        let sa = find(&a, &adjacency_for(&a), light, Vec3::ZERO);
+        let sb = find(&b, &adjacency_for(&b), light, Vec3::ZERO);
+        let key = |s: &Silhouette| {
+            let mut v: Vec<_> = s.edges.iter().map(|e| (e.e0.to_array().map(|c| c.to_bits()), e.e1.to_array().map(|c| c.to_bits()), e.mult)).collect();
+            v.sort();
+            v
+        };
+        assert_eq!(sa.edges.len(), 4);
+        assert_eq!(key(&sa), key(&sb));
+        // One-sided and facing away: no cap, no shadow.
+        let mut c = b.clone();
+        c.meshes[0].material.two_sided = false;
+        assert!(find(&c, &adjacency_for(&c), light, Vec3::ZERO).edges.is_empty());
+    }
+}

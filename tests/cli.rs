@@ -1,0 +1,119 @@
+//! End-to-end tests of the `penumbra` binary: takes command lines, checks exit codes, messages
+//! and the files written.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn penumbra(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_penumbra")).args(args).output().expect("cannot run the penumbra binary")
+}
+
+/// A fresh scratch directory for one test.
+fn scratch(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("penumbra-cli-{}-{test}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+#[test]
+fn missing_scene_file_exits_1_and_names_it() {
+    let dir = scratch("missing");
+    let scene = dir.join("no-such-scene.toml");
+    let out = penumbra(&["render", p(&scene), "-o", p(&dir.join("x.png"))]);
+    assert_eq!(out.status.code(), Some(1), "stderr: {}", stderr(&out));
+    let err = stderr(&out);
+    assert!(err.starts_with("error: "), "{err}");
+    assert!(err.contains("no-such-scene.toml"), "{err}");
+    assert!(!dir.join("x.png").exists());
+}
+
+#[test]
+fn scene_syntax_error_exits_1_and_names_it() {
+    let dir = scratch("syntax");
+    let scene = dir.join("broken-scene.toml");
+    std::fs::write(&scene, "[camera]\neye = [0, 1, 2\nfov_y = = 40\n").unwrap();
+    let out = penumbra(&["render", p(&scene), "-o", p(&dir.join("x.png"))]);
+    assert_eq!(out.status.code(), Some(1), "stderr: {}", stderr(&out));
+    let err = stderr(&out);
+    assert!(err.contains("broken-scene.toml"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn zero_width_exits_1_with_clear_message() {
+    let dir = scratch("width0");
+    let out = penumbra(&["render", "--width", "0", "-o", p(&dir.join("x.png"))]);
+    assert_eq!(out.status.code(), Some(1), "stderr: {}", stderr(&out));
+    let err = stderr(&out);
+    assert!(err.contains("--width 0"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn bogus_method_is_refused_with_a_message() {
+    let out = penumbra(&["render", "--method", "bogus"]);
+    assert!(!out.status.success());
+    let err = stderr(&out);
+    assert!(err.contains("unknown method 'bogus'"), "{err}");
+    let out = penumbra(&["render", "--method", "rt:0"]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("sample count"), "{}", stderr(&out));
+}
+
+#[test]
+fn render_help_mentions_options() {
+    let out = penumbra(&["render", "--help"]);
+    assert!(out.status.success(), "stderr: {}", stderr(&out));
+    let help = String::from_utf8_lossy(&out.stdout);
+    for opt in ["--vbuffer", "--exr", "--threads", "--method", "--stats", "Examples:"] {
+        assert!(help.contains(opt), "help lacks {opt}:\n{help}");
+    }
+    assert!(penumbra(&["--help"]).status.success());
+}
+
+#[test]
+fn thread_count_does_not_change_the_image() {
+    let dir = scratch("threads");
+    let (a, b) = (dir.join("one.png"), dir.join("three.png"));
+    for (threads, path) in [("1", &a), ("3", &b)] {
+        let out = penumbra(&["render", "--width", "64", "--height", "48", "--threads", threads, "-q", "-o", p(path)]);
+        assert!(out.status.success(), "--threads {threads}: {}", stderr(&out));
+    }
+    let (one, three) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    assert!(!one.is_empty());
+    assert!(one == three, "--threads 1 and --threads 3 PNGs differ");
+    let img = image::open(&a).unwrap();
+    assert_eq!((img.width(), img.height()), (64, 48));
+}
+
+#[test]
+fn vbuffer_exr_is_written_in_unit_range() {
+    let dir = scratch("vbuffer");
+    let (png, exr, v) = (dir.join("c.png"), dir.join("c.exr"), dir.join("v.exr"));
+    let out = penumbra(&[
+        "render", "--width", "64", "--height", "48", "--stats", "--exr", p(&exr), "--vbuffer", p(&v), "-o", p(&png),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("triangles") && stdout.contains("MB") && stdout.contains("ms"), "{stdout}");
+    assert!(stdout.contains("c.png"), "{stdout}");
+    let (w, h, pixels) = penumbra::output::read_exr_rgb(&v).unwrap();
+    assert_eq!((w, h, pixels.len()), (64, 48, 64 * 48));
+    for px in &pixels {
+        for c in px.to_array() {
+            assert!((0.0..=1.0).contains(&c), "V-buffer value {c} outside [0, 1]");
+        }
+    }
+    let (w, h, color) = penumbra::output::read_exr_rgb(&exr).unwrap();
+    assert_eq!((w, h), (64, 48));
+    assert!(color.iter().all(|c| c.is_finite()));
+}

@@ -1,0 +1,87 @@
+//! Scenes built in code and an independent analytic oracle, shared by the integration tests.
+#![allow(dead_code)]
+
+use glam::{DVec2, DVec3, Mat4, Vec3};
+use penumbra::scene::{Camera, Light, Material, Mesh, Scene};
+
+pub fn material(casts: bool) -> Material {
+    Material { casts_shadow: casts, ..Material::default() }
+}
+
+/// Ground plane y = 0, `half` half-size, facing +y; receives only.
+pub fn ground(half: f32) -> Mesh {
+    let p = vec![Vec3::new(-half, 0.0, -half), Vec3::new(half, 0.0, -half), Vec3::new(half, 0.0, half), Vec3::new(-half, 0.0, half)];
+    Mesh::new("ground", p, None, vec![[0, 2, 1], [0, 3, 2]], Mat4::IDENTITY, material(false)).unwrap()
+}
+
+/// A planar convex polygon (fan-triangulated), facing +y when CCW seen from above.
+pub fn polygon(verts: &[Vec3], mat: Material) -> Mesh {
+    let idx: Vec<[u32; 3]> = (1..verts.len() as u32 - 1).map(|i| [0, i, i + 1]).collect();
+    Mesh::new("occluder", verts.to_vec(), None, idx, Mat4::IDENTITY, mat).unwrap()
+}
+
+pub fn camera(w: u32, h: u32) -> Camera {
+    Camera { eye: Vec3::new(0.0, 4.0, 3.5), target: Vec3::new(0.0, 0.0, 0.0), up: Vec3::Y, fov_y: 45.0, width: w, height: h, near: 0.01 }
+}
+
+pub fn scene(meshes: Vec<Mesh>, camera: Camera, light: Light) -> Scene {
+    Scene { meshes, camera, lights: vec![light], ambient: Vec3::splat(0.05), background: Vec3::ZERO }
+}
+
+/// Light emitting downwards (u × v = -y) at height `h`.
+pub fn down_light(center: Vec3, sx: f32, sz: f32) -> Light {
+    Light::rect(center, Vec3::new(sx, 0.0, 0.0), Vec3::new(0.0, 0.0, sz))
+}
+
+fn clip(poly: &[DVec2], a: DVec2, b: DVec2) -> Vec<DVec2> {
+    // Keep the left side of a→b.
+    let side = |p: DVec2| (b - a).perp_dot(p - a);
+    let mut out = Vec::new();
+    for i in 0..poly.len() {
+        let (p, q) = (poly[i], poly[(i + 1) % poly.len()]);
+        let (sp, sq) = (side(p), side(q));
+        if sp >= 0.0 {
+            out.push(p);
+        }
+        if (sp >= 0.0) != (sq >= 0.0) {
+            out.push(p + (q - p) * (sp / (sp - sq)));
+        }
+    }
+    out
+}
+
+fn area(poly: &[DVec2]) -> f64 {
+    (0..poly.len()).map(|i| poly[i].perp_dot(poly[(i + 1) % poly.len()])).sum::<f64>().abs() * 0.5
+}
+
+/// Independent oracle: visible fraction of a rectangular light (centre, full edge vectors u, v)
+/// from p, under one convex planar polygon lying strictly between p and the light: project the
+/// polygon from p onto the light plane, clip the light rectangle by it, 1 − area ratio.
+pub fn analytic_visibility(lc: DVec3, u: DVec3, v: DVec3, occluder: &[DVec3], p: DVec3) -> f64 {
+    let n = u.cross(v).normalize();
+    let (uh, vh) = (u.normalize(), v.normalize());
+    let hp = n.dot(p - lc);
+    let mut proj: Vec<DVec2> = occluder
+        .iter()
+        .map(|&e| {
+            let he = n.dot(e - lc);
+            assert!(he > 0.0 && he < hp, "occluder must lie between p and the light");
+            let x = p + (e - p) * (hp / (hp - he));
+            DVec2::new(uh.dot(x - lc), vh.dot(x - lc))
+        })
+        .collect();
+    // Make it CCW.
+    let signed: f64 = (0..proj.len()).map(|i| proj[i].perp_dot(proj[(i + 1) % proj.len()])).sum();
+    if signed < 0.0 {
+        proj.reverse();
+    }
+    let (hu, hv) = (u.length() * 0.5, v.length() * 0.5);
+    let mut rect = vec![DVec2::new(-hu, -hv), DVec2::new(hu, -hv), DVec2::new(hu, hv), DVec2::new(-hu, hv)];
+    for i in 0..proj.len() {
+        rect = clip(&rect, proj[i], proj[(i + 1) % proj.len()]);
+        if rect.is_empty() {
+            break;
+        }
+    }
+    1.0 - area(&rect) / (4.0 * hu * hv)
+}
