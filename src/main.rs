@@ -14,6 +14,7 @@ Examples:
   penumbra render                              built-in default scene -> penumbra.png
   penumbra render scenes/box.toml -o box.png   render a scene file
   penumbra render --method rt:1024 -o ref.png  ray-traced ground truth, 1024 rays per pixel
+  penumbra compare --out report                methods vs. the ray-traced reference
   penumbra render --help                       all render options";
 
 const RENDER_EXAMPLES: &str = "\
@@ -31,6 +32,13 @@ Examples:
 
 Errors name the file at fault and exit with status 1.";
 
+const COMPARE_EXAMPLES: &str = "\
+Examples:
+  penumbra compare --out report
+      The default scene: every default method against rt:4096, into report/.
+  penumbra compare scene.toml --methods hard,ssv,accum:64 --reference rt:1024 --runs 5 --out r
+      Chosen methods and reference, median of 5 runs each.";
+
 /// Soft shadow volumes (Assarsson & Akenine-Möller 2003) on a CPU software rasterizer,
 /// with a ray-traced ground truth.
 #[derive(Parser, Debug)]
@@ -45,8 +53,10 @@ enum Command {
     /// Render a scene to an image (PNG, optionally EXR and the V-buffer).
     #[command(after_help = RENDER_EXAMPLES)]
     Render(RenderArgs),
-    // TODO(report): add `Compare(penumbra::report::CompareArgs)` dispatching to
-    // `penumbra::report::run_compare(&args)` once src/report exposes them.
+    /// Render a scene with several methods and report their error against a reference
+    /// and their speed (report.md, report.json, charts) in a directory.
+    #[command(after_help = COMPARE_EXAMPLES)]
+    Compare(penumbra::report::CompareArgs),
 }
 
 #[derive(Args, Debug)]
@@ -112,6 +122,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Render(args) => run_render(args),
+        Command::Compare(args) => penumbra::report::run_compare(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -146,6 +146,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<Frame> {
     } else {
         Vec::new()
     };
+    let tile_bounds = gbuf.tile_bounds(&view);
     let bounds = gbuf.receiver_bounds(&view);
     let pixels = (view.width * view.height) as u64;
 
@@ -170,7 +171,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<Frame> {
                 let quads: Vec<pass1::ShadowQuad> = sil.edges.iter().map(|e| pass1::ShadowQuad::new(e, light.center)).collect();
                 let t = Instant::now();
                 let mut v = TiledBuffer::new(view.width, view.height, 1.0 - sil.eye_count as f32);
-                stats.pixels_pass1 += pass1::render(&quads, &view, &gbuf, &mut v, seq);
+                stats.pixels_pass1 += pass1::render(&quads, &view, &gbuf, &tile_bounds, &mut v, seq);
                 stats.time("pass1", t.elapsed());
                 // Depth read + V read/write per tested pixel (§5.2 style accounting).
                 stats.shadow_bandwidth_bytes += stats.pixels_pass1 * 12;
@@ -184,7 +185,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<Frame> {
                             stats.wedge_fallback_planes += wedges.iter().map(|w| w.missing as usize).sum::<usize>();
                             stats.time("wedges", t.elapsed());
                             let t = Instant::now();
-                            let c = pass2::render(&wedges, &frame, &view, &gbuf, bounds.as_ref().unwrap(), &mut v, seq);
+                            let c = pass2::render(&wedges, &frame, &view, &gbuf, &tile_bounds, &mut v, seq);
                             stats.pixels_pass2 += c.pixels_tested;
                             stats.pixel_wedge_evaluations += c.evaluations;
                             stats.shadow_bandwidth_bytes += c.pixels_tested * 4 + c.evaluations * 8;

@@ -117,3 +117,15 @@ fn vbuffer_exr_is_written_in_unit_range() {
     assert_eq!((w, h), (64, 48));
     assert!(color.iter().all(|c| c.is_finite()));
 }
+
+#[test]
+fn compare_is_wired() {
+    let out = penumbra(&["compare", "--help"]);
+    assert!(out.status.success(), "stderr: {}", stderr(&out));
+    let help = String::from_utf8_lossy(&out.stdout);
+    assert!(help.contains("--reference") && help.contains("--methods"), "{help}");
+    let dir = scratch("compare");
+    let out = penumbra(&["compare", p(&dir.join("no-such-scene.toml")), "--out", p(&dir.join("r"))]);
+    assert_eq!(out.status.code(), Some(1), "stderr: {}", stderr(&out));
+    assert!(stderr(&out).contains("no-such-scene.toml"), "{}", stderr(&out));
+}

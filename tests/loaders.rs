@@ -234,11 +234,11 @@ fn gltf_json(buffer_uri: Option<&str>) -> String {
 
 fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
     let mut j = json.as_bytes().to_vec();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let mut b = bin.to_vec();
-    while b.len() % 4 != 0 {
+    while !b.len().is_multiple_of(4) {
         b.push(0);
     }
     let total = 12 + 8 + j.len() + 8 + b.len();
@@ -325,7 +325,9 @@ fn gltf_malformed_files_are_errors_naming_the_file() {
     let p = write(&dir, "bad_json.gltf", "{ \"asset\": { \"version\": \"2.0\" }, \"nodes\": [ ");
     assert_err_mentions(&err_string(load_gltf(&p)), "bad_json.gltf", &["invalid glTF", "json", "EOF"]);
     let p = write(&dir, "missing_bin.gltf", gltf_json(Some("nowhere.bin")));
-    assert_err_mentions(&err_string(load_gltf(&p)), "missing_bin.gltf", &["buffer"]);
+    let msg = err_string(load_gltf(&p));
+    assert_err_mentions(&msg, "missing_bin.gltf", &["buffer"]);
+    assert!(msg.contains("nowhere.bin"), "{msg}");
     // Buffer shorter than its views: a clear error, not a panic inside the reader.
     let json = gltf_json(Some("short.bin")).replace("\"byteLength\": 132", "\"byteLength\": 40");
     write(&dir, "short.bin", &gltf_buffer()[..40]);
@@ -340,6 +342,42 @@ fn gltf_malformed_files_are_errors_naming_the_file() {
     let p = write(&dir, "truncated.glb", &glb(&gltf_json(None), &gltf_buffer())[..50]);
     assert_err_mentions(&err_string(load_gltf(&p)), "truncated.glb", &["invalid glTF", "glb", "length", "eof"]);
     assert_err_mentions(&err_string(load_gltf(&dir.join("absent.glb"))), "absent.glb", &["no such file", "not found", "cannot find"]);
+}
+
+#[test]
+fn truncated_and_corrupted_files_never_panic() {
+    let dir = temp_dir("fuzz");
+    let glb_bytes = glb(&gltf_json(None), &gltf_buffer());
+    for n in (0..glb_bytes.len()).step_by(7) {
+        let p = write(&dir, "cut.glb", &glb_bytes[..n]);
+        let _ = load_gltf(&p);
+    }
+    let json = gltf_json(Some("pair.bin"));
+    write(&dir, "pair.bin", gltf_buffer());
+    for n in (0..json.len()).step_by(11) {
+        let p = write(&dir, "cut.gltf", &json[..n]);
+        assert!(load_gltf(&p).is_err());
+    }
+    // Corrupt numbers in the JSON: wrong component types, counts, offsets, strides.
+    for (from, to) in [
+        ("\"componentType\": 5126, \"count\": 3", "\"componentType\": 5121, \"count\": 3"),
+        ("\"count\": 4", "\"count\": 4000000000"),
+        ("\"count\": 6", "\"count\": 0"),
+        ("\"byteOffset\": 36", "\"byteOffset\": 1000"),
+        ("\"byteLength\": 84 }", "\"byteLength\": 84, \"byteStride\": 4 }"),
+        ("\"type\": \"SCALAR\"", "\"type\": \"VEC2\""),
+        ("\"mesh\": 0", "\"mesh\": 7"),
+        ("\"children\": [1]", "\"children\": [0]"),
+        ("\"rotation\": [0.0", "\"matrix\": [0,0,0,0, 0,0,0,0, 0,0,0,0, 0,0,0,0], \"r\": [0.0"),
+    ] {
+        assert!(json.contains(from), "{from}");
+        let p = write(&dir, "corrupt.gltf", json.replace(from, to));
+        let _ = load_gltf(&p);
+    }
+    for n in 0..CUBE_OBJ.len() {
+        let p = write(&dir, "cut.obj", &CUBE_OBJ[..n]);
+        let _ = load_obj(&p);
+    }
 }
 
 #[test]

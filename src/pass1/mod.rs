@@ -16,7 +16,7 @@
 use crate::raster::edge::EdgeFn;
 use crate::raster::tiles::{Bins, PixelRect, TILE_PIXELS, TiledBuffer};
 use crate::raster::{GBuffer, View, receiver_point};
-use crate::scene::Scene;
+use crate::scene::{Aabb, Scene};
 use crate::silhouette::{self, SilhouetteEdge};
 use glam::{DVec3, DVec4, Vec3};
 
@@ -113,18 +113,91 @@ pub fn homogeneous_rect(view: &View, verts: &[DVec4]) -> Option<PixelRect> {
     PixelRect::from_screen_bounds(x0, y0, x1, y1, view.width, view.height)
 }
 
-/// Screen setup of a shadow quad.
-pub fn setup_quad(view: &View, q: &ShadowQuad) -> Option<QuadRaster> {
-    let r0 = view.to_eye(q.e0.as_dvec3());
-    let r1 = view.to_eye(q.e1.as_dvec3());
-    let r2 = view.dir_to_eye((q.e1 - q.lc).as_dvec3());
-    let r3 = view.dir_to_eye((q.e0 - q.lc).as_dvec3());
-    let rect = homogeneous_rect(view, &[r0.extend(1.0), r1.extend(1.0), r2.extend(0.0), r3.extend(0.0)])?;
+/// Clips a convex polygon of homogeneous world points (w = 1 finite, w = 0 at infinity) to the
+/// half-space `n·x + d·w ≥ 0`.
+fn clip_homogeneous(poly: &[DVec4], n: DVec3, d: f64) -> Vec<DVec4> {
+    let f = |v: &DVec4| n.dot(v.truncate()) + d * v.w;
+    let mut out = Vec::with_capacity(poly.len() + 1);
+    for i in 0..poly.len() {
+        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+        let (fa, fb) = (f(&a), f(&b));
+        if fa >= 0.0 {
+            out.push(a);
+        }
+        if (fa >= 0.0) != (fb >= 0.0) {
+            let (pin, pout, din, dout) = if fa >= 0.0 { (a, b, fa, fb) } else { (b, a, fb, fa) };
+            out.push(pin + (pout - pin) * (din / (din - dout)));
+        }
+    }
+    out
+}
+
+/// Screen setup of a shadow quad. `receivers` bounds every receiver point in view: a crossing
+/// of a segment eye→p with p inside it lies in every half-space of the box that also contains
+/// the eye, so the quad is clipped to those for binning (the per-pixel test stays exact).
+pub fn setup_quad(view: &View, q: &ShadowQuad, receivers: &Aabb) -> Option<QuadRaster> {
+    let (lc, e0, e1) = (q.lc.as_dvec3(), q.e0.as_dvec3(), q.e1.as_dvec3());
+    let mut poly = vec![e0.extend(1.0), e1.extend(1.0), (e1 - lc).extend(0.0), (e0 - lc).extend(0.0)];
+    let eye = view.eye.as_dvec3();
+    let (lo, hi) = (receivers.min.as_dvec3(), receivers.max.as_dvec3());
+    let pad = 1e-4 * (hi - lo).length().max(1e-6);
+    for a in 0..3 {
+        let mut e = DVec3::ZERO;
+        e[a] = 1.0;
+        for (n, d) in [(e, -(lo[a] - pad)), (-e, hi[a] + pad)] {
+            if n.dot(eye) + d >= 0.0 {
+                poly = clip_homogeneous(&poly, n, d);
+            }
+        }
+    }
+    if poly.len() < 3 {
+        return None;
+    }
+    let eye_verts: Vec<DVec4> = poly
+        .iter()
+        .map(|v| if v.w == 0.0 { view.dir_to_eye(v.truncate()).extend(0.0) } else { view.to_eye(v.truncate() / v.w).extend(1.0) })
+        .collect();
+    let rect = homogeneous_rect(view, &eye_verts)?;
+    let r0 = view.to_eye(e0);
+    let r1 = view.to_eye(e1);
+    let r2 = view.dir_to_eye(e1 - lc);
+    let r3 = view.dir_to_eye(e0 - lc);
     let vs = [r0, r1, r2, r3];
     let edges = std::array::from_fn(|i| EdgeFn::new(&view.rays, vs[i], vs[(i + 1) % 4]));
     let eye_positive = q.side(view.eye) >= 0.0;
     let delta = if eye_positive { -(q.mult as f32) } else { q.mult as f32 };
     Some(QuadRaster { edges, eye_positive, delta, rect })
+}
+
+/// Min and max of an affine function `n·x + d` over a box.
+#[inline]
+pub fn plane_range(n: Vec3, d: f32, b: &Aabb) -> (f32, f32) {
+    let c = (b.min + b.max) * 0.5;
+    let h = (b.max - b.min) * 0.5;
+    let mid = n.dot(c) + d;
+    let r = n.abs().dot(h);
+    (mid - r, mid + r)
+}
+
+/// Can the quad change any pixel of tile `t`? Its receivers must reach the far side of the quad's
+/// plane, and the footprint must not miss the tile (edge functions at the tile's corner pixel
+/// centres: affine, so their extremes over the tile are there).
+fn quad_may_touch(s: &QuadRaster, q: &ShadowQuad, bounds: &Option<Aabb>, r: &PixelRect) -> bool {
+    let Some(b) = bounds else { return false };
+    let (lo, hi) = plane_range(q.n, -q.n.dot(q.lc), b);
+    let far_side_reachable = if s.eye_positive { lo < 0.0 } else { hi >= 0.0 };
+    if !far_side_reachable {
+        return false;
+    }
+    let (x0, x1, y0, y1) = (r.x0 as f32, (r.x1 - 1) as f32, r.y0 as f32, (r.y1 - 1) as f32);
+    let (mut pos, mut neg) = (true, true);
+    for e in &s.edges {
+        let v = [e.eval(x0, y0), e.eval(x1, y0), e.eval(x0, y1), e.eval(x1, y1)];
+        let (mn, mx) = v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        pos &= mx >= 0.0;
+        neg &= mn <= 0.0;
+    }
+    pos || neg
 }
 
 /// Receiver points of one tile (NaN where nothing was hit).
@@ -144,10 +217,24 @@ pub fn tile_points(view: &View, gbuf: &GBuffer, c: crate::raster::tiles::TileCoo
 
 /// Pass 1 over all tiles: `vbuf` must hold `1 − eye_count` on entry. Returns the number of
 /// pixels whose footprint test ran.
-pub fn render(quads: &[ShadowQuad], view: &View, gbuf: &GBuffer, vbuf: &mut TiledBuffer<f32>, sequential: bool) -> u64 {
-    let setups: Vec<Option<QuadRaster>> = quads.iter().map(|q| setup_quad(view, q)).collect();
+pub fn render(
+    quads: &[ShadowQuad],
+    view: &View,
+    gbuf: &GBuffer,
+    tile_bounds: &[Option<Aabb>],
+    vbuf: &mut TiledBuffer<f32>,
+    sequential: bool,
+) -> u64 {
+    let receivers = tile_bounds.iter().flatten().fold(Aabb::EMPTY, |a, b| a.union(*b));
+    if receivers.is_empty() {
+        return 0;
+    }
+    let setups: Vec<Option<QuadRaster>> = quads.iter().map(|q| setup_quad(view, q, &receivers)).collect();
     let rects: Vec<Option<PixelRect>> = setups.iter().map(|s| s.map(|s| s.rect)).collect();
-    let bins = Bins::build(&vbuf.grid, &rects);
+    let grid = vbuf.grid;
+    let bins = Bins::build_with(&grid, &rects, |i, t| {
+        quad_may_touch(setups[i].as_ref().unwrap(), &quads[i], &tile_bounds[t], &grid.rect(t))
+    });
     let tested = std::sync::atomic::AtomicU64::new(0);
     vbuf.for_each_tile(sequential, |c, tile| {
         let list = &bins.lists[c.index];
@@ -202,7 +289,8 @@ pub fn point_light_visibility_with(
     let sil = silhouette::find(scene, adjacency, point, view.eye);
     let quads: Vec<ShadowQuad> = sil.edges.iter().map(|e| ShadowQuad::new(e, point)).collect();
     let mut v = TiledBuffer::new(view.width, view.height, 1.0 - sil.eye_count as f32);
-    render(&quads, view, gbuf, &mut v, sequential);
+    let bounds = gbuf.tile_bounds(view);
+    render(&quads, view, gbuf, &bounds, &mut v, sequential);
     let mask = gbuf.pixels.to_row_major();
     v.to_row_major().iter().zip(mask).map(|(&v, g)| if g.is_hit() { v.clamp(0.0, 1.0) } else { 1.0 }).collect()
 }

@@ -83,17 +83,25 @@ pub fn render(
     light: &LightFrame,
     view: &View,
     gbuf: &GBuffer,
-    bounds: &Aabb,
+    tile_bounds: &[Option<Aabb>],
     vbuf: &mut TiledBuffer<f32>,
     sequential: bool,
 ) -> Pass2Counts {
     use rayon::prelude::*;
+    let bounds = &tile_bounds.iter().flatten().fold(Aabb::EMPTY, |a, b| a.union(*b));
+    if bounds.is_empty() {
+        return Pass2Counts::default();
+    }
     let rects: Vec<Option<PixelRect>> = if sequential {
         wedges.iter().map(|w| wedge_rect(view, w, bounds)).collect()
     } else {
         wedges.par_iter().map(|w| wedge_rect(view, w, bounds)).collect()
     };
-    let bins = Bins::build(&vbuf.grid, &rects);
+    // Tile culling: the tile's receivers must reach inside every plane of the wedge.
+    let bins = Bins::build_with(&vbuf.grid, &rects, |i, t| {
+        let Some(b) = &tile_bounds[t] else { return false };
+        wedges[i].planes().iter().all(|pl| crate::pass1::plane_range(pl.truncate(), pl.w, b).1 >= 0.0)
+    });
     let tested = std::sync::atomic::AtomicU64::new(0);
     let evals = std::sync::atomic::AtomicU64::new(0);
     let (hu, hv) = (light.hu, light.hv);

@@ -116,8 +116,14 @@ impl GBuffer {
     }
     /// Bounds of all receiver points in view (`None` if nothing is hit).
     pub fn receiver_bounds(&self, view: &View) -> Option<crate::scene::Aabb> {
+        let b = self.tile_bounds(view).into_iter().flatten().fold(crate::scene::Aabb::EMPTY, |a, b| a.union(b));
+        (!b.is_empty()).then_some(b)
+    }
+    /// Per tile, the bounds of its receiver points (`None` for a tile that sees no surface):
+    /// the shadow passes' analogue of a hierarchical depth buffer.
+    pub fn tile_bounds(&self, view: &View) -> Vec<Option<crate::scene::Aabb>> {
         let grid = self.pixels.grid;
-        let b = (0..grid.tile_count())
+        (0..grid.tile_count())
             .into_par_iter()
             .map(|i| {
                 let c = grid.coord(i);
@@ -132,10 +138,9 @@ impl GBuffer {
                         }
                     }
                 }
-                b
+                (!b.is_empty()).then_some(b)
             })
-            .reduce(|| crate::scene::Aabb::EMPTY, |a, b| a.union(b));
-        (!b.is_empty()).then_some(b)
+            .collect()
     }
 }
 

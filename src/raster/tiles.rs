@@ -174,6 +174,26 @@ impl Bins {
         }
         Bins { lists }
     }
+    /// Like [`Bins::build`], keeping a (primitive, tile) pair only where `accept` says the
+    /// primitive may touch the tile (conservative tile-level culling).
+    pub fn build_with(grid: &TileGrid, rects: &[Option<PixelRect>], accept: impl Fn(usize, usize) -> bool + Sync) -> Bins {
+        use rayon::prelude::*;
+        let per_prim: Vec<Vec<u32>> = rects
+            .par_iter()
+            .enumerate()
+            .map(|(i, r)| match r {
+                Some(r) => grid.tiles_overlapping(r).filter(|&t| accept(i, t)).map(|t| t as u32).collect(),
+                None => Vec::new(),
+            })
+            .collect();
+        let mut lists = vec![Vec::new(); grid.tile_count()];
+        for (i, tiles) in per_prim.iter().enumerate() {
+            for &t in tiles {
+                lists[t as usize].push(i as u32);
+            }
+        }
+        Bins { lists }
+    }
     pub fn entries(&self) -> usize {
         self.lists.iter().map(|l| l.len()).sum()
     }

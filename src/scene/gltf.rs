@@ -18,7 +18,17 @@ pub fn load_gltf(path: &Path) -> Result<Vec<LoadedMesh>> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(&bytes).map_err(|e| Error::parse(path, format!("invalid glTF: {e}")))?;
     let base = path.parent().unwrap_or(Path::new("."));
-    let buffers = gltf::import_buffers(&document, Some(base), blob).map_err(|e| Error::parse(path, format!("cannot load glTF buffers: {e}")))?;
+    let buffers = gltf::import_buffers(&document, Some(base), blob).map_err(|e| {
+        let uris: Vec<String> = document
+            .buffers()
+            .filter_map(|b| match b.source() {
+                gltf::buffer::Source::Uri(u) if !u.starts_with("data:") => Some(base.join(u).display().to_string()),
+                _ => None,
+            })
+            .collect();
+        let list = if uris.is_empty() { String::new() } else { format!(" ({})", uris.join(", ")) };
+        Error::parse(path, format!("cannot load glTF buffers{list}: {e}"))
+    })?;
     let buffers: Vec<&[u8]> = buffers.iter().map(|b| &b.0[..]).collect();
 
     // Roots: the default scene, else the first scene, else every node that is nobody's child.
@@ -150,7 +160,7 @@ fn load_primitive(path: &Path, buffers: &[&[u8]], prim: &gltf::Primitive, world:
         Some(it) => it.into_u32().collect(),
         None => (0..positions.len() as u32).collect(),
     };
-    if flat.len() % 3 != 0 {
+    if !flat.len().is_multiple_of(3) {
         eprintln!("warning: {}: primitive '{name}' has {} indices, not a multiple of 3; ignoring the rest", path.display(), flat.len());
     }
     // A mirroring transform flips the winding: flip it back so triangles stay CCW-outward.

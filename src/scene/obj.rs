@@ -48,10 +48,10 @@ impl LoadedMesh {
                 format!("mesh '{}': triangle {t} uses vertex index {} out of range (only {len} vertices)", self.name, tri.iter().max().copied().unwrap_or(0)),
             ));
         }
-        if let Some(c) = self.base_color {
-            if !c.is_finite() {
-                return Err(Error::invalid_in(path, format!("mesh '{}': base colour {c} is not finite", self.name)));
-            }
+        if let Some(c) = self.base_color
+            && !c.is_finite()
+        {
+            return Err(Error::invalid_in(path, format!("mesh '{}': base colour {c} is not finite", self.name)));
         }
         Ok(())
     }
@@ -67,7 +67,7 @@ fn to_vec3s(v: &[f32]) -> Vec<Vec3> {
 pub fn load_obj(path: &Path) -> Result<Vec<LoadedMesh>> {
     // Open first ourselves, so a missing file is an I/O error with the OS reason.
     std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
-    let options = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true, ..Default::default() };
+    let options = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
     let (models, materials) = tobj::load_obj(path, &options).map_err(|e| Error::parse(path, format!("cannot load OBJ: {e}")))?;
     let materials = match materials {
         Ok(m) => m,
@@ -79,7 +79,7 @@ pub fn load_obj(path: &Path) -> Result<Vec<LoadedMesh>> {
     let mut out = Vec::with_capacity(models.len());
     for model in models {
         let m = &model.mesh;
-        if m.positions.len() % 3 != 0 || m.indices.len() % 3 != 0 {
+        if !m.positions.len().is_multiple_of(3) || !m.indices.len().is_multiple_of(3) {
             return Err(Error::parse(path, format!("object '{}': malformed vertex or index data", model.name)));
         }
         let positions = to_vec3s(&m.positions);

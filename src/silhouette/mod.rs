@@ -90,29 +90,38 @@ fn cap_orientation(p: [DVec3; 3], point: DVec3, two_sided: bool) -> i8 {
     }
 }
 
-/// Does the open segment `a → b` cross triangle `p` (either side)? (Möller–Trumbore, f64.)
+/// Does the segment `a → b` cross triangle `p` (either side)? Watertight: each edge's side test
+/// is an exact antisymmetric triple product, and a segment exactly through an edge is given to
+/// the triangle that traverses that edge in lexicographically increasing vertex order, so a
+/// segment through an edge (or vertex) shared by two triangles of the cap counts once, not twice.
 fn segment_crosses(a: DVec3, b: DVec3, p: [DVec3; 3]) -> bool {
+    let n = (p[1] - p[0]).cross(p[2] - p[0]);
+    let (fa, fb) = (n.dot(a - p[0]), n.dot(b - p[0]));
+    if (fa > 0.0) == (fb > 0.0) || fa == 0.0 || fb == 0.0 {
+        return false;
+    }
     let d = b - a;
-    let e1 = p[1] - p[0];
-    let e2 = p[2] - p[0];
-    let h = d.cross(e2);
-    let det = e1.dot(h);
-    if det == 0.0 {
-        return false;
+    let lex_less = |u: DVec3, v: DVec3| (u.x, u.y, u.z) < (v.x, v.y, v.z);
+    let mut sign = 0i8;
+    for k in 0..3 {
+        let (u, v) = (p[k], p[(k + 1) % 3]);
+        let w = d.dot((u - a).cross(v - a));
+        let s = if w > 0.0 {
+            1
+        } else if w < 0.0 {
+            -1
+        } else if lex_less(u, v) {
+            1
+        } else {
+            -1
+        };
+        if sign == 0 {
+            sign = s;
+        } else if s != sign {
+            return false;
+        }
     }
-    let inv = 1.0 / det;
-    let s = a - p[0];
-    let u = s.dot(h) * inv;
-    if !(0.0..=1.0).contains(&u) {
-        return false;
-    }
-    let q = s.cross(e1);
-    let v = d.dot(q) * inv;
-    if v < 0.0 || u + v > 1.0 {
-        return false;
-    }
-    let t = e2.dot(q) * inv;
-    t > 0.0 && t < 1.0
+    true
 }
 
 /// Finds the silhouette of every caster of `scene` seen from `point`, and how many shadow
@@ -205,7 +214,15 @@ mod tests {
     fn eye_inside_shadow_volume_is_counted() {
         let s = scene_of(cube(false, false));
         let adj = adjacency_for(&s);
+        // Through the middle of the top face: exactly on the diagonal shared by its two
+        // triangles, which must count once.
         let sil = find(&s, &adj, Vec3::new(0.5, 5.0, 0.5), Vec3::new(0.5, -3.0, 0.5));
+        assert_eq!(sil.eye_count, 1);
+        let sil = find(&s, &adj, Vec3::new(0.5, 5.0, 0.5), Vec3::new(0.3, -3.0, 0.8));
+        assert_eq!(sil.eye_count, 1);
+        // Through the top face's corner vertex (1, 1, 1)... shared by both top triangles'
+        // diagonal end: the segment from above through it to below must count once.
+        let sil = find(&s, &adj, Vec3::new(1.5, 5.0, 1.5), Vec3::new(1.0, 1.0, 1.0) * 2.0 - Vec3::new(1.5, 5.0, 1.5));
         assert_eq!(sil.eye_count, 1);
     }
 
