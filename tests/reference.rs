@@ -186,3 +186,61 @@ fn accum_agrees_with_rt() {
     let m = metrics::compare(&s.exact, &a, &s.ground);
     assert!(m.mae < 0.01, "accum:1024 vs analytic MAE = {:.4}", m.mae);
 }
+
+/// A 2×1 light texture, left texel (−u/2 half) red, right texel blue: each channel of the V-buffer
+/// must be the visible fraction of its own half of the light (the oracle on the half-rect), and
+/// the green channel, black everywhere, must be 1.
+#[test]
+fn textured_light_channels_follow_their_texels() {
+    let mut s = setup();
+    let tex = penumbra::scene::LightTexture { width: 2, height: 1, texels: vec![Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 1.0)] };
+    s.scene.lights[0].texture = Some(std::sync::Arc::new(tex));
+    let l = s.scene.lights[0].clone();
+    let penumbra::scene::LightShape::Rect { u, v } = l.shape else { unreachable!() };
+    let bvh = rt::build(&s.scene);
+    let vis = rt::visibility(&s.scene, &s.view, &s.gbuf, &bvh, 0, 1024, false, false);
+    let poly: Vec<DVec3> = occluder().iter().map(|p| p.as_dvec3()).collect();
+    let half = |sign: f64| -> Vec<f32> {
+        (0..SIZE * SIZE)
+            .map(|i| {
+                let (x, y) = (i % SIZE, i / SIZE);
+                if !s.ground[i as usize] {
+                    return 1.0;
+                }
+                let p = s.gbuf.point(&s.view, x, y).unwrap().as_dvec3();
+                let c = l.center.as_dvec3() + u.as_dvec3() * (0.25 * sign);
+                rect_light_visibility_convex(c, u.as_dvec3() * 0.5, v.as_dvec3(), &poly, p) as f32
+            })
+            .collect()
+    };
+    let (left, right) = (half(-1.0), half(1.0));
+    let r: Vec<f32> = vis.iter().map(|c| c.x).collect();
+    let b: Vec<f32> = vis.iter().map(|c| c.z).collect();
+    let mr = metrics::compare(&left, &r, &s.ground);
+    let mb = metrics::compare(&right, &b, &s.ground);
+    eprintln!("red vs left half: {mr:?}\nblue vs right half: {mb:?}");
+    assert!(mr.mae < 0.005 && mr.max_abs < 0.1, "red channel vs the left half of the light: {mr:?}");
+    assert!(mb.mae < 0.005 && mb.max_abs < 0.15, "blue channel vs the right half of the light: {mb:?}");
+    // The two halves really differ somewhere (else this test proves nothing).
+    assert!(metrics::compare(&left, &right, &s.ground).mae > 0.01);
+    assert!(vis.iter().all(|c| c.y == 1.0), "green is black on the whole texture: V_g = 1");
+}
+
+/// Sphere light: V in [0, 1], background 1, shadow present, and a tiny sphere approaches the hard
+/// shadow from its centre (the same rays as a point light).
+#[test]
+fn sphere_light_sane() {
+    let mut s = setup();
+    s.scene.lights[0] = Light::sphere(Vec3::new(-3.0, 3.0, 0.0), 0.6);
+    let bvh = rt::build(&s.scene);
+    let vis = rt::visibility(&s.scene, &s.view, &s.gbuf, &bvh, 0, 256, false, false);
+    let mask = s.gbuf.receiver_mask();
+    assert!(vis.iter().all(|c| c.x >= 0.0 && c.x <= 1.0 && c.x == c.y && c.y == c.z));
+    assert!(vis.iter().zip(&mask).all(|(c, &m)| m || *c == Vec3::ONE));
+    let pen = vis.iter().zip(&s.ground).filter(|&(c, &g)| g && c.x > 0.01 && c.x < 0.99).count();
+    assert!(pen > 200, "a 0.6-radius sphere light should give a penumbra ({pen} pixels)");
+    s.scene.lights[0] = Light::sphere(Vec3::new(-3.0, 3.0, 0.0), 1e-4);
+    let tiny = rt::visibility(&s.scene, &s.view, &s.gbuf, &bvh, 0, 16, false, false);
+    let soft = tiny.iter().zip(&s.ground).filter(|&(c, &g)| g && c.x > 0.01 && c.x < 0.99).count();
+    assert!(soft < 60, "a tiny sphere gives a hard shadow ({soft} soft pixels)");
+}

@@ -90,36 +90,40 @@ fn cap_orientation(p: [DVec3; 3], point: DVec3, two_sided: bool) -> i8 {
     }
 }
 
-/// Does the segment `a → b` cross triangle `p` (either side)? Watertight: each edge's side test
-/// is an exact antisymmetric triple product, and a segment exactly through an edge is given to
-/// the triangle that traverses that edge in lexicographically increasing vertex order, so a
-/// segment through an edge (or vertex) shared by two triangles of the cap counts once, not twice.
+/// Does the segment `a → b` cross triangle `p` (either side)? Watertight by symbolic
+/// perturbation: every side test is linear in the segment direction d, and a test that is
+/// exactly zero is decided by the sign of its derivative along fixed generic directions, i.e.
+/// as for the segment `a → b + ε·g` with infinitesimal ε. The same perturbed segment is used for
+/// every triangle, so a segment through a shared edge or vertex of the cap counts exactly once.
 fn segment_crosses(a: DVec3, b: DVec3, p: [DVec3; 3]) -> bool {
+    const G: [DVec3; 2] = [DVec3::new(0.577_215_664_9, 0.314_159_265_3, 0.751_988_8), DVec3::new(-0.271_828_182_8, 0.841_470_984_8, 0.161_803_398_9)];
+    let sign = |w0: f64, dw: &dyn Fn(DVec3) -> f64| -> i8 {
+        if w0 != 0.0 {
+            return if w0 > 0.0 { 1 } else { -1 };
+        }
+        for g in G {
+            let w = dw(g);
+            if w != 0.0 {
+                return if w > 0.0 { 1 } else { -1 };
+            }
+        }
+        0
+    };
     let n = (p[1] - p[0]).cross(p[2] - p[0]);
-    let (fa, fb) = (n.dot(a - p[0]), n.dot(b - p[0]));
-    if (fa > 0.0) == (fb > 0.0) || fa == 0.0 || fb == 0.0 {
+    let fa = n.dot(a - p[0]);
+    let fb = sign(n.dot(b - p[0]), &|g| n.dot(g));
+    if fa == 0.0 || fb == 0 || (fa > 0.0) == (fb > 0) {
         return false;
     }
     let d = b - a;
-    let lex_less = |u: DVec3, v: DVec3| (u.x, u.y, u.z) < (v.x, v.y, v.z);
-    let mut sign = 0i8;
+    let mut s0 = 0i8;
     for k in 0..3 {
-        let (u, v) = (p[k], p[(k + 1) % 3]);
-        let w = d.dot((u - a).cross(v - a));
-        let s = if w > 0.0 {
-            1
-        } else if w < 0.0 {
-            -1
-        } else if lex_less(u, v) {
-            1
-        } else {
-            -1
-        };
-        if sign == 0 {
-            sign = s;
-        } else if s != sign {
+        let m = (p[k] - a).cross(p[(k + 1) % 3] - a);
+        let s = sign(d.dot(m), &|g| g.dot(m));
+        if s == 0 || (s0 != 0 && s != s0) {
             return false;
         }
+        s0 = s;
     }
     true
 }
