@@ -82,13 +82,13 @@ fn setup() -> Setup {
     let mut exact = vec![1.0f32; (SIZE * SIZE) as usize];
     for y in 0..SIZE {
         for x in 0..SIZE {
-            if let Some(h) = gbuf.hit(x, y) {
-                if h.mesh == 0 {
-                    let i = (y * SIZE + x) as usize;
-                    ground[i] = true;
-                    let p = gbuf.point(&view, x, y).unwrap().as_dvec3();
-                    exact[i] = rect_light_visibility_convex(l.center.as_dvec3(), u.as_dvec3(), v.as_dvec3(), &poly, p) as f32;
-                }
+            if let Some(h) = gbuf.hit(x, y)
+                && h.mesh == 0
+            {
+                let i = (y * SIZE + x) as usize;
+                ground[i] = true;
+                let p = gbuf.point(&view, x, y).unwrap().as_dvec3();
+                exact[i] = rect_light_visibility_convex(l.center.as_dvec3(), u.as_dvec3(), v.as_dvec3(), &poly, p) as f32;
             }
         }
     }
@@ -219,8 +219,8 @@ fn textured_light_channels_follow_their_texels() {
     let mr = metrics::compare(&left, &r, &s.ground);
     let mb = metrics::compare(&right, &b, &s.ground);
     eprintln!("red vs left half: {mr:?}\nblue vs right half: {mb:?}");
-    assert!(mr.mae < 0.005 && mr.max_abs < 0.1, "red channel vs the left half of the light: {mr:?}");
-    assert!(mb.mae < 0.005 && mb.max_abs < 0.15, "blue channel vs the right half of the light: {mb:?}");
+    assert!(mr.mae < 0.003 && mr.max_abs < 0.06, "red channel vs the left half of the light: {mr:?}");
+    assert!(mb.mae < 0.003 && mb.max_abs < 0.06, "blue channel vs the right half of the light: {mb:?}");
     // The two halves really differ somewhere (else this test proves nothing).
     assert!(metrics::compare(&left, &right, &s.ground).mae > 0.01);
     assert!(vis.iter().all(|c| c.y == 1.0), "green is black on the whole texture: V_g = 1");

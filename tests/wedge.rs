@@ -144,7 +144,9 @@ fn coverage_is_zero_when_the_projected_edge_misses_the_light() {
     let light = LightFrame::rect(Vec3::ZERO, Vec3::X, Vec3::Z); // emits towards -y
     let lf = |p: Vec3| light.to_light(p);
     let (e0, e1) = (Vec3::new(5.0, -1.0, 0.0), Vec3::new(5.0, -1.0, 1.0));
-    for s in [1.0, -1.0] {
-        assert_eq!(rect_edge_coverage(light.hu, light.hv, lf(Vec3::new(0.0, -2.0, 0.0)), lf(e0), lf(e1), s), 0.0);
+    let quad = ShadowQuad::new(&SilhouetteEdge { e0, e1, mult: 1 }, light.lc);
+    for p in [Vec3::new(0.0, -2.0, 0.0), Vec3::new(0.3, -5.0, 0.2), Vec3::new(-3.0, -1.5, 0.5)] {
+        let s = if quad.side(p) >= 0.0 { 1.0 } else { -1.0 };
+        assert_eq!(rect_edge_coverage(light.hu, light.hv, lf(p), lf(e0), lf(e1), s), 0.0, "p = {p}");
     }
 }

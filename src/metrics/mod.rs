@@ -150,7 +150,7 @@ mod tests {
     fn p99_nearest_rank() {
         let r = vec![0.0f32; 200];
         let t: Vec<f32> = (0..200).map(|i| i as f32 / 1000.0).collect();
-        let x = compare(&r, &t, &vec![true; 200]);
+        let x = compare(&r, &t, &[true; 200]);
         // ceil(0.99·200) = 198 → the 198th smallest = 0.197
         assert!((x.p99_abs - 0.197).abs() < 1e-6, "{}", x.p99_abs);
     }

@@ -63,7 +63,7 @@ pub fn pixel_seed(x: u32, y: u32, light_index: usize, seed: u64) -> u64 {
 pub fn strata(n: u32) -> (u32, u32) {
     let n = n.max(1);
     let mut a = (n as f64).sqrt() as u32;
-    while a > 1 && n % a != 0 {
+    while a > 1 && !n.is_multiple_of(a) {
         a -= 1;
     }
     let a = a.max(1);
@@ -279,7 +279,7 @@ mod tests {
     #[test]
     fn stratified_covers_each_stratum_once() {
         let mut rng = SplitMix64::new(1);
-        let mut seen = vec![0u32; 12];
+        let mut seen = [0u32; 12];
         for_each_stratified(4, 3, &mut rng, |s, t| {
             assert!((0.0..1.0).contains(&s) && (0.0..1.0).contains(&t));
             seen[(t * 3.0) as usize * 4 + (s * 4.0) as usize] += 1;

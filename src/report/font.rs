@@ -93,10 +93,10 @@ pub fn draw_text(pixmap: &mut Pixmap, text: &str, x: f32, y: f32, scale: u32, co
         let gx = x + (k as u32 * ADVANCE) as f32 * s;
         for (row, bits) in g.iter().enumerate() {
             for col in 0..5 {
-                if bits & (0b10000 >> col) != 0 {
-                    if let Some(r) = Rect::from_xywh(gx + col as f32 * s, y + row as f32 * s, s, s) {
-                        pixmap.fill_rect(r, &paint, Transform::identity(), None);
-                    }
+                if bits & (0b10000 >> col) != 0
+                    && let Some(r) = Rect::from_xywh(gx + col as f32 * s, y + row as f32 * s, s, s)
+                {
+                    pixmap.fill_rect(r, &paint, Transform::identity(), None);
                 }
             }
         }
@@ -137,7 +137,7 @@ mod tests {
             let (x, y) = (i % 64, i / 64);
             if p.alpha() > 0 {
                 inked += 1;
-                assert!(x >= 1 && x < 1 + w && y >= 1 && y < 8, "ink outside the box at {x},{y}");
+                assert!((1..1 + w).contains(&x) && (1..8).contains(&y), "ink outside the box at {x},{y}");
             }
         }
         assert!(inked > 40);
