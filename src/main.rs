@@ -175,6 +175,9 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         sequential: args.threads == Some(1),
         progress,
     };
+    if args.plan {
+        print!("{}", penumbra::plan(&scene, &opts));
+    }
 
     let render_start = Instant::now();
     let frame = match args.threads {
@@ -194,9 +197,7 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     if args.stats {
         print!("{}", stats_table(&frame.stats, render_time));
     }
-    if args.plan {
-        println!("plan printing not available yet");
-    }
+
     if !args.quiet {
         println!(
             "wrote {} ({}x{}, {}) in {} (render {})",

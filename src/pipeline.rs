@@ -112,6 +112,108 @@ pub struct Frame {
     pub stats: Stats,
 }
 
+/// What a render will do: the stages it runs and the buffers and precomputations it allocates,
+/// each with the reason; what the scene does not need is listed as left out.
+#[derive(Clone, Debug, Default)]
+pub struct Plan {
+    pub stages: Vec<(String, String)>,
+    pub buffers: Vec<(String, u64)>,
+    pub left_out: Vec<String>,
+}
+
+impl Plan {
+    pub fn total_bytes(&self) -> u64 {
+        self.buffers.iter().map(|b| b.1).sum()
+    }
+}
+
+impl std::fmt::Display for Plan {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "stages")?;
+        for (i, (s, why)) in self.stages.iter().enumerate() {
+            writeln!(f, "  {:>2}. {s:<28} {why}", i + 1)?;
+        }
+        writeln!(f, "buffers and precomputations")?;
+        for (b, bytes) in &self.buffers {
+            writeln!(f, "  {b:<44} {:>10.2} MB", *bytes as f64 / 1e6)?;
+        }
+        writeln!(f, "  {:<44} {:>10.2} MB", "total", self.total_bytes() as f64 / 1e6)?;
+        if !self.left_out.is_empty() {
+            writeln!(f, "left out")?;
+            for l in &self.left_out {
+                writeln!(f, "  - {l}")?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The plan `render` follows for `scene` and `opts` (cheap: no rendering).
+pub fn plan(scene: &Scene, opts: &RenderOptions) -> Plan {
+    use crate::raster::tiles::{TILE_PIXELS, TileGrid};
+    use crate::scene::LightShape;
+    let mut p = Plan::default();
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let px = (TileGrid::new(w, h).tile_count() * TILE_PIXELS) as u64;
+    let casters: Vec<&crate::scene::Mesh> = scene.meshes.iter().filter(|m| m.material.casts_shadow).collect();
+    p.stages.push(("depth".into(), format!("{} triangles, {}x{} in {}px tiles", scene.triangle_count(), w, h, crate::raster::tiles::TILE)));
+    p.buffers.push(("G-buffer (depth f32 + mesh/triangle ids)".into(), px * 12));
+    p.stages.push(("shading".into(), format!("diffuse + specular from {} light centre(s), ambient", scene.lights.len())));
+    p.buffers.push((format!("shading terms (ambient + {} x direct, RGB f32)", scene.lights.len()), px * 12 * (1 + scene.lights.len() as u64)));
+    let volumes = matches!(opts.method, Method::Hard | Method::Ssv | Method::Accum { .. });
+    if casters.is_empty() {
+        p.left_out.push("all shadow passes: no mesh casts a shadow (V = 1)".into());
+    } else if volumes {
+        let tris: usize = casters.iter().map(|m| m.topology.len()).sum();
+        p.stages.push(("edge adjacency".into(), format!("{} caster meshes, {} triangles (welded topology)", casters.len(), tris)));
+        p.buffers.push(("edge adjacency".into(), tris as u64 * 3 * 16));
+    }
+    if scene.lights.is_empty() {
+        p.left_out.push("all shadow passes: no light".into());
+    }
+    let non_casters = scene.meshes.len() - casters.len();
+    if non_casters > 0 {
+        p.left_out.push(format!("{non_casters} receiver-only mesh(es): no adjacency, no silhouettes, not in any BVH"));
+    }
+    for (i, l) in scene.lights.iter().enumerate() {
+        if casters.is_empty() {
+            break;
+        }
+        let shape = match l.shape {
+            LightShape::Rect { .. } => "rect",
+            LightShape::Sphere { .. } => "sphere",
+        };
+        let textured = l.texture.is_some() || l.video.is_some();
+        let channels = if textured && matches!(opts.method, Method::Rt { .. } | Method::Accum { .. }) { 3 } else { 1 };
+        match &opts.method {
+            Method::Hard | Method::Ssv => {
+                p.stages.push((format!("light {i}: silhouettes"), format!("{shape} light, from its centre")));
+                p.stages.push((format!("light {i}: pass 1"), "hard shadow quads into the V-buffer (z-pass + eye count)".into()));
+                if opts.method == Method::Ssv {
+                    p.stages.push((format!("light {i}: wedges"), format!("one per silhouette edge, {shape} light")));
+                    p.stages.push((format!("light {i}: pass 2"), "wedges, exact clipping coverage".into()));
+                } else {
+                    p.left_out.push(format!("light {i}: wedges and pass 2 (hard shadows only)"));
+                }
+                p.buffers.push((format!("light {i}: V-buffer (f32, {channels} channel)"), px * 4 * channels));
+                if !textured {
+                    p.left_out.push(format!("light {i}: coverage texture (untextured light, exact coverage)"));
+                }
+            }
+            Method::Rt { samples } => {
+                p.stages.push((format!("light {i}: ray-traced reference"), format!("{samples} shadow rays per pixel, obvhs CWBVH over casters")));
+                p.buffers.push((format!("light {i}: V-buffer (f32 RGB)"), px * 12));
+            }
+            Method::Accum { samples } => {
+                p.stages.push((format!("light {i}: accumulated hard shadows"), format!("{samples} hard shadow volume passes")));
+                p.buffers.push((format!("light {i}: V-buffer (f32 RGB) + 1 hard pass"), px * 16));
+            }
+        }
+    }
+    p.stages.push(("resolve".into(), "clamp V to [0,1], modulate direct light, add ambient".into()));
+    p
+}
+
 /// Render `scene` with `opts`.
 pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<Frame> {
     use crate::raster::tiles::TiledBuffer;
