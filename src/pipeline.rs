@@ -278,25 +278,21 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<Frame> {
                 // Depth read + V read/write per tested pixel (§5.2 style accounting).
                 stats.shadow_bandwidth_bytes += stats.pixels_pass1 * 12;
                 if opts.method == Method::Ssv {
-                    match &light.shape {
-                        LightShape::Rect { u, v: lv } => {
-                            let frame = pass2::LightFrame::rect(light.center, *u, *lv);
-                            let t = Instant::now();
-                            let wedges = pass2::build_wedges(&quads, &frame);
-                            stats.wedges += wedges.len();
-                            stats.wedge_fallback_planes += wedges.iter().map(|w| w.missing as usize).sum::<usize>();
-                            stats.time("wedges", t.elapsed());
-                            let t = Instant::now();
-                            let c = pass2::render(&wedges, &frame, &view, &gbuf, &tile_bounds, &mut v, seq);
-                            stats.pixels_pass2 += c.pixels_tested;
-                            stats.pixel_wedge_evaluations += c.evaluations;
-                            stats.shadow_bandwidth_bytes += c.pixels_tested * 4 + c.evaluations * 8;
-                            stats.time("pass2", t.elapsed());
-                        }
-                        LightShape::Sphere { .. } => {
-                            return Err(crate::Error::invalid(format!("light {li}: sphere lights are not supported by --method ssv yet")));
-                        }
-                    }
+                    let emitter = match &light.shape {
+                        LightShape::Rect { u, v: lv } => pass2::Emitter::Rect(pass2::LightFrame::rect(light.center, *u, *lv)),
+                        LightShape::Sphere { radius } => pass2::Emitter::Sphere { c: light.center, r: *radius },
+                    };
+                    let t = Instant::now();
+                    let wedges = pass2::build_wedges(&quads, &emitter);
+                    stats.wedges += wedges.len();
+                    stats.wedge_fallback_planes += wedges.iter().map(|w| w.missing as usize).sum::<usize>();
+                    stats.time("wedges", t.elapsed());
+                    let t = Instant::now();
+                    let c = pass2::render(&wedges, &emitter, &view, &gbuf, &tile_bounds, &mut v, seq);
+                    stats.pixels_pass2 += c.pixels_tested;
+                    stats.pixel_wedge_evaluations += c.evaluations;
+                    stats.shadow_bandwidth_bytes += c.pixels_tested * 4 + c.evaluations * 8;
+                    stats.time("pass2", t.elapsed());
                 }
                 vbuffers.push(resolve::scalar_to_rgb(&v, &receiver));
             }

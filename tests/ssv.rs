@@ -190,3 +190,23 @@ fn one_and_three_threads_are_bit_identical() {
     let bits = |f: &penumbra::Frame| f.color.iter().chain(&f.vbuffers[0]).flat_map(|v| v.to_array().map(f32::to_bits)).collect::<Vec<_>>();
     assert_eq!(bits(&seq), bits(&par));
 }
+
+#[test]
+fn sphere_light_single_quad_matches_reference() {
+    // A planar convex occluder has the same silhouette from every light point, so SSV is exact
+    // for the sphere too; the only error left is the reference's sampling error (rt:1024 with
+    // stratified concentric disk samples: measured MAE 3.6e-4, max 0.011 on this scene).
+    let q = unit_quad(1.5);
+    let mut sc = quad_scene(polygon(&q, material(true)), camera(96, 72));
+    sc.lights[0] = penumbra::scene::Light::sphere(Vec3::new(0.3, 3.0, 0.2), 0.5);
+    let f = |m| render(&sc, &RenderOptions { method: m, ..Default::default() }).unwrap();
+    let (ssv, rt) = (f(Method::Ssv), f(Method::Rt { samples: 1024 }));
+    let view = View::new(&sc.camera);
+    let (g, _) = rasterize(&sc, &view, true);
+    let ground: Vec<bool> = g.pixels.to_row_major().iter().map(|p| p.is_hit() && p.mesh == 0).collect();
+    let x = |f: &penumbra::Frame| f.vbuffers[0].iter().map(|v| v.x).collect::<Vec<f32>>();
+    let m = penumbra::metrics::compare(&x(&rt), &x(&ssv), &ground);
+    eprintln!("sphere light: MAE {:.2e} max {:.3} over {} penumbra px", m.mae, m.max_abs, m.penumbra_pixels);
+    assert!(m.penumbra_pixels > 500);
+    assert!(m.mae < 1.5e-3 && m.max_abs < 0.04, "MAE {} max {}", m.mae, m.max_abs);
+}

@@ -150,3 +150,37 @@ fn coverage_is_zero_when_the_projected_edge_misses_the_light() {
         assert_eq!(rect_edge_coverage(light.hu, light.hv, lf(p), lf(e0), lf(e1), s), 0.0, "p = {p}");
     }
 }
+
+#[test]
+fn sphere_wedge_contains_every_penumbra_point() {
+    use penumbra::pass2::wedge::build_sphere;
+    let mut r = Rng(77);
+    for i in 0..3000 {
+        let c = DVec3::new(r.range(-2.0, 2.0), r.range(-2.0, 2.0), r.range(-2.0, 2.0));
+        let rad = r.range(0.05, 1.0);
+        let pick = |r: &mut Rng| loop {
+            let p = c + r.unit() * r.range(rad * 1.2, 4.0);
+            break p;
+        };
+        let (e0, e1) = match i % 3 {
+            0 => (pick(&mut r), pick(&mut r)),
+            1 => {
+                let a = pick(&mut r);
+                (a, c + (a - c) * r.range(1.5, 4.0) + r.unit() * 0.01)
+            }
+            _ => {
+                let a = pick(&mut r);
+                (a, a + r.unit() * 0.05)
+            }
+        };
+        let quad = ShadowQuad::new(&SilhouetteEdge { e0: e0.as_vec3(), e1: e1.as_vec3(), mult: 1 }, c.as_vec3());
+        let w = build_sphere(&quad, c.as_vec3(), rad as f32);
+        for _ in 0..50 {
+            let t = r.f();
+            let x = e0 * (1.0 - t) + e1 * t;
+            let l = c + r.unit() * rad * r.f().sqrt();
+            let p = x + (x - l) * r.range(1e-3, 5.0);
+            assert!(w.contains(p.as_vec3()), "case {i}: penumbra point outside sphere wedge");
+        }
+    }
+}

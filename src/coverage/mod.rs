@@ -25,6 +25,8 @@
 //! `−m·s·cov` per wedge. When the projected edge misses L, cov = 0 (L is convex and contains O),
 //! so only points in the edge's penumbra volume need evaluating: that is what wedges bound.
 
+pub mod texture;
+
 /// The scalar operations the coverage kernel needs, for `f32` (the renderer) and `f64`
 /// (the accuracy oracle).
 pub trait Real:
@@ -39,6 +41,8 @@ pub trait Real:
     const ZERO: Self;
     const ONE: Self;
     fn from_f64(v: f64) -> Self;
+    fn sqrt(self) -> Self;
+    fn atan2(self, x: Self) -> Self;
 }
 impl Real for f32 {
     const ZERO: f32 = 0.0;
@@ -46,12 +50,24 @@ impl Real for f32 {
     fn from_f64(v: f64) -> f32 {
         v as f32
     }
+    fn sqrt(self) -> f32 {
+        f32::sqrt(self)
+    }
+    fn atan2(self, x: f32) -> f32 {
+        f32::atan2(self, x)
+    }
 }
 impl Real for f64 {
     const ZERO: f64 = 0.0;
     const ONE: f64 = 1.0;
     fn from_f64(v: f64) -> f64 {
         v
+    }
+    fn sqrt(self) -> f64 {
+        f64::sqrt(self)
+    }
+    fn atan2(self, x: f64) -> f64 {
+        f64::atan2(self, x)
     }
 }
 
@@ -139,9 +155,80 @@ impl<T: Real> Poly<T> {
 #[inline]
 pub fn rect_edge_coverage<T: Real>(hu: T, hv: T, p: [T; 3], e0: [T; 3], e1: [T; 3], s: T) -> T {
     let z = T::ZERO;
+    let Some([l1, l2, l3]) = region_lines(p, e0, e1, s) else { return z };
+    let rect = Poly { v: [[-hu, -hv], [hu, -hv], [hu, hv], [-hu, hv], [z; 2], [z; 2], [z; 2], [z; 2]], n: 4 };
+    let r = rect.clip(l3);
+    if r.n == 0 {
+        return z;
+    }
+    let r = r.clip(l1).clip(l2);
+    let c = r.area() / (T::from_f64(4.0) * hu * hv);
+    if c > T::ONE { T::ONE } else { c }
+}
+
+/// Coverage of a spherical light of radius `r` by the edge's hard shadow quad seen from `p`,
+/// in a light frame centred on the sphere whose z axis points at p (paper §5.3: "it is trivial
+/// to modify visibility pass 2 to handle a spherical light"). The light seen from p is the disk
+/// of radius r through the centre, perpendicular to the direction to p (the same disk the
+/// reference samples); the coverage is |disk ∩ region| / (π r²), computed analytically as the
+/// sum over the clipped region's edges of the signed area of disk ∩ triangle(centre, edge).
+#[inline]
+pub fn disk_edge_coverage<T: Real>(r: T, p: [T; 3], e0: [T; 3], e1: [T; 3], s: T) -> T {
+    let z = T::ZERO;
+    let Some([l1, l2, l3]) = region_lines(p, e0, e1, s) else { return z };
+    let sq = Poly { v: [[-r, -r], [r, -r], [r, r], [-r, r], [z; 2], [z; 2], [z; 2], [z; 2]], n: 4 };
+    let poly = sq.clip(l3);
+    if poly.n == 0 {
+        return z;
+    }
+    let poly = poly.clip(l1).clip(l2);
+    let mut a = z;
+    for i in 0..poly.n {
+        a = a + disk_triangle_area(poly.v[i], poly.v[(i + 1) % poly.n], r);
+    }
+    let a = if a < z { -a } else { a };
+    let c = a / (T::from_f64(std::f64::consts::PI) * r * r);
+    if c > T::ONE { T::ONE } else { c }
+}
+
+/// Signed area of (disk of radius r at the origin) ∩ triangle(origin, a, b).
+#[inline]
+fn disk_triangle_area<T: Real>(a: [T; 2], b: [T; 2], r: T) -> T {
+    let half = T::from_f64(0.5);
+    let cross = |u: [T; 2], v: [T; 2]| u[0] * v[1] - u[1] * v[0];
+    let dot = |u: [T; 2], v: [T; 2]| u[0] * v[0] + u[1] * v[1];
+    let sector = |u: [T; 2], v: [T; 2]| half * r * r * cross(u, v).atan2(dot(u, v));
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let dd = dot(d, d);
+    if !(dd > T::ZERO) {
+        return T::ZERO;
+    }
+    let ad = dot(a, d);
+    let disc = ad * ad - dd * (dot(a, a) - r * r);
+    if !(disc > T::ZERO) {
+        return sector(a, b);
+    }
+    let sq = disc.sqrt();
+    let t1 = (-ad - sq) / dd;
+    let t2 = (-ad + sq) / dd;
+    let s1 = if t1 > T::ZERO { t1 } else { T::ZERO };
+    let s2 = if t2 < T::ONE { t2 } else { T::ONE };
+    if !(s1 < s2) {
+        return sector(a, b);
+    }
+    let p1 = [a[0] + d[0] * s1, a[1] + d[1] * s1];
+    let p2 = [a[0] + d[0] * s2, a[1] + d[1] * s2];
+    sector(a, p1) + half * cross(p1, p2) + sector(p2, b)
+}
+
+/// The three half-planes (as homogeneous lines, keep l·x ≥ 0) bounding the covered region in the
+/// light plane, or `None` when nothing of the edge lies between p and the light.
+#[inline]
+fn region_lines<T: Real>(p: [T; 3], e0: [T; 3], e1: [T; 3], s: T) -> Option<[H<T>; 3]> {
+    let z = T::ZERO;
     let hp = p[2];
     if !(hp > z) {
-        return z; // behind the emitting plane: nothing to cover
+        return None; // behind the emitting plane: nothing to cover
     }
     // Homogeneous projections of the endpoints from p onto the light plane.
     let proj = |e: [T; 3]| -> H<T> { [hp * e[0] - e[2] * p[0], hp * e[1] - e[2] * p[1], hp - e[2]] };
@@ -150,11 +237,11 @@ pub fn rect_edge_coverage<T: Real>(hu: T, hv: T, p: [T; 3], e0: [T; 3], e1: [T; 
     // 0 ≤ h_e  ⇔  W ≤ h_p ;  h_e ≤ h_p  ⇔  W ≥ 0.
     let (ga, gb) = (hp - a[2], hp - b[2]);
     if !clip_segment(&mut a, &mut b, ga, gb) {
-        return z;
+        return None;
     }
     let (wa, wb) = (a[2], b[2]);
     if !clip_segment(&mut a, &mut b, wa, wb) {
-        return z;
+        return None;
     }
     if a[2] < z {
         a[2] = z;
@@ -167,14 +254,7 @@ pub fn rect_edge_coverage<T: Real>(hu: T, hv: T, p: [T; 3], e0: [T; 3], e1: [T; 
     let l2 = [b[1] * s, -b[0] * s, z];
     let ab = cross(a, b);
     let l3 = [-ab[0] * s, -ab[1] * s, -ab[2] * s];
-    let rect = Poly { v: [[-hu, -hv], [hu, -hv], [hu, hv], [-hu, hv], [z; 2], [z; 2], [z; 2], [z; 2]], n: 4 };
-    let r = rect.clip(l3);
-    if r.n == 0 {
-        return z;
-    }
-    let r = r.clip(l1).clip(l2);
-    let c = r.area() / (T::from_f64(4.0) * hu * hv);
-    if c > T::ONE { T::ONE } else { c }
+    Some([l1, l2, l3])
 }
 
 #[cfg(test)]
@@ -206,6 +286,62 @@ mod tests {
             }
         }
         hit as f64 / (n * n) as f64
+    }
+
+    /// Brute force for the disk: midpoint samples of the disk's bounding square, kept if inside.
+    fn brute_disk(r: f64, p: [f64; 3], e0: [f64; 3], e1: [f64; 3], n: usize) -> f64 {
+        use glam::DVec3;
+        let (p, e0, e1) = (DVec3::from(p), DVec3::from(e0), DVec3::from(e1));
+        let nq = e0.cross(e1);
+        let m = glam::DMat3::from_cols(e0, e1, nq).inverse();
+        let (mut hit, mut tot) = (0usize, 0usize);
+        for i in 0..n {
+            for j in 0..n {
+                let l = DVec3::new(-r + 2.0 * r * (i as f64 + 0.5) / n as f64, -r + 2.0 * r * (j as f64 + 0.5) / n as f64, 0.0);
+                if l.x * l.x + l.y * l.y > r * r {
+                    continue;
+                }
+                tot += 1;
+                let (fl, fp) = (nq.dot(l), nq.dot(p));
+                if (fl > 0.0) == (fp > 0.0) {
+                    continue;
+                }
+                let c = m * (l + (p - l) * (fl / (fl - fp)));
+                if c.x >= 0.0 && c.y >= 0.0 && c.x + c.y >= 1.0 {
+                    hit += 1;
+                }
+            }
+        }
+        hit as f64 / tot as f64
+    }
+
+    #[test]
+    fn disk_coverage_matches_brute_force_sampling() {
+        let mut seed = 0x2545f4914f6cdd1du64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut worst = 0.0f64;
+        let mut nonzero = 0;
+        for _ in 0..200 {
+            let r = 0.2 + rnd();
+            let p = [4.0 * rnd() - 2.0, 4.0 * rnd() - 2.0, 2.0 + 2.0 * rnd()];
+            let e0 = [3.0 * rnd() - 1.5, 3.0 * rnd() - 1.5, 0.2 + 2.5 * rnd()];
+            let e1 = [3.0 * rnd() - 1.5, 3.0 * rnd() - 1.5, 0.2 + 2.5 * rnd()];
+            let s = if glam::DVec3::from(e0).cross(e1.into()).dot(p.into()) >= 0.0 { 1.0 } else { -1.0 };
+            let exact = disk_edge_coverage(r, p, e0, e1, s);
+            if exact > 1e-3 && exact < 0.999 {
+                nonzero += 1;
+            }
+            worst = worst.max((exact - brute_disk(r, p, e0, e1, 300)).abs());
+        }
+        // Midpoint quadrature of a disk on a 300² grid: the disk's own staircase boundary errs by
+        // ~1/n·(perimeter/area) ≈ 2e-3 in the normalization; wrong geometry errs by ≥ 0.05.
+        assert!(nonzero > 40, "{nonzero}");
+        assert!(worst < 5e-3, "worst {worst}");
     }
 
     #[test]

@@ -12,13 +12,13 @@
 
 pub mod wedge;
 
-use crate::coverage::rect_edge_coverage;
+use crate::coverage::{disk_edge_coverage, rect_edge_coverage};
 use crate::pass1::{ShadowQuad, tile_points};
 use crate::raster::tiles::{Bins, PixelRect, TILE_PIXELS, TiledBuffer};
 use crate::raster::{GBuffer, View};
 use crate::scene::Aabb;
 use glam::{DMat3, DVec3, Vec3};
-pub use wedge::{LightFrame, Wedge};
+pub use wedge::{Emitter, LightFrame, Wedge};
 
 /// Screen rectangle of the convex region {wedge planes} ∩ `bounds` ∩ {in front of the eye}, by
 /// enumerating the vertices of the polytope (intersections of plane triples inside all planes).
@@ -80,7 +80,7 @@ pub struct Pass2Counts {
 /// Pass 2 over all tiles, accumulating into `vbuf` (which holds pass 1's `1 − H`).
 pub fn render(
     wedges: &[Wedge],
-    light: &LightFrame,
+    emitter: &Emitter,
     view: &View,
     gbuf: &GBuffer,
     tile_bounds: &[Option<Aabb>],
@@ -104,15 +104,17 @@ pub fn render(
     });
     let tested = std::sync::atomic::AtomicU64::new(0);
     let evals = std::sync::atomic::AtomicU64::new(0);
-    let (hu, hv) = (light.hu, light.hv);
     vbuf.for_each_tile(sequential, |c, tile| {
         let list = &bins.lists[c.index];
         if list.is_empty() {
             return;
         }
         let pts = tile_points(view, gbuf, c);
-        let pl: Vec<[f32; 3]> = pts.iter().map(|&p| if p.x.is_nan() { [f32::NAN; 3] } else { light.to_light(p) }).collect();
-        debug_assert_eq!(pl.len(), TILE_PIXELS);
+        let pl: Vec<[f32; 3]> = match emitter {
+            Emitter::Rect(light) => pts.iter().map(|&p| if p.x.is_nan() { [f32::NAN; 3] } else { light.to_light(p) }).collect(),
+            Emitter::Sphere { .. } => Vec::new(),
+        };
+        debug_assert!(pl.is_empty() || pl.len() == TILE_PIXELS);
         let tr = PixelRect { x0: c.x0, y0: c.y0, x1: c.x1, y1: c.y1 };
         let (mut nt, mut ne) = (0u64, 0u64);
         for &wi in list {
@@ -132,7 +134,13 @@ pub fn render(
                     }
                     ne += 1;
                     let s = if w.quad.side(p) >= 0.0 { 1.0 } else { -1.0 };
-                    let cov = rect_edge_coverage(hu, hv, pl[i], w.e0l, w.e1l, s);
+                    let cov = match emitter {
+                        Emitter::Rect(l) => rect_edge_coverage(l.hu, l.hv, pl[i], w.e0l, w.e1l, s),
+                        Emitter::Sphere { c, r } => {
+                            let f = sphere_frame(*c, p);
+                            disk_edge_coverage(*r, f.to_light(p), f.to_light(w.quad.e0), f.to_light(w.quad.e1), s)
+                        }
+                    };
                     tile[i] -= m * s * cov;
                 }
             }
@@ -143,9 +151,19 @@ pub fn render(
     Pass2Counts { pixels_tested: tested.into_inner(), evaluations: evals.into_inner() }
 }
 
-/// Wedges for all quads of one rectangular light.
-pub fn build_wedges(quads: &[ShadowQuad], light: &LightFrame) -> Vec<Wedge> {
-    quads.iter().map(|q| wedge::build(q, light)).collect()
+/// Wedges for all quads of one light.
+pub fn build_wedges(quads: &[ShadowQuad], emitter: &Emitter) -> Vec<Wedge> {
+    quads.iter().map(|q| wedge::build_for(q, emitter)).collect()
+}
+
+/// Right-handed frame centred on a sphere light whose z axis points at `p`: the plane of the
+/// disk the coverage (and the reference) uses for that receiver.
+#[inline]
+pub fn sphere_frame(c: Vec3, p: Vec3) -> LightFrame {
+    let n = (p - c).normalize_or(Vec3::Y);
+    let u = n.any_orthonormal_vector();
+    let v = n.cross(u);
+    LightFrame { lc: c, u_hat: u, v_hat: v, n: u.cross(v), hu: 0.0, hv: 0.0 }
 }
 
 /// Convenience for tests: is `p` inside the wedge (world space)?

@@ -51,6 +51,14 @@ impl LightFrame {
     }
 }
 
+/// The light shape as pass 2 sees it.
+#[derive(Clone, Copy, Debug)]
+pub enum Emitter {
+    Rect(LightFrame),
+    /// Sphere light (paper §5.3): wedge planes tangent to the sphere, disk coverage per pixel.
+    Sphere { c: Vec3, r: f32 },
+}
+
 pub const MAX_PLANES: usize = 7;
 
 /// One penumbra wedge: the edge's shadow quad (for the sign and the coverage), the edge in the
@@ -93,6 +101,69 @@ fn support(o: DVec3, n: DVec3, corners: &[DVec3; 4], tol: f64) -> Option<DVec3> 
     } else {
         None
     }
+}
+
+/// The two planes containing the line through `o` along `d` and tangent to the sphere, normals
+/// oriented so the sphere is on the non-positive side; none if the line pierces the sphere.
+fn sphere_tangents(o: DVec3, d: DVec3, c: DVec3, r: f64) -> Vec<DVec3> {
+    let dl = d.length();
+    if !(dl > 0.0) {
+        return Vec::new();
+    }
+    let d = d / dl;
+    let q = c - o;
+    let qp = q - d * q.dot(d);
+    let l = qp.length();
+    if !(l > r * (1.0 + 1e-9)) {
+        return Vec::new();
+    }
+    let a = qp / l;
+    let b = d.cross(a);
+    let cos = -r / l;
+    let sin = (1.0 - cos * cos).sqrt();
+    vec![a * cos + b * sin, a * cos - b * sin]
+}
+
+/// Builds the wedge of `quad`'s edge for a light of either shape.
+pub fn build_for(quad: &ShadowQuad, emitter: &Emitter) -> Wedge {
+    match emitter {
+        Emitter::Rect(l) => build(quad, l),
+        Emitter::Sphere { c, r } => build_sphere(quad, *c, *r),
+    }
+}
+
+/// Sphere version of [`build`]: the same planes, tangent to the sphere instead of touching a
+/// corner (every plane has the whole ball, hence every disk the coverage uses, on its
+/// non-positive side, so the same containment proof applies).
+pub fn build_sphere(quad: &ShadowQuad, c: Vec3, r: f32) -> Wedge {
+    let lc = c.as_dvec3();
+    let r = r as f64;
+    let (e0, e1) = (quad.e0.as_dvec3(), quad.e1.as_dvec3());
+    let scale = (e0 - lc).length().max((e1 - lc).length()).max(r);
+    let tol = 1e-9 * scale;
+    let (d0, d1) = ((e0 - lc).length(), (e1 - lc).length());
+    let (t0, t1) = if d0 > d1 { (lc + (e0 - lc) * (d1 / d0), e1) } else { (e0, lc + (e1 - lc) * (d0 / d1)) };
+    let accept = |n: DVec3, o: DVec3| n.dot(e0 - o) >= -tol && n.dot(e1 - o) >= -tol;
+    let mut planes: Vec<(DVec3, DVec3)> = Vec::new();
+    let mut missing = 0u8;
+    let fb: Vec<DVec3> = sphere_tangents(t0, t1 - t0, lc, r).into_iter().filter(|&n| accept(n, t0)).collect();
+    missing += 2u8.saturating_sub(fb.len() as u8);
+    planes.extend(fb.into_iter().map(|n| (n, t0)));
+    for (o, other) in [(t0, t1), (t1, t0)] {
+        let w = (other - o).cross(lc - o);
+        let dir = (other - o).normalize_or_zero();
+        let best = sphere_tangents(o, w, lc, r).into_iter().filter(|&n| accept(n, o)).max_by(|a, b| a.dot(dir).total_cmp(&b.dot(dir)));
+        match best {
+            Some(n) => planes.push((n, o)),
+            None => missing += 1,
+        }
+    }
+    let mut out = [Vec4::ZERO; MAX_PLANES];
+    for (i, (n, o)) in planes.iter().enumerate() {
+        let d = -n.dot(*o) + 4.0 * f32::EPSILON as f64 * (scale + o.length());
+        out[i] = Vec4::new(n.x as f32, n.y as f32, n.z as f32, d as f32);
+    }
+    Wedge { quad: *quad, e0l: [0.0; 3], e1l: [0.0; 3], planes: out, n_planes: planes.len() as u8, missing }
 }
 
 /// Builds the wedge of `quad`'s edge for the rectangular light `light`.

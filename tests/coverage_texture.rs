@@ -1,0 +1,196 @@
+//! Accuracy of coverage textures (paper §3.3): takes random clipped edges (a, b) in the light,
+//! produces the errors of the nearest / bilinear / quadrilinear lookups of `CoverageTexture`
+//! against the exact `coverage_2d`, and of the textured variants (the paper's Fig. 12 two-colour
+//! light and Fig. 13 "16 small lights") against brute-force sampling and `coverage_2d_textured`.
+//! Run with `cargo test --release --test coverage_texture -- --nocapture` to see the tables.
+
+use glam::Vec3;
+use penumbra::coverage::texture::{CoverageTexture, Filter, coverage_2d, coverage_2d_textured};
+use penumbra::scene::LightTexture;
+
+struct Rng(u64);
+impl Rng {
+    fn f(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn inside(&mut self, hu: f64, hv: f64) -> [f64; 2] {
+        [(2.0 * self.f() - 1.0) * hu, (2.0 * self.f() - 1.0) * hv]
+    }
+    /// A uniformly random point of ∂L (where most clipped endpoints lie).
+    fn boundary(&mut self, hu: f64, hv: f64) -> [f64; 2] {
+        let t = self.f() * 4.0 * (hu + hv);
+        if t < 2.0 * hu {
+            [-hu + t, -hv]
+        } else if t < 2.0 * hu + 2.0 * hv {
+            [hu, -hv + t - 2.0 * hu]
+        } else if t < 4.0 * hu + 2.0 * hv {
+            [hu - (t - 2.0 * hu - 2.0 * hv), hv]
+        } else {
+            [-hu, hv - (t - 4.0 * hu - 2.0 * hv)]
+        }
+    }
+}
+
+const HU: f64 = 1.0;
+const HV: f64 = 0.6;
+const FILTERS: [Filter; 3] = [Filter::Nearest, Filter::Bilinear, Filter::Quadrilinear];
+
+#[derive(Clone, Copy, Default, Debug)]
+struct Stats {
+    /// Max over all samples.
+    max: f64,
+    /// Max over samples with |a − b| > 2 texels and O farther than 1 texel from the chord's line.
+    max_regular: f64,
+    mean: f64,
+}
+
+fn f32x2(p: [f64; 2]) -> [f32; 2] {
+    p.map(|x| x as f32)
+}
+
+/// Distance from O to the line through a, b (infinite when a = b).
+fn line_dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    let d = [b[0] - a[0], b[1] - a[1]];
+    (a[0] * d[1] - a[1] * d[0]).abs() / d[0].hypot(d[1])
+}
+
+/// Lookup errors vs the exact coverage; `boundary` draws both endpoints on ∂L instead of in L.
+fn lookup_errors(n: usize, boundary: bool, samples: usize) -> [Stats; 3] {
+    let t = CoverageTexture::build(n, HU as f32, HV as f32, None);
+    let mut r = Rng(0x51_7cc1_b727_220a ^ n as u64 ^ (boundary as u64) << 40);
+    let texel = (2.0 * HU / n as f64).max(2.0 * HV / n as f64);
+    let mut st = [Stats::default(); 3];
+    for _ in 0..samples {
+        let (a, b) = if boundary { (r.boundary(HU, HV), r.boundary(HU, HV)) } else { (r.inside(HU, HV), r.inside(HU, HV)) };
+        let exact = coverage_2d(HU, HV, a, b);
+        let regular = (a[0] - b[0]).hypot(a[1] - b[1]) > 2.0 * texel && line_dist(a, b) > texel;
+        for (k, f) in FILTERS.iter().enumerate() {
+            let e = (t.lookup(f32x2(a), f32x2(b), *f)[0] as f64 - exact).abs();
+            st[k].max = st[k].max.max(e);
+            if regular {
+                st[k].max_regular = st[k].max_regular.max(e);
+            }
+            st[k].mean += e / samples as f64;
+        }
+    }
+    st
+}
+
+#[test]
+fn untextured_lookup_errors_are_bounded_and_decrease_with_n() {
+    let ns = [16usize, 32, 64];
+    for boundary in [false, true] {
+        let table: Vec<[Stats; 3]> = ns.iter().map(|&n| lookup_errors(n, boundary, 200_000)).collect();
+        println!("endpoints {}: light {}×{}, 200k random (a, b)", if boundary { "on ∂L" } else { "in L" }, 2.0 * HU, 2.0 * HV);
+        println!("{:>6} {:>14} {:>10} {:>12} {:>10}", "n", "filter", "max", "max regular", "mean");
+        for (i, &n) in ns.iter().enumerate() {
+            for (k, f) in FILTERS.iter().enumerate() {
+                let s = table[i][k];
+                println!("{n:>6} {:>14} {:>10.2e} {:>12.2e} {:>10.2e}", format!("{f:?}"), s.max, s.max_regular, s.mean);
+            }
+        }
+        for k in 0..3 {
+            for i in 1..ns.len() {
+                assert!(table[i][k].mean < table[i - 1][k].mean, "{:?} mean must decrease with n: {table:?}", FILTERS[k]);
+                assert!(table[i][k].max_regular < table[i - 1][k].max_regular, "{:?} max must decrease with n: {table:?}", FILTERS[k]);
+            }
+        }
+    }
+}
+
+fn two_colour() -> LightTexture {
+    // Paper Fig. 12: left half red, right half blue. Row 0 at y = −hv (irrelevant here).
+    let (w, h) = (16u32, 16u32);
+    let texels = (0..w * h).map(|k| if k % w < w / 2 { Vec3::new(1.0, 0.0, 0.0) } else { Vec3::new(0.0, 0.0, 1.0) }).collect();
+    LightTexture { width: w, height: h, texels }
+}
+
+fn sixteen_lights() -> LightTexture {
+    // Paper Fig. 13: a 4×4 grid of small white squares on black (2×2 texels of every 4×4).
+    let (w, h) = (16u32, 16u32);
+    let texels = (0..w * h).map(|k| if (k % w) % 4 / 2 == 1 && (k / w) % 4 / 2 == 1 { Vec3::ONE } else { Vec3::ZERO }).collect();
+    LightTexture { width: w, height: h, texels }
+}
+
+/// Midpoint sampling of the region `{orient(O,a,x) ≥ 0, orient(O,x,b) ≥ 0, orient(a,b,x) ≤ 0}`
+/// on an m×m grid over L, weighted by the texel radiance (m a multiple of the texture size, so
+/// every sample cell lies in one texel).
+fn brute_textured(a: [f64; 2], b: [f64; 2], tex: &LightTexture, m: usize) -> [f64; 3] {
+    let (w, h) = (tex.width as usize, tex.height as usize);
+    let cross = |u: [f64; 2], v: [f64; 2]| u[0] * v[1] - u[1] * v[0];
+    let (mut sum, mut tot) = ([0.0f64; 3], [0.0f64; 3]);
+    for jy in 0..m {
+        for ix in 0..m {
+            let x = [-HU + 2.0 * HU * (ix as f64 + 0.5) / m as f64, -HV + 2.0 * HV * (jy as f64 + 0.5) / m as f64];
+            let t = tex.texels[(jy * h / m) * w + ix * w / m];
+            let rad = [t.x as f64, t.y as f64, t.z as f64];
+            let inside = cross(a, x) >= 0.0 && cross(x, b) >= 0.0 && cross([b[0] - a[0], b[1] - a[1]], [x[0] - a[0], x[1] - a[1]]) <= 0.0;
+            for c in 0..3 {
+                tot[c] += rad[c];
+                if inside {
+                    sum[c] += rad[c];
+                }
+            }
+        }
+    }
+    std::array::from_fn(|c| if tot[c] > 0.0 { sum[c] / tot[c] } else { 0.0 })
+}
+
+#[test]
+fn textured_exact_matches_brute_force_sampling() {
+    let m = 512;
+    for (name, tex) in [("two-colour", two_colour()), ("16 lights", sixteen_lights())] {
+        let mut r = Rng(0xdead_beef_1234_5678);
+        let (mut worst, mut nontrivial) = (0.0f64, 0);
+        for _ in 0..60 {
+            let (a, b) = (r.inside(HU, HV), r.inside(HU, HV));
+            let e = coverage_2d_textured(HU, HV, a, b, &tex);
+            let s = brute_textured(a, b, &tex, m);
+            for c in 0..3 {
+                worst = worst.max((e[c] - s[c]).abs());
+            }
+            if e[0] > 0.05 || e[2] > 0.05 {
+                nontrivial += 1;
+            }
+            assert_eq!(e[1], 0.0, "a channel with no radiance gives 0");
+        }
+        println!("{name}: coverage_2d_textured vs {m}² point sampling, 60 cases: max |Δ| = {worst:.2e}");
+        assert!(nontrivial > 20, "{name}: {nontrivial}");
+        // Midpoint sampling errs only in the cells the region's 3 straight sides cut
+        // (≈ 3·m of m² cells, errors of random sign): measured ≤ TODO; a wrong texel
+        // orientation or a missed texel errs by ≥ 1/16 of the light.
+        assert!(worst < 2e-3, "{name}: {worst}");
+    }
+}
+
+#[test]
+fn textured_quadrilinear_lookup_vs_exact() {
+    for (name, tex) in [("two-colour", two_colour()), ("16 lights", sixteen_lights())] {
+        println!("{name}: textured coverage texture (quadrilinear) vs coverage_2d_textured, 20k (a, b) in L");
+        println!("{:>6} {:>10} {:>10}", "n", "max", "mean");
+        let mut prev_mean = f64::INFINITY;
+        for n in [16usize, 32, 64] {
+            let t = CoverageTexture::build(n, HU as f32, HV as f32, Some(&tex));
+            let mut r = Rng(0x1234_5678_9abc_def1);
+            let (mut max, mut mean) = (0.0f64, 0.0f64);
+            let samples = 20_000;
+            for _ in 0..samples {
+                let (a, b) = (r.inside(HU, HV), r.inside(HU, HV));
+                let e = coverage_2d_textured(HU, HV, a, b, &tex);
+                let l = t.lookup(f32x2(a), f32x2(b), Filter::Quadrilinear);
+                for c in [0, 2] {
+                    let d = (l[c] as f64 - e[c]).abs();
+                    max = max.max(d);
+                    mean += d / (2 * samples) as f64;
+                }
+                assert_eq!(l[1], 0.0);
+            }
+            println!("{n:>6} {max:>10.2e} {mean:>10.2e}");
+            assert!(mean < prev_mean, "{name}: mean error must decrease with n");
+            prev_mean = mean;
+        }
+    }
+}
