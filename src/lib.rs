@@ -23,5 +23,5 @@ pub mod shading;
 pub mod silhouette;
 
 pub use error::{Error, Result};
-pub use pipeline::{Frame, Method, Plan, RenderOptions, Stats, plan, render};
+pub use pipeline::{Frame, Method, MethodSpec, Plan, RenderOptions, Stats, plan, render};
 pub use scene::Scene;

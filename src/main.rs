@@ -97,6 +97,11 @@ struct RenderArgs {
     #[arg(long, value_name = "METHOD", default_value = "ssv", value_parser = parse_method)]
     method: Method,
 
+    /// V-buffer precision of the penumbra pass: 32 (float) or 8 (the paper's §4.2 mode: 6 bits
+    /// of penumbra levels plus 2 overflow bits, additive and subtractive parts kept apart).
+    #[arg(long, value_name = "BITS", default_value_t = 32, value_parser = parse_bits)]
+    vbuffer_bits: u8,
+
     /// Print the frame statistics: counts, shadow-pass bandwidth, and time per pass.
     #[arg(long)]
     stats: bool,
@@ -174,6 +179,7 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         method: args.method.clone(),
         sequential: args.threads == Some(1),
         progress,
+        vbuffer_bits: args.vbuffer_bits,
     };
     if args.plan {
         print!("{}", penumbra::plan(&scene, &opts));
@@ -300,5 +306,13 @@ mod tests {
         assert_eq!(grouped(1000), "1,000");
         assert_eq!(grouped(1234567), "1,234,567");
         assert_eq!(grouped(-1234), "-1,234");
+    }
+}
+
+fn parse_bits(s: &str) -> Result<u8, String> {
+    match s {
+        "32" => Ok(32),
+        "8" => Ok(8),
+        _ => Err(format!("'{s}': the V-buffer has 32 (float) or 8 bits")),
     }
 }

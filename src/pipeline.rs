@@ -55,6 +55,35 @@ impl Method {
     }
 }
 
+/// A method together with its V-buffer precision, as the comparison report lists them:
+/// `METHOD` or `METHOD+8bit` (e.g. `ssv+8bit`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MethodSpec {
+    pub method: Method,
+    pub vbuffer_bits: u8,
+}
+
+impl MethodSpec {
+    pub fn parse(s: &str) -> std::result::Result<MethodSpec, String> {
+        let s = s.trim();
+        let (m, bits) = match s.strip_suffix("+8bit") {
+            Some(m) => (m, 8),
+            None => (s, 32),
+        };
+        let method = Method::parse(m)?;
+        if bits == 8 && !matches!(method, Method::Ssv) {
+            return Err(format!("'{s}': the 8-bit V-buffer applies to ssv only"));
+        }
+        Ok(MethodSpec { method, vbuffer_bits: bits })
+    }
+    pub fn label(&self) -> String {
+        if self.vbuffer_bits == 8 { format!("{}+8bit", self.method.label()) } else { self.method.label() }
+    }
+    pub fn options(&self, progress: bool) -> RenderOptions {
+        RenderOptions { method: self.method.clone(), sequential: false, progress, vbuffer_bits: self.vbuffer_bits }
+    }
+}
+
 /// How to render.
 #[derive(Clone, Debug)]
 pub struct RenderOptions {
@@ -63,11 +92,13 @@ pub struct RenderOptions {
     pub sequential: bool,
     /// Show a progress bar on long work (reference renders).
     pub progress: bool,
+    /// V-buffer precision of pass 2: 32 (f32) or 8 (§4.2: 6 bits of levels + 2 overflow bits).
+    pub vbuffer_bits: u8,
 }
 
 impl Default for RenderOptions {
     fn default() -> Self {
-        RenderOptions { method: Method::Ssv, sequential: false, progress: false }
+        RenderOptions { method: Method::Ssv, sequential: false, progress: false, vbuffer_bits: 32 }
     }
 }
 
@@ -222,6 +253,9 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<Frame> {
     use std::time::Instant;
 
     scene.validate()?;
+    if opts.vbuffer_bits != 32 && opts.vbuffer_bits != 8 {
+        return Err(crate::Error::invalid(format!("vbuffer_bits = {}: must be 32 or 8", opts.vbuffer_bits)));
+    }
     let seq = opts.sequential;
     let mut stats = Stats { triangles: scene.triangle_count(), ..Stats::default() };
     let view = raster::View::new(&scene.camera);
@@ -288,10 +322,23 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<Frame> {
                     stats.wedge_fallback_planes += wedges.iter().map(|w| w.missing as usize).sum::<usize>();
                     stats.time("wedges", t.elapsed());
                     let t = Instant::now();
-                    let c = pass2::render(&wedges, &emitter, &view, &gbuf, &tile_bounds, &mut v, seq);
+                    let c = if opts.vbuffer_bits == 8 {
+                        // §4.2: 6 bits of penumbra levels + 2 overflow bits per channel; additive
+                        // and subtractive contributions in separate channels, subtracted at the end.
+                        let mut pen = TiledBuffer::new(view.width, view.height, [0u8; 2]);
+                        let c = pass2::render(&wedges, &pass2::Exact(emitter), &view, &gbuf, &tile_bounds, &mut pen, pass2::accumulate_8bit, seq);
+                        for (v, q) in v.data.iter_mut().zip(&pen.data) {
+                            *v += (q[0] as f32 - q[1] as f32) / pass2::LEVELS_8BIT;
+                        }
+                        c
+                    } else {
+                        pass2::render(&wedges, &pass2::Exact(emitter), &view, &gbuf, &tile_bounds, &mut v, |v, w, c| *v += w * c, seq)
+                    };
                     stats.pixels_pass2 += c.pixels_tested;
                     stats.pixel_wedge_evaluations += c.evaluations;
-                    stats.shadow_bandwidth_bytes += c.pixels_tested * 4 + c.evaluations * 8;
+                    // Depth read per tested pixel, V read + write per evaluation (4 B, or 2 B in 8-bit mode).
+                    let vb = if opts.vbuffer_bits == 8 { 2 } else { 4 };
+                    stats.shadow_bandwidth_bytes += c.pixels_tested * 4 + c.evaluations * 2 * vb;
                     stats.time("pass2", t.elapsed());
                 }
                 vbuffers.push(resolve::scalar_to_rgb(&v, &receiver));

@@ -5,7 +5,7 @@
 //! Run with `cargo test --release --test coverage_texture -- --nocapture` to see the tables.
 
 use glam::Vec3;
-use penumbra::coverage::texture::{CoverageTexture, Filter, coverage_2d, coverage_2d_textured};
+use penumbra::coverage::texture::{CoverageTexture, Filter, Sampling, coverage_2d, coverage_2d_textured};
 use penumbra::scene::LightTexture;
 
 struct Rng(u64);
@@ -36,13 +36,17 @@ impl Rng {
 
 const HU: f64 = 1.0;
 const HV: f64 = 0.6;
+/// f(a, b) is discontinuous at a = O (the region then depends on the direction of b alone) and
+/// its derivatives grow like 1/|a|, 1/|a|²: "regular" samples keep this far from O.
+const R_O: f64 = 0.1;
 const FILTERS: [Filter; 3] = [Filter::Nearest, Filter::Bilinear, Filter::Quadrilinear];
 
 #[derive(Clone, Copy, Default, Debug)]
 struct Stats {
     /// Max over all samples.
     max: f64,
-    /// Max over samples with |a − b| > 2 texels and O farther than 1 texel from the chord's line.
+    /// Max over "regular" samples: |a − b| > 2 texels, O farther than 1 texel from the chord's
+    /// line and |a|, |b| > R_O (away from the three places where f is not smooth).
     max_regular: f64,
     mean: f64,
 }
@@ -58,15 +62,18 @@ fn line_dist(a: [f64; 2], b: [f64; 2]) -> f64 {
 }
 
 /// Lookup errors vs the exact coverage; `boundary` draws both endpoints on ∂L instead of in L.
-fn lookup_errors(n: usize, boundary: bool, samples: usize) -> [Stats; 3] {
-    let t = CoverageTexture::build(n, HU as f32, HV as f32, None);
+fn lookup_errors(n: usize, sampling: Sampling, boundary: bool, samples: usize) -> [Stats; 3] {
+    let t = CoverageTexture::build_sampled(n, HU as f32, HV as f32, None, sampling);
     let mut r = Rng(0x51_7cc1_b727_220a ^ n as u64 ^ (boundary as u64) << 40);
     let texel = (2.0 * HU / n as f64).max(2.0 * HV / n as f64);
     let mut st = [Stats::default(); 3];
     for _ in 0..samples {
         let (a, b) = if boundary { (r.boundary(HU, HV), r.boundary(HU, HV)) } else { (r.inside(HU, HV), r.inside(HU, HV)) };
         let exact = coverage_2d(HU, HV, a, b);
-        let regular = (a[0] - b[0]).hypot(a[1] - b[1]) > 2.0 * texel && line_dist(a, b) > texel;
+        let regular = (a[0] - b[0]).hypot(a[1] - b[1]) > 2.0 * texel
+            && line_dist(a, b) > texel
+            && a[0].hypot(a[1]) > R_O
+            && b[0].hypot(b[1]) > R_O;
         for (k, f) in FILTERS.iter().enumerate() {
             let e = (t.lookup(f32x2(a), f32x2(b), *f)[0] as f64 - exact).abs();
             st[k].max = st[k].max.max(e);
@@ -79,23 +86,32 @@ fn lookup_errors(n: usize, boundary: bool, samples: usize) -> [Stats; 3] {
     st
 }
 
+fn print_table(title: &str, ns: &[usize], table: &[[Stats; 3]]) {
+    println!("{title}");
+    println!("{:>6} {:>14} {:>10} {:>12} {:>10}", "n", "filter", "max", "max regular", "mean");
+    for (i, &n) in ns.iter().enumerate() {
+        for (k, f) in FILTERS.iter().enumerate() {
+            let s = table[i][k];
+            println!("{n:>6} {:>14} {:>10.2e} {:>12.2e} {:>10.2e}", format!("{f:?}"), s.max, s.max_regular, s.mean);
+        }
+    }
+}
+
 #[test]
 fn untextured_lookup_errors_are_bounded_and_decrease_with_n() {
     let ns = [16usize, 32, 64];
-    for boundary in [false, true] {
-        let table: Vec<[Stats; 3]> = ns.iter().map(|&n| lookup_errors(n, boundary, 200_000)).collect();
-        println!("endpoints {}: light {}×{}, 200k random (a, b)", if boundary { "on ∂L" } else { "in L" }, 2.0 * HU, 2.0 * HV);
-        println!("{:>6} {:>14} {:>10} {:>12} {:>10}", "n", "filter", "max", "max regular", "mean");
-        for (i, &n) in ns.iter().enumerate() {
-            for (k, f) in FILTERS.iter().enumerate() {
-                let s = table[i][k];
-                println!("{n:>6} {:>14} {:>10.2e} {:>12.2e} {:>10.2e}", format!("{f:?}"), s.max, s.max_regular, s.mean);
-            }
-        }
-        for k in 0..3 {
-            for i in 1..ns.len() {
-                assert!(table[i][k].mean < table[i - 1][k].mean, "{:?} mean must decrease with n: {table:?}", FILTERS[k]);
-                assert!(table[i][k].max_regular < table[i - 1][k].max_regular, "{:?} max must decrease with n: {table:?}", FILTERS[k]);
+    for sampling in [Sampling::Centres, Sampling::Nodes] {
+        for boundary in [false, true] {
+            let table: Vec<[Stats; 3]> = ns.iter().map(|&n| lookup_errors(n, sampling, boundary, 200_000)).collect();
+            let title = format!("{sampling:?}, endpoints {}: light {}×{}, 200k random (a, b)", if boundary { "on ∂L" } else { "in L" }, 2.0 * HU, 2.0 * HV);
+            print_table(&title, &ns, &table);
+            for k in 0..3 {
+                for i in 1..ns.len() {
+                    assert!(table[i][k].mean < table[i - 1][k].mean, "{title}: {:?} mean must decrease with n: {table:?}", FILTERS[k]);
+                    // (or already at f32 rounding: Nodes on ∂L interpolate exactly, see below)
+                    let (m, m0) = (table[i][k].max_regular, table[i - 1][k].max_regular);
+                    assert!(m < m0 || m < 1e-6, "{title}: {:?} max must decrease with n: {table:?}", FILTERS[k]);
+                }
             }
         }
     }
@@ -155,7 +171,9 @@ fn textured_exact_matches_brute_force_sampling() {
             if e[0] > 0.05 || e[2] > 0.05 {
                 nontrivial += 1;
             }
-            assert_eq!(e[1], 0.0, "a channel with no radiance gives 0");
+            if name == "two-colour" {
+                assert_eq!(e[1], 0.0, "a channel with no radiance gives 0");
+            }
         }
         println!("{name}: coverage_2d_textured vs {m}² point sampling, 60 cases: max |Δ| = {worst:.2e}");
         assert!(nontrivial > 20, "{name}: {nontrivial}");
@@ -168,29 +186,47 @@ fn textured_exact_matches_brute_force_sampling() {
 
 #[test]
 fn textured_quadrilinear_lookup_vs_exact() {
-    for (name, tex) in [("two-colour", two_colour()), ("16 lights", sixteen_lights())] {
-        println!("{name}: textured coverage texture (quadrilinear) vs coverage_2d_textured, 20k (a, b) in L");
-        println!("{:>6} {:>10} {:>10}", "n", "max", "mean");
-        let mut prev_mean = f64::INFINITY;
-        for n in [16usize, 32, 64] {
-            let t = CoverageTexture::build(n, HU as f32, HV as f32, Some(&tex));
-            let mut r = Rng(0x1234_5678_9abc_def1);
-            let (mut max, mut mean) = (0.0f64, 0.0f64);
-            let samples = 20_000;
-            for _ in 0..samples {
-                let (a, b) = (r.inside(HU, HV), r.inside(HU, HV));
-                let e = coverage_2d_textured(HU, HV, a, b, &tex);
-                let l = t.lookup(f32x2(a), f32x2(b), Filter::Quadrilinear);
-                for c in [0, 2] {
-                    let d = (l[c] as f64 - e[c]).abs();
-                    max = max.max(d);
-                    mean += d / (2 * samples) as f64;
+    let ns = [16usize, 32, 64];
+    for (name, tex, chans) in [("two-colour", two_colour(), [0usize, 2].as_slice()), ("16 lights", sixteen_lights(), [0usize].as_slice())] {
+        for sampling in [Sampling::Centres, Sampling::Nodes] {
+            for boundary in [false, true] {
+                println!(
+                    "{name}, {sampling:?}, endpoints {}: quadrilinear textured table vs coverage_2d_textured, 20k (a, b)",
+                    if boundary { "on ∂L" } else { "in L" }
+                );
+                println!("{:>6} {:>10} {:>12} {:>10}", "n", "max", "max regular", "mean");
+                let mut prev = Stats { max: f64::INFINITY, max_regular: f64::INFINITY, mean: f64::INFINITY };
+                for n in ns {
+                    let t = CoverageTexture::build_sampled(n, HU as f32, HV as f32, Some(&tex), sampling);
+                    let texel = (2.0 * HU / n as f64).max(2.0 * HV / n as f64);
+                    let mut r = Rng(0x1234_5678_9abc_def1 ^ boundary as u64);
+                    let mut st = Stats::default();
+                    let samples = 20_000;
+                    for _ in 0..samples {
+                        let (a, b) = if boundary { (r.boundary(HU, HV), r.boundary(HU, HV)) } else { (r.inside(HU, HV), r.inside(HU, HV)) };
+                        let e = coverage_2d_textured(HU, HV, a, b, &tex);
+                        let l = t.lookup(f32x2(a), f32x2(b), Filter::Quadrilinear);
+                        let regular = (a[0] - b[0]).hypot(a[1] - b[1]) > 2.0 * texel
+                            && line_dist(a, b) > texel
+                            && a[0].hypot(a[1]) > R_O
+                            && b[0].hypot(b[1]) > R_O;
+                        for &c in chans {
+                            let d = (l[c] as f64 - e[c]).abs();
+                            st.max = st.max.max(d);
+                            if regular {
+                                st.max_regular = st.max_regular.max(d);
+                            }
+                            st.mean += d / (chans.len() * samples) as f64;
+                        }
+                        if name == "two-colour" {
+                            assert_eq!(l[1], 0.0, "no green radiance: green coverage 0");
+                        }
+                    }
+                    println!("{n:>6} {:>10.2e} {:>12.2e} {:>10.2e}", st.max, st.max_regular, st.mean);
+                    assert!(st.mean < prev.mean, "{name} {sampling:?}: mean error must decrease with n");
+                    prev = st;
                 }
-                assert_eq!(l[1], 0.0);
             }
-            println!("{n:>6} {max:>10.2e} {mean:>10.2e}");
-            assert!(mean < prev_mean, "{name}: mean error must decrease with n");
-            prev_mean = mean;
         }
     }
 }

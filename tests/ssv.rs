@@ -210,3 +210,23 @@ fn sphere_light_single_quad_matches_reference() {
     assert!(m.penumbra_pixels > 500);
     assert!(m.mae < 1.5e-3 && m.max_abs < 0.04, "MAE {} max {}", m.mae, m.max_abs);
 }
+
+#[test]
+fn eight_bit_vbuffer_matches_float_within_quantization() {
+    // Each wedge's contribution is rounded to 1/63 (6 bits), so with k wedges over a pixel the
+    // error is at most k/126; the quad has 4 edges, so |V8 − V32| ≤ 4/126 ≈ 0.032 everywhere,
+    // and the mean is far smaller (rounding errors are unbiased).
+    let q = unit_quad(1.5);
+    let sc = quad_scene(polygon(&q, material(true)), camera(128, 96));
+    let v = |bits| {
+        let f = render(&sc, &RenderOptions { vbuffer_bits: bits, ..Default::default() }).unwrap();
+        f.vbuffers[0].iter().map(|v| v.x).collect::<Vec<f32>>()
+    };
+    let (v32, v8) = (v(32), v(8));
+    let max = v32.iter().zip(&v8).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    let mean = v32.iter().zip(&v8).map(|(a, b)| (a - b).abs() as f64).sum::<f64>() / v32.len() as f64;
+    eprintln!("8-bit vs float: max {max:.4}, mean {mean:.2e}");
+    assert!(max <= 4.0 / 126.0 + 1e-6, "max {max}");
+    assert!(max > 0.0, "quantization must be visible somewhere");
+    assert!(mean < 2e-3, "mean {mean}");
+}

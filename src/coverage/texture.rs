@@ -545,11 +545,37 @@ fn pair_mass_at_o<const K: usize>(d: &Density<K>, a: &Centre<K>, b: &Centre<K>) 
     }
 }
 
-/// Precomputed 4D coverage texture (paper §3.3, Figure 10): `n × n` subtextures, one per texel
-/// centre of the first endpoint, each `n × n` over the second endpoint. Entry `(i1, j1, i2, j2)`
-/// is `f(a, b)` = [`coverage_2d`] (1 channel) or [`coverage_2d_textured`] (3 channels) with
-/// `a` the centre of texel `(i1, j1)`, `b` the centre of `(i2, j2)`; texel `(i, j)` of the n×n
-/// grid has centre `(-hu + 2hu·(i + ½)/n, -hv + 2hv·(j + ½)/n)` (row 0 at y = −hv).
+/// Where the n×n sample positions of each endpoint lie in L.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Sampling {
+    /// Texel centres (paper §3.3): position `i` at `-hu + 2hu·(i + ½)/n`; lookup coordinate
+    /// `u = (x + hu)/(2hu)·n − ½`. Endpoints on ∂L (most clipped endpoints) lie half a texel
+    /// outside the outermost samples and are clamped onto them: a first-order error.
+    #[default]
+    Centres,
+    /// Grid nodes including the border: position `i` at `-hu + 2hu·i/(n − 1)`; lookup coordinate
+    /// `u = (x + hu)/(2hu)·(n − 1)`. Endpoints on ∂L interpolate along the side only.
+    Nodes,
+}
+
+impl Sampling {
+    /// Position of sample `i` of `n` along a side of half length `h`.
+    #[inline]
+    fn pos(self, n: usize, h: f64, i: usize) -> f64 {
+        match self {
+            Sampling::Centres => -h + 2.0 * h * (i as f64 + 0.5) / n as f64,
+            Sampling::Nodes if n == 1 => 0.0,
+            Sampling::Nodes => -h + 2.0 * h * i as f64 / (n - 1) as f64,
+        }
+    }
+}
+
+/// Precomputed 4D coverage texture (paper §3.3, Figure 10): `n × n` subtextures, one per
+/// sample position of the first endpoint, each `n × n` over the second endpoint. Entry
+/// `(i1, j1, i2, j2)` is `f(a, b)` = [`coverage_2d`] (1 channel) or [`coverage_2d_textured`]
+/// (3 channels) with `a` sample `(i1, j1)` and `b` sample `(i2, j2)`. With the default
+/// [`Sampling::Centres`], sample `(i, j)` is the centre of texel `(i, j)` of an n×n grid over L,
+/// `(-hu + 2hu·(i + ½)/n, -hv + 2hv·(j + ½)/n)` (row 0 at y = −hv).
 /// Layout: `data[(((j1·n + i1)·n + j2)·n + i2)·channels + c]` — each subtexture contiguous.
 #[derive(Clone, Debug)]
 pub struct CoverageTexture {
@@ -557,6 +583,7 @@ pub struct CoverageTexture {
     channels: usize,
     hu: f32,
     hv: f32,
+    sampling: Sampling,
     data: Vec<f32>,
 }
 
@@ -566,30 +593,35 @@ impl CoverageTexture {
     /// each normalised by its total (a channel with total 0 stores 0). Cost per entry is O(1)
     /// plus O(min(rows, columns) of the light texture crossed by the chord).
     pub fn build(n: usize, hu: f32, hv: f32, texture: Option<&LightTexture>) -> CoverageTexture {
+        Self::build_sampled(n, hu, hv, texture, Sampling::Centres)
+    }
+
+    /// [`build`](Self::build) with the sample positions of `sampling`.
+    pub fn build_sampled(n: usize, hu: f32, hv: f32, texture: Option<&LightTexture>, sampling: Sampling) -> CoverageTexture {
         assert!(n >= 1, "coverage texture size must be ≥ 1");
         assert!(hu > 0.0 && hv > 0.0, "light half sizes must be positive");
         match texture {
             None => {
                 let d = Density::<1>::new(hu as f64, hv as f64, 1, 1, vec![[1.0]]);
-                Self::build_with(n, hu, hv, &d)
+                Self::build_with(n, hu, hv, &d, sampling)
             }
             Some(t) => {
                 check_texture(t);
                 let (w, h) = (t.width as usize, t.height as usize);
                 let rho = (0..w * h).map(|k| texel(t, k % w, k / w)).collect();
                 let d = Density::<3>::new(hu as f64, hv as f64, w, h, rho);
-                Self::build_with(n, hu, hv, &d)
+                Self::build_with(n, hu, hv, &d, sampling)
             }
         }
     }
 
-    fn build_with<const K: usize>(n: usize, hu: f32, hv: f32, d: &Density<K>) -> CoverageTexture {
+    fn build_with<const K: usize>(n: usize, hu: f32, hv: f32, d: &Density<K>, sampling: Sampling) -> CoverageTexture {
         let (hu64, hv64) = (hu as f64, hv as f64);
         let centres: Vec<Centre<K>> = (0..n * n)
             .into_par_iter()
             .map(|k| {
                 let (i, j) = (k % n, k / n);
-                let c = [-hu64 + 2.0 * hu64 * (i as f64 + 0.5) / n as f64, -hv64 + 2.0 * hv64 * (j as f64 + 0.5) / n as f64];
+                let c = [sampling.pos(n, hu64, i), sampling.pos(n, hv64, j)];
                 let zero = [0.0; K];
                 if c == [0.0, 0.0] {
                     return Centre { c, at_o: true, r: zero, g: zero, tau: 0.0, phi: zero, rm: zero, taum: 0.0, phim: zero };
@@ -622,7 +654,7 @@ impl CoverageTexture {
                 }
             }
         });
-        CoverageTexture { n, channels: K, hu, hv, data }
+        CoverageTexture { n, channels: K, hu, hv, sampling, data }
     }
 
     /// Texels per side of the light grid (the table has n⁴ entries).
@@ -632,6 +664,10 @@ impl CoverageTexture {
     /// 1 (untextured) or 3 (RGB).
     pub fn channels(&self) -> usize {
         self.channels
+    }
+    /// Where the samples lie.
+    pub fn sampling(&self) -> Sampling {
+        self.sampling
     }
     /// The light half sizes the table was built for.
     pub fn half_sizes(&self) -> (f32, f32) {
@@ -658,13 +694,17 @@ impl CoverageTexture {
         }
     }
 
-    /// Continuous texel coordinates `u = (x + hu)/(2hu)·n − ½` (and v), clamped to `[0, n − 1]`.
+    /// Continuous texel coordinates `u = (x + hu)/(2hu)·n − ½` (and v; [`Sampling::Nodes`]:
+    /// `(x + hu)/(2hu)·(n − 1)`), clamped to `[0, n − 1]`.
     #[inline]
     fn coords(&self, p: [f32; 2]) -> (f32, f32) {
-        let n = self.n as f32;
         let m = (self.n - 1) as f32;
-        let u = ((p[0] + self.hu) / (2.0 * self.hu) * n - 0.5).clamp(0.0, m);
-        let v = ((p[1] + self.hv) / (2.0 * self.hv) * n - 0.5).clamp(0.0, m);
+        let (k, o) = match self.sampling {
+            Sampling::Centres => (self.n as f32, 0.5),
+            Sampling::Nodes => (m, 0.0),
+        };
+        let u = ((p[0] + self.hu) / (2.0 * self.hu) * k - o).clamp(0.0, m);
+        let v = ((p[1] + self.hv) / (2.0 * self.hv) * k - o).clamp(0.0, m);
         (if u.is_nan() { 0.0 } else { u }, if v.is_nan() { 0.0 } else { v })
     }
 
@@ -792,45 +832,48 @@ mod tests {
     fn centre(n: usize, hu: f64, hv: f64, i: usize, j: usize) -> [f64; 2] {
         [-hu + 2.0 * hu * (i as f64 + 0.5) / n as f64, -hv + 2.0 * hv * (j as f64 + 0.5) / n as f64]
     }
+    fn sample(sm: Sampling, n: usize, hu: f64, hv: f64, i: usize, j: usize) -> [f64; 2] {
+        [sm.pos(n, hu, i), sm.pos(n, hv, j)]
+    }
 
     /// The fast Green's-theorem build equals the polygon-clipping definition at every entry
     /// (f32 storage: ≤ 1e-7 rounding, so 1e-6 is "exact").
     #[test]
     fn build_matches_exact_gray() {
-        for (n, hu, hv) in [(8, 1.0f32, 1.0f32), (9, 0.7, 0.3), (16, 0.25, 1.5), (7, 1.0, 1.0)] {
-            let t = CoverageTexture::build(n, hu, hv, None);
+        for (n, hu, hv, sm) in [(8, 1.0f32, 1.0f32, Sampling::Centres), (9, 0.7, 0.3, Sampling::Centres), (16, 0.25, 1.5, Sampling::Centres), (7, 1.0, 1.0, Sampling::Centres), (8, 1.0, 1.0, Sampling::Nodes), (9, 0.7, 0.3, Sampling::Nodes), (5, 1.0, 1.0, Sampling::Nodes)] {
+            let t = CoverageTexture::build_sampled(n, hu, hv, None, sm);
             assert_eq!(t.channels(), 1);
             let mut worst = 0.0f64;
             for i1 in 0..n {
                 for j1 in 0..n {
                     for i2 in 0..n {
                         for j2 in 0..n {
-                            let (a, b) = (centre(n, hu as f64, hv as f64, i1, j1), centre(n, hu as f64, hv as f64, i2, j2));
+                            let (a, b) = (sample(sm, n, hu as f64, hv as f64, i1, j1), sample(sm, n, hu as f64, hv as f64, i2, j2));
                             let e = coverage_2d(hu as f64, hv as f64, a, b);
                             worst = worst.max((t.get(i1, j1, i2, j2)[0] as f64 - e).abs());
                         }
                     }
                 }
             }
-            assert!(worst < 1e-6, "n {n}: {worst}");
+            assert!(worst < 1e-6, "n {n} {sm:?}: {worst}");
         }
     }
 
     #[test]
     fn build_matches_exact_textured() {
         let mut r = Rng(99);
-        for (n, w, h, hu, hv) in [(8usize, 5u32, 3u32, 1.0f32, 0.6f32), (11, 16, 16, 0.5, 0.5), (6, 1, 7, 2.0, 0.4)] {
+        for (n, w, h, hu, hv, sm) in [(8usize, 5u32, 3u32, 1.0f32, 0.6f32, Sampling::Centres), (11, 16, 16, 0.5, 0.5, Sampling::Centres), (6, 1, 7, 2.0, 0.4, Sampling::Centres), (9, 5, 3, 1.0, 0.6, Sampling::Nodes), (8, 16, 16, 0.5, 0.5, Sampling::Nodes)] {
             let mut texels: Vec<Vec3> = (0..w * h).map(|_| Vec3::new(r.f() as f32, r.f() as f32, 0.0)).collect();
             texels[0].z = 1.0; // blue only in one corner texel
             let tex = LightTexture { width: w, height: h, texels };
-            let t = CoverageTexture::build(n, hu, hv, Some(&tex));
+            let t = CoverageTexture::build_sampled(n, hu, hv, Some(&tex), sm);
             assert_eq!(t.channels(), 3);
             let mut worst = 0.0f64;
             for i1 in 0..n {
                 for j1 in 0..n {
                     for i2 in 0..n {
                         for j2 in 0..n {
-                            let (a, b) = (centre(n, hu as f64, hv as f64, i1, j1), centre(n, hu as f64, hv as f64, i2, j2));
+                            let (a, b) = (sample(sm, n, hu as f64, hv as f64, i1, j1), sample(sm, n, hu as f64, hv as f64, i2, j2));
                             let e = coverage_2d_textured(hu as f64, hv as f64, a, b, &tex);
                             let g = t.get(i1, j1, i2, j2);
                             for c in 0..3 {
@@ -840,7 +883,7 @@ mod tests {
                     }
                 }
             }
-            assert!(worst < 1e-6, "n {n}, {w}x{h}: {worst}");
+            assert!(worst < 1e-6, "n {n}, {w}x{h} {sm:?}: {worst}");
         }
     }
 

@@ -200,6 +200,32 @@ fn quad_may_touch(s: &QuadRaster, q: &ShadowQuad, bounds: &Option<Aabb>, r: &Pix
     pos || neg
 }
 
+/// Side of the square sub-blocks a tile is split into for fine culling.
+pub const BLOCK: usize = 8;
+pub const BLOCKS_PER_SIDE: usize = crate::raster::tiles::TILE / BLOCK;
+
+/// Bounds of the receiver points of each `BLOCK`² sub-block of a tile (`None`: no surface).
+pub fn block_bounds(pts: &[Vec3]) -> [Option<Aabb>; BLOCKS_PER_SIDE * BLOCKS_PER_SIDE] {
+    let mut out = [None; BLOCKS_PER_SIDE * BLOCKS_PER_SIDE];
+    let tile = crate::raster::tiles::TILE;
+    for (bi, slot) in out.iter_mut().enumerate() {
+        let (bx, by) = (bi % BLOCKS_PER_SIDE * BLOCK, bi / BLOCKS_PER_SIDE * BLOCK);
+        let mut b = Aabb::EMPTY;
+        for y in by..by + BLOCK {
+            for &p in &pts[y * tile + bx..y * tile + bx + BLOCK] {
+                if !p.x.is_nan() {
+                    b.min = b.min.min(p);
+                    b.max = b.max.max(p);
+                }
+            }
+        }
+        if !b.is_empty() {
+            *slot = Some(b);
+        }
+    }
+    out
+}
+
 /// Receiver points of one tile (NaN where nothing was hit).
 pub fn tile_points(view: &View, gbuf: &GBuffer, c: crate::raster::tiles::TileCoord) -> Vec<Vec3> {
     let g = gbuf.pixels.tile(c.index);

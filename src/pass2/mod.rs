@@ -13,7 +13,7 @@
 pub mod wedge;
 
 use crate::coverage::{disk_edge_coverage, rect_edge_coverage};
-use crate::pass1::{ShadowQuad, tile_points};
+use crate::pass1::{BLOCK, BLOCKS_PER_SIDE, ShadowQuad, block_bounds, plane_range, tile_points};
 use crate::raster::tiles::{Bins, PixelRect, TILE_PIXELS, TiledBuffer};
 use crate::raster::{GBuffer, View};
 use crate::scene::Aabb;
@@ -77,14 +77,51 @@ pub struct Pass2Counts {
     pub evaluations: u64,
 }
 
-/// Pass 2 over all tiles, accumulating into `vbuf` (which holds pass 1's `1 − H`).
-pub fn render(
+/// How pass 2 gets an edge's coverage for a receiver point: exactly (rect or sphere, §3.2.2)
+/// or from a precomputed coverage texture (§3.3). `Out` is f32, or RGB for textured lights.
+pub trait Coverage: Sync {
+    type Out: Copy;
+    /// The rect light frame receiver points are transformed into once per tile (None: sphere).
+    fn frame(&self) -> Option<&LightFrame>;
+    /// Coverage of the light by `w`'s edge seen from p (`pl`: p in the light frame), given the
+    /// side `s` of p w.r.t. the edge's quad plane.
+    fn eval(&self, w: &Wedge, p: Vec3, pl: [f32; 3], s: f32) -> Self::Out;
+}
+
+/// Exact clipping coverage of a rect or sphere light.
+pub struct Exact(pub Emitter);
+
+impl Coverage for Exact {
+    type Out = f32;
+    fn frame(&self) -> Option<&LightFrame> {
+        match &self.0 {
+            Emitter::Rect(l) => Some(l),
+            Emitter::Sphere { .. } => None,
+        }
+    }
+    #[inline]
+    fn eval(&self, w: &Wedge, p: Vec3, pl: [f32; 3], s: f32) -> f32 {
+        match &self.0 {
+            Emitter::Rect(l) => rect_edge_coverage(l.hu, l.hv, pl, w.e0l, w.e1l, s),
+            Emitter::Sphere { c, r } => {
+                let f = sphere_frame(*c, p);
+                disk_edge_coverage(*r, f.to_light(p), f.to_light(w.quad.e0), f.to_light(w.quad.e1), s)
+            }
+        }
+    }
+}
+
+/// Pass 2 over all tiles. For each receiver point inside a wedge, `apply(v, −m·s, coverage)`
+/// accumulates into the V-buffer (which holds pass 1's `1 − H` for the f32 path).
+#[allow(clippy::too_many_arguments)]
+pub fn render<C: Coverage, T: Clone + Send + Sync>(
     wedges: &[Wedge],
-    emitter: &Emitter,
+    coverage: &C,
     view: &View,
     gbuf: &GBuffer,
     tile_bounds: &[Option<Aabb>],
-    vbuf: &mut TiledBuffer<f32>,
+    vbuf: &mut TiledBuffer<T>,
+    apply: impl Fn(&mut T, f32, C::Out) + Sync + Send,
     sequential: bool,
 ) -> Pass2Counts {
     use rayon::prelude::*;
@@ -110,38 +147,41 @@ pub fn render(
             return;
         }
         let pts = tile_points(view, gbuf, c);
-        let pl: Vec<[f32; 3]> = match emitter {
-            Emitter::Rect(light) => pts.iter().map(|&p| if p.x.is_nan() { [f32::NAN; 3] } else { light.to_light(p) }).collect(),
-            Emitter::Sphere { .. } => Vec::new(),
+        let pl: Vec<[f32; 3]> = match coverage.frame() {
+            Some(light) => pts.iter().map(|&p| if p.x.is_nan() { [f32::NAN; 3] } else { light.to_light(p) }).collect(),
+            None => vec![[0.0; 3]; TILE_PIXELS],
         };
-        debug_assert!(pl.is_empty() || pl.len() == TILE_PIXELS);
-        let tr = PixelRect { x0: c.x0, y0: c.y0, x1: c.x1, y1: c.y1 };
+        let blocks = block_bounds(&pts);
         let (mut nt, mut ne) = (0u64, 0u64);
         for &wi in list {
             let w = &wedges[wi as usize];
-            let r = rects[wi as usize].unwrap().intersect(&tr);
-            let m = w.quad.mult as f32;
-            for y in r.y0..r.y1 {
-                for x in r.x0..r.x1 {
-                    let i = c.local(x, y);
-                    let p = pts[i];
-                    if p.x.is_nan() {
-                        continue;
-                    }
-                    nt += 1;
-                    if !w.contains(p) {
-                        continue;
-                    }
-                    ne += 1;
-                    let s = if w.quad.side(p) >= 0.0 { 1.0 } else { -1.0 };
-                    let cov = match emitter {
-                        Emitter::Rect(l) => rect_edge_coverage(l.hu, l.hv, pl[i], w.e0l, w.e1l, s),
-                        Emitter::Sphere { c, r } => {
-                            let f = sphere_frame(*c, p);
-                            disk_edge_coverage(*r, f.to_light(p), f.to_light(w.quad.e0), f.to_light(w.quad.e1), s)
+            let wr = rects[wi as usize].unwrap();
+            let weight = w.quad.mult as f32;
+            // Fine culling per BLOCK² sub-block: its receivers must reach inside every plane.
+            for (bi, b) in blocks.iter().enumerate() {
+                let Some(b) = b else { continue };
+                if !w.planes().iter().all(|pl| plane_range(pl.truncate(), pl.w, b).1 >= 0.0) {
+                    continue;
+                }
+                let bx0 = c.x0 + (bi % BLOCKS_PER_SIDE * BLOCK) as u32;
+                let by0 = c.y0 + (bi / BLOCKS_PER_SIDE * BLOCK) as u32;
+                let br = PixelRect { x0: bx0, y0: by0, x1: (bx0 + BLOCK as u32).min(c.x1), y1: (by0 + BLOCK as u32).min(c.y1) };
+                let r = wr.intersect(&br);
+                for y in r.y0..r.y1 {
+                    for x in r.x0..r.x1 {
+                        let i = c.local(x, y);
+                        let p = pts[i];
+                        if p.x.is_nan() {
+                            continue;
                         }
-                    };
-                    tile[i] -= m * s * cov;
+                        nt += 1;
+                        if !w.contains(p) {
+                            continue;
+                        }
+                        ne += 1;
+                        let s = if w.quad.side(p) >= 0.0 { 1.0 } else { -1.0 };
+                        apply(&mut tile[i], -weight * s, coverage.eval(w, p, pl[i], s));
+                    }
                 }
             }
         }
@@ -149,6 +189,20 @@ pub fn render(
         evals.fetch_add(ne, std::sync::atomic::Ordering::Relaxed);
     });
     Pass2Counts { pixels_tested: tested.into_inner(), evaluations: evals.into_inner() }
+}
+
+/// Levels of the 8-bit V-buffer's penumbra channels: 6 bits (§4.2).
+pub const LEVELS_8BIT: f32 = 63.0;
+
+/// 8-bit accumulation (§4.2): the contribution, quantized to 1/63, is added with saturation to
+/// the additive (red) or subtractive (green) channel; the 2 bits above the 6 level bits absorb
+/// overlapping penumbrae up to a sum of 4.
+#[inline]
+pub fn accumulate_8bit(v: &mut [u8; 2], weight: f32, cov: f32) {
+    let c = weight * cov;
+    let q = (c.abs() * LEVELS_8BIT).round().min(255.0) as u8;
+    let ch = if c >= 0.0 { 0 } else { 1 };
+    v[ch] = v[ch].saturating_add(q);
 }
 
 /// Wedges for all quads of one light.

@@ -31,7 +31,8 @@ pub struct CompareArgs {
     #[arg(long, default_value = "rt:4096")]
     pub reference: String,
 
-    /// Comma-separated methods to measure: hard, ssv, rt:N, accum:N.
+    /// Comma-separated methods to measure: hard, ssv, rt:N, accum:N; append `+8bit` for the
+    /// 8-bit V-buffer (e.g. ssv+8bit).
     #[arg(long, default_value = "hard,ssv,rt:16,rt:64,rt:256,accum:64,accum:256")]
     pub methods: String,
 
@@ -216,7 +217,12 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
         return Err(Error::invalid("--runs must be at least 1"));
     }
     let reference = parse_method(&args.reference)?;
-    let methods: Vec<Method> = args.methods.split(',').filter(|s| !s.trim().is_empty()).map(parse_method).collect::<Result<_>>()?;
+    let methods: Vec<crate::pipeline::MethodSpec> = args
+        .methods
+        .split(',')
+        .filter(|s| !s.trim().is_empty())
+        .map(|s| crate::pipeline::MethodSpec::parse(s).map_err(Error::invalid))
+        .collect::<Result<_>>()?;
     if methods.is_empty() {
         return Err(Error::invalid("--methods is empty: give e.g. hard,ssv,rt:64"));
     }
@@ -225,7 +231,7 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
     let machine = Machine::current();
     eprintln!("compare: {} at {}x{} on {}", scene_name(args), scene.camera.width, scene.camera.height, machine.line());
 
-    let opts = |method: &Method, progress: bool| RenderOptions { method: method.clone(), sequential: false, progress };
+    let opts = |method: &Method, progress: bool| RenderOptions { method: method.clone(), progress, ..RenderOptions::default() };
     eprintln!("compare: reference {} ...", reference.label());
     let t = Instant::now();
     let ref_frame = render(&scene, &opts(&reference, true))?;
@@ -243,7 +249,7 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
         let mut last = None;
         for _ in 0..args.runs {
             let t = Instant::now();
-            let f = render(&scene, &opts(m, false))?;
+            let f = render(&scene, &m.options(false))?;
             times.push(ms(t.elapsed()));
             if let Some(s) = setup_time(&f) {
                 setups.push(ms(s));
@@ -257,7 +263,7 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
         let name = m.label();
         let r = MethodResult {
             method: name.split(':').next().unwrap_or("").to_string(),
-            samples: match m {
+            samples: match &m.method {
                 Method::Rt { samples } | Method::Accum { samples } => Some(*samples),
                 _ => None,
             },
