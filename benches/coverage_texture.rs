@@ -6,7 +6,7 @@
 //! `cargo bench --bench coverage_texture` → group `coverage_texture`: `build n=16 gray`,
 //! `build n=32 gray`, `build n=64 gray`, `build n=32 rgb`.
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, SamplingMode, criterion_group, criterion_main};
 use glam::Vec3;
 use penumbra::coverage::texture::CoverageTexture;
 use penumbra::scene::LightTexture;
@@ -28,7 +28,8 @@ fn build(c: &mut Criterion) {
     let mut group = c.benchmark_group("coverage_texture");
     // Small machine (2 cores): few samples, short measurement.
     group.sample_size(10);
-    group.measurement_time(Duration::from_secs(3));
+    group.sampling_mode(SamplingMode::Flat);
+    group.measurement_time(Duration::from_secs(5));
     group.warm_up_time(Duration::from_millis(500));
     for n in [16usize, 32, 64] {
         group.bench_function(format!("build n={n} gray"), |b| b.iter(|| CoverageTexture::build(black_box(n), 0.5, 0.5, None)));

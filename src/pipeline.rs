@@ -14,7 +14,10 @@ pub enum Method {
     /// Hard shadow volumes from the light centre (pass 1 only).
     Hard,
     /// Soft shadow volumes with exact clipping coverage (the paper's software version).
+    /// A textured light uses a 32² quadrilinear coverage texture (its texels are the lights).
     Ssv,
+    /// Soft shadow volumes with an `n`² × `n`² coverage texture looked up with `filter` (§3.3).
+    SsvTex { n: u32, filter: crate::coverage::texture::Filter },
     /// Ray-traced reference: `samples` shadow rays per pixel (stratified on rects).
     Rt { samples: u32 },
     /// Average of `samples` hard shadow images from points on the light (§5.1).
@@ -40,15 +43,41 @@ impl Method {
         match name {
             "hard" if arg.is_none() => Ok(Method::Hard),
             "ssv" if arg.is_none() => Ok(Method::Ssv),
+            "ssv-tex" => {
+                let mut parts = arg.unwrap_or("").split(':');
+                let n = match parts.next().filter(|t| !t.is_empty()) {
+                    None => 32,
+                    Some(t) => match t.parse::<u32>() {
+                        Ok(n) if (2..=128).contains(&n) => n,
+                        _ => return Err(format!("'{s}': texture size must be an integer in 2..=128")),
+                    },
+                };
+                let filter = match parts.next() {
+                    None => crate::coverage::texture::Filter::Quadrilinear,
+                    Some(f) => f.parse()?,
+                };
+                if parts.next().is_some() {
+                    return Err(format!("'{s}': expected ssv-tex[:N[:FILTER]]"));
+                }
+                Ok(Method::SsvTex { n, filter })
+            }
             "rt" => Ok(Method::Rt { samples: samples(256)? }),
             "accum" => Ok(Method::Accum { samples: samples(256)? }),
-            _ => Err(format!("unknown method '{s}': expected hard, ssv, rt[:N] or accum[:N]")),
+            _ => Err(format!("unknown method '{s}': expected hard, ssv, ssv-tex[:N[:FILTER]], rt[:N] or accum[:N]")),
         }
     }
     pub fn label(&self) -> String {
         match self {
             Method::Hard => "hard".into(),
             Method::Ssv => "ssv".into(),
+            Method::SsvTex { n, filter } => format!(
+                "ssv-tex:{n}:{}",
+                match filter {
+                    crate::coverage::texture::Filter::Nearest => "nearest",
+                    crate::coverage::texture::Filter::Bilinear => "bilinear",
+                    crate::coverage::texture::Filter::Quadrilinear => "quad",
+                }
+            ),
             Method::Rt { samples } => format!("rt:{samples}"),
             Method::Accum { samples } => format!("accum:{samples}"),
         }
@@ -71,7 +100,7 @@ impl MethodSpec {
             None => (s, 32),
         };
         let method = Method::parse(m)?;
-        if bits == 8 && !matches!(method, Method::Ssv) {
+        if bits == 8 && !matches!(method, Method::Ssv | Method::SsvTex { .. }) {
             return Err(format!("'{s}': the 8-bit V-buffer applies to ssv only"));
         }
         Ok(MethodSpec { method, vbuffer_bits: bits })
@@ -119,6 +148,8 @@ pub struct Stats {
     pub pixel_wedge_evaluations: u64,
     /// Bytes of depth and V-buffer read and written by the shadow passes (paper §5.2).
     pub shadow_bandwidth_bytes: u64,
+    /// Memory of the coverage textures used (0 for exact coverage).
+    pub coverage_texture_bytes: u64,
     pub times: Vec<(String, Duration)>,
 }
 
@@ -191,7 +222,7 @@ pub fn plan(scene: &Scene, opts: &RenderOptions) -> Plan {
     p.buffers.push(("G-buffer (depth f32 + mesh/triangle ids)".into(), px * 12));
     p.stages.push(("shading".into(), format!("diffuse + specular from {} light centre(s), ambient", scene.lights.len())));
     p.buffers.push((format!("shading terms (ambient + {} x direct, RGB f32)", scene.lights.len()), px * 12 * (1 + scene.lights.len() as u64)));
-    let volumes = matches!(opts.method, Method::Hard | Method::Ssv | Method::Accum { .. });
+    let volumes = matches!(opts.method, Method::Hard | Method::Ssv | Method::SsvTex { .. } | Method::Accum { .. });
     if casters.is_empty() {
         p.left_out.push("all shadow passes: no mesh casts a shadow (V = 1)".into());
     } else if volumes {
@@ -215,20 +246,40 @@ pub fn plan(scene: &Scene, opts: &RenderOptions) -> Plan {
             LightShape::Sphere { .. } => "sphere",
         };
         let textured = l.texture.is_some() || l.video.is_some();
-        let channels = if textured && matches!(opts.method, Method::Rt { .. } | Method::Accum { .. }) { 3 } else { 1 };
         match &opts.method {
-            Method::Hard | Method::Ssv => {
+            Method::Hard | Method::Ssv | Method::SsvTex { .. } => {
                 p.stages.push((format!("light {i}: silhouettes"), format!("{shape} light, from its centre")));
                 p.stages.push((format!("light {i}: pass 1"), "hard shadow quads into the V-buffer (z-pass + eye count)".into()));
-                if opts.method == Method::Ssv {
-                    p.stages.push((format!("light {i}: wedges"), format!("one per silhouette edge, {shape} light")));
-                    p.stages.push((format!("light {i}: pass 2"), "wedges, exact clipping coverage".into()));
-                } else {
+                let tex = match &opts.method {
+                    Method::SsvTex { n, filter } => Some((*n as u64, format!("{filter:?}").to_lowercase())),
+                    Method::Ssv if textured => Some((32, "quadrilinear".to_string())),
+                    _ => None,
+                };
+                let channels = if textured && opts.method != Method::Hard { 3 } else { 1 };
+                if opts.method == Method::Hard {
                     p.left_out.push(format!("light {i}: wedges and pass 2 (hard shadows only)"));
+                } else {
+                    p.stages.push((format!("light {i}: wedges"), format!("one per silhouette edge, {shape} light")));
+                    match &tex {
+                        Some((n, f)) => {
+                            let what = if l.video.is_some() { "rebuilt when the video frame changes" } else { "built once" };
+                            p.stages.push((format!("light {i}: coverage texture"), format!("{n}² subtextures of {n}², {channels} channel(s), {what}")));
+                            p.buffers.push((format!("light {i}: coverage texture {n}^4 x {channels} f32"), n.pow(4) * 4 * channels));
+                            p.stages.push((format!("light {i}: pass 2"), format!("wedges, coverage texture, {f} filtering")));
+                        }
+                        None => {
+                            p.stages.push((format!("light {i}: pass 2"), format!("wedges, exact {} coverage", if shape == "rect" { "clipping" } else { "disk" })));
+                            p.left_out.push(format!("light {i}: coverage texture (untextured light, exact coverage)"));
+                        }
+                    }
                 }
-                p.buffers.push((format!("light {i}: V-buffer (f32, {channels} channel)"), px * 4 * channels));
-                if !textured {
-                    p.left_out.push(format!("light {i}: coverage texture (untextured light, exact coverage)"));
+                if opts.vbuffer_bits == 8 && opts.method != Method::Hard {
+                    p.buffers.push((format!("light {i}: V-buffer (f32 umbra count) + 2 x 8-bit penumbra channels"), px * 6));
+                } else {
+                    p.buffers.push((format!("light {i}: V-buffer (f32, {channels} channel{})", if channels > 1 { "s" } else { "" }), px * 4 * channels));
+                }
+                if channels == 1 {
+                    p.left_out.push(format!("light {i}: RGB V-buffer (uncoloured light: colour applied in shading)"));
                 }
             }
             Method::Rt { samples } => {
@@ -245,8 +296,80 @@ pub fn plan(scene: &Scene, opts: &RenderOptions) -> Plan {
     p
 }
 
+fn resolve_8bit(v: &mut crate::raster::tiles::TiledBuffer<f32>, pen: &crate::raster::tiles::TiledBuffer<[u8; 2]>) {
+    for (v, q) in v.data.iter_mut().zip(&pen.data) {
+        *v += (q[0] as f32 - q[1] as f32) / crate::pass2::LEVELS_8BIT;
+    }
+}
+
+/// Pass-2 counters and its §5.2 bandwidth: a depth read per tested pixel, a V-buffer read and
+/// write (of `v_bytes`) per coverage evaluation.
+fn count_pass2(stats: &mut Stats, c: crate::pass2::Pass2Counts, v_bytes: u64) {
+    stats.pixels_pass2 += c.pixels_tested;
+    stats.pixel_wedge_evaluations += c.evaluations;
+    stats.shadow_bandwidth_bytes += c.pixels_tested * 4 + c.evaluations * 2 * v_bytes;
+}
+
+/// The texture a light shows at `frame_time` seconds: the video frame playing then, else the
+/// still texture.
+pub fn light_texture(light: &crate::scene::Light, frame_time: f64) -> Option<std::sync::Arc<crate::scene::LightTexture>> {
+    match &light.video {
+        Some(v) if !v.frames.is_empty() => {
+            let i = ((frame_time * v.fps as f64).floor().max(0.0) as usize) % v.frames.len();
+            Some(v.frames[i].clone())
+        }
+        _ => light.texture.clone(),
+    }
+}
+
+/// Coverage textures already built, keyed by (n, light half sizes, texture identity): a video
+/// frame that repeats, or a still light over many frames, is not rebuilt.
+#[derive(Default)]
+pub struct TextureCache {
+    entries: Vec<(usize, [u32; 2], usize, std::sync::Arc<crate::coverage::texture::CoverageTexture>)>,
+    pub builds: usize,
+}
+
+fn coverage_texture(
+    cache: &mut TextureCache,
+    n: usize,
+    frame: &crate::pass2::LightFrame,
+    tex: Option<&crate::scene::LightTexture>,
+) -> std::sync::Arc<crate::coverage::texture::CoverageTexture> {
+    let key_tex = tex.map_or(0, |t| t as *const _ as usize);
+    let hs = [frame.hu.to_bits(), frame.hv.to_bits()];
+    if let Some(e) = cache.entries.iter().find(|e| e.0 == n && e.1 == hs && e.2 == key_tex) {
+        return e.3.clone();
+    }
+    let t = std::sync::Arc::new(crate::coverage::texture::CoverageTexture::build(n, frame.hu, frame.hv, tex));
+    cache.builds += 1;
+    if cache.entries.len() >= 8 {
+        cache.entries.remove(0);
+    }
+    cache.entries.push((n, hs, key_tex, t.clone()));
+    t
+}
+
 /// Render `scene` with `opts`.
 pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<Frame> {
+    render_frame(scene, opts, 0.0, &mut TextureCache::default())
+}
+
+/// Render frame `frame_time` (seconds) of an animated scene, reusing coverage textures from
+/// `cache` across frames.
+pub fn render_frame(scene: &Scene, opts: &RenderOptions, frame_time: f64, cache: &mut TextureCache) -> Result<Frame> {
+    // The references read `light.texture`: give them this frame's video texture.
+    let animated;
+    let scene = if matches!(opts.method, Method::Rt { .. } | Method::Accum { .. }) && scene.lights.iter().any(|l| l.video.is_some()) {
+        let mut s = scene.clone();
+        for l in &mut s.lights {
+            l.texture = light_texture(l, frame_time);
+        }
+        animated = s;
+        &animated
+    } else {
+        scene
+    };
     use crate::raster::tiles::TiledBuffer;
     use crate::scene::LightShape;
     use crate::{pass1, pass2, raster, resolve, shading, silhouette};
@@ -272,7 +395,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<Frame> {
     let shade = shading::shade(scene, &view, &gbuf, seq);
     stats.time("shading", t.elapsed());
 
-    let needs_volumes = matches!(opts.method, Method::Hard | Method::Ssv | Method::Accum { .. });
+    let needs_volumes = matches!(opts.method, Method::Hard | Method::Ssv | Method::SsvTex { .. } | Method::Accum { .. });
     let has_casters = scene.meshes.iter().any(|m| m.material.casts_shadow);
     let adjacency = if needs_volumes && has_casters {
         let t = Instant::now();
@@ -294,7 +417,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<Frame> {
             continue;
         }
         match &opts.method {
-            Method::Hard | Method::Ssv => {
+            Method::Hard | Method::Ssv | Method::SsvTex { .. } => {
                 let t = Instant::now();
                 let sil = silhouette::find(scene, &adjacency, light.center, view.eye);
                 stats.silhouette_edges += sil.edges.len();
@@ -311,35 +434,72 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<Frame> {
                 stats.time("pass1", t.elapsed());
                 // Depth read + V read/write per tested pixel (§5.2 style accounting).
                 stats.shadow_bandwidth_bytes += stats.pixels_pass1 * 12;
-                if opts.method == Method::Ssv {
-                    let emitter = match &light.shape {
-                        LightShape::Rect { u, v: lv } => pass2::Emitter::Rect(pass2::LightFrame::rect(light.center, *u, *lv)),
-                        LightShape::Sphere { radius } => pass2::Emitter::Sphere { c: light.center, r: *radius },
+                if opts.method == Method::Hard {
+                    vbuffers.push(resolve::scalar_to_rgb(&v, &receiver));
+                    continue;
+                }
+                let emitter = match &light.shape {
+                    LightShape::Rect { u, v: lv } => pass2::Emitter::Rect(pass2::LightFrame::rect(light.center, *u, *lv)),
+                    LightShape::Sphere { radius } => pass2::Emitter::Sphere { c: light.center, r: *radius },
+                };
+                let t = Instant::now();
+                let wedges = pass2::build_wedges(&quads, &emitter);
+                stats.wedges += wedges.len();
+                stats.wedge_fallback_planes += wedges.iter().map(|w| w.missing as usize).sum::<usize>();
+                stats.time("wedges", t.elapsed());
+                let texture = light_texture(light, frame_time);
+                let tex_mode = match (&opts.method, &texture) {
+                    (Method::SsvTex { n, filter }, _) => Some((*n as usize, *filter)),
+                    (_, Some(_)) => Some((32, crate::coverage::texture::Filter::Quadrilinear)),
+                    _ => None,
+                };
+                let vb = if opts.vbuffer_bits == 8 { 2 } else { 4 };
+                if let Some((n, filter)) = tex_mode {
+                    let pass2::Emitter::Rect(frame) = emitter else {
+                        return Err(crate::Error::invalid(format!("light {li}: coverage textures need a rect light (a sphere light uses exact coverage)")));
                     };
+                    if texture.is_some() && opts.vbuffer_bits == 8 {
+                        return Err(crate::Error::invalid(format!("light {li}: the 8-bit V-buffer holds one channel; textured lights need 32 bits")));
+                    }
                     let t = Instant::now();
-                    let wedges = pass2::build_wedges(&quads, &emitter);
-                    stats.wedges += wedges.len();
-                    stats.wedge_fallback_planes += wedges.iter().map(|w| w.missing as usize).sum::<usize>();
-                    stats.time("wedges", t.elapsed());
+                    let tex = coverage_texture(cache, n, &frame, texture.as_deref());
+                    stats.time("setup", t.elapsed());
+                    stats.coverage_texture_bytes += tex.memory_bytes() as u64;
+                    let cov = pass2::Textured { frame, tex: &tex, filter, light_tex: texture.as_deref() };
                     let t = Instant::now();
+                    let (c, rgb) = if texture.is_some() {
+                        let mut rgb = TiledBuffer { grid: v.grid, data: v.data.iter().map(|&x| Vec3::splat(x)).collect() };
+                        let c = pass2::render(&wedges, &cov, &view, &gbuf, &tile_bounds, &mut rgb, |v, w, c| *v += Vec3::from(c) * w, seq);
+                        (c, Some(rgb))
+                    } else if opts.vbuffer_bits == 8 {
+                        let mut pen = TiledBuffer::new(view.width, view.height, [0u8; 2]);
+                        let c = pass2::render(&wedges, &cov, &view, &gbuf, &tile_bounds, &mut pen, |v, w, c| pass2::accumulate_8bit(v, w, c[0]), seq);
+                        resolve_8bit(&mut v, &pen);
+                        (c, None)
+                    } else {
+                        (pass2::render(&wedges, &cov, &view, &gbuf, &tile_bounds, &mut v, |v, w, c| *v += w * c[0], seq), None)
+                    };
+                    stats.time("pass2", t.elapsed());
+                    count_pass2(&mut stats, c, if rgb.is_some() { 12 } else { vb });
+                    if let Some(rgb) = rgb {
+                        vbuffers.push(rgb.to_row_major().iter().zip(&receiver).map(|(v, &r)| if r { v.clamp(Vec3::ZERO, Vec3::ONE) } else { Vec3::ONE }).collect());
+                        continue;
+                    }
+                } else {
+                    let t = Instant::now();
+                    let cov = pass2::Exact(emitter);
                     let c = if opts.vbuffer_bits == 8 {
                         // §4.2: 6 bits of penumbra levels + 2 overflow bits per channel; additive
                         // and subtractive contributions in separate channels, subtracted at the end.
                         let mut pen = TiledBuffer::new(view.width, view.height, [0u8; 2]);
-                        let c = pass2::render(&wedges, &pass2::Exact(emitter), &view, &gbuf, &tile_bounds, &mut pen, pass2::accumulate_8bit, seq);
-                        for (v, q) in v.data.iter_mut().zip(&pen.data) {
-                            *v += (q[0] as f32 - q[1] as f32) / pass2::LEVELS_8BIT;
-                        }
+                        let c = pass2::render(&wedges, &cov, &view, &gbuf, &tile_bounds, &mut pen, pass2::accumulate_8bit, seq);
+                        resolve_8bit(&mut v, &pen);
                         c
                     } else {
-                        pass2::render(&wedges, &pass2::Exact(emitter), &view, &gbuf, &tile_bounds, &mut v, |v, w, c| *v += w * c, seq)
+                        pass2::render(&wedges, &cov, &view, &gbuf, &tile_bounds, &mut v, |v, w, c| *v += w * c, seq)
                     };
-                    stats.pixels_pass2 += c.pixels_tested;
-                    stats.pixel_wedge_evaluations += c.evaluations;
-                    // Depth read per tested pixel, V read + write per evaluation (4 B, or 2 B in 8-bit mode).
-                    let vb = if opts.vbuffer_bits == 8 { 2 } else { 4 };
-                    stats.shadow_bandwidth_bytes += c.pixels_tested * 4 + c.evaluations * 2 * vb;
                     stats.time("pass2", t.elapsed());
+                    count_pass2(&mut stats, c, vb);
                 }
                 vbuffers.push(resolve::scalar_to_rgb(&v, &receiver));
             }

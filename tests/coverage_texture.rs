@@ -49,6 +49,11 @@ struct Stats {
     /// line and |a|, |b| > R_O (away from the three places where f is not smooth).
     max_regular: f64,
     mean: f64,
+    /// Max over samples near each irregular place: |a − b| ≤ 2 texels; O within 1 texel of the
+    /// chord's line; |a| or |b| ≤ R_O.
+    max_near_ab: f64,
+    max_near_line: f64,
+    max_near_o: f64,
 }
 
 fn f32x2(p: [f64; 2]) -> [f32; 2] {
@@ -70,15 +75,24 @@ fn lookup_errors(n: usize, sampling: Sampling, boundary: bool, samples: usize) -
     for _ in 0..samples {
         let (a, b) = if boundary { (r.boundary(HU, HV), r.boundary(HU, HV)) } else { (r.inside(HU, HV), r.inside(HU, HV)) };
         let exact = coverage_2d(HU, HV, a, b);
-        let regular = (a[0] - b[0]).hypot(a[1] - b[1]) > 2.0 * texel
-            && line_dist(a, b) > texel
-            && a[0].hypot(a[1]) > R_O
-            && b[0].hypot(b[1]) > R_O;
+        let near_ab = (a[0] - b[0]).hypot(a[1] - b[1]) <= 2.0 * texel;
+        let near_line = line_dist(a, b) <= texel;
+        let near_o = a[0].hypot(a[1]) <= R_O || b[0].hypot(b[1]) <= R_O;
+        let regular = !(near_ab || near_line || near_o);
         for (k, f) in FILTERS.iter().enumerate() {
             let e = (t.lookup(f32x2(a), f32x2(b), *f)[0] as f64 - exact).abs();
             st[k].max = st[k].max.max(e);
             if regular {
                 st[k].max_regular = st[k].max_regular.max(e);
+            }
+            if near_ab {
+                st[k].max_near_ab = st[k].max_near_ab.max(e);
+            }
+            if near_line {
+                st[k].max_near_line = st[k].max_near_line.max(e);
+            }
+            if near_o {
+                st[k].max_near_o = st[k].max_near_o.max(e);
             }
             st[k].mean += e / samples as f64;
         }
@@ -88,11 +102,20 @@ fn lookup_errors(n: usize, sampling: Sampling, boundary: bool, samples: usize) -
 
 fn print_table(title: &str, ns: &[usize], table: &[[Stats; 3]]) {
     println!("{title}");
-    println!("{:>6} {:>14} {:>10} {:>12} {:>10}", "n", "filter", "max", "max regular", "mean");
+    println!("{:>4} {:>13} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}", "n", "filter", "max", "near a=b", "near Ol", "near O", "max reg", "mean");
     for (i, &n) in ns.iter().enumerate() {
         for (k, f) in FILTERS.iter().enumerate() {
             let s = table[i][k];
-            println!("{n:>6} {:>14} {:>10.2e} {:>12.2e} {:>10.2e}", format!("{f:?}"), s.max, s.max_regular, s.mean);
+            println!(
+                "{n:>4} {:>13} {:>9.2e} {:>9.2e} {:>9.2e} {:>9.2e} {:>9.2e} {:>9.2e}",
+                format!("{f:?}"),
+                s.max,
+                s.max_near_ab,
+                s.max_near_line,
+                s.max_near_o,
+                s.max_regular,
+                s.mean
+            );
         }
     }
 }
@@ -105,6 +128,24 @@ fn untextured_lookup_errors_are_bounded_and_decrease_with_n() {
             let table: Vec<[Stats; 3]> = ns.iter().map(|&n| lookup_errors(n, sampling, boundary, 200_000)).collect();
             let title = format!("{sampling:?}, endpoints {}: light {}×{}, 200k random (a, b)", if boundary { "on ∂L" } else { "in L" }, 2.0 * HU, 2.0 * HV);
             print_table(&title, &ns, &table);
+            // Bounds at n = 32 (regular max, mean): measured values × ≈1.5, see the tables.
+            let bounds: [(f64, f64); 3] = match (sampling, boundary) {
+                // measured: (7.3e-2, 6.5e-3), (5.9e-2, 4.6e-3), (1.07e-2, 9.5e-4)
+                (Sampling::Centres, false) => [(0.11, 1.0e-2), (9e-2, 7e-3), (1.6e-2, 1.5e-3)],
+                // measured: (2.8e-2, 5.1e-3), (2.2e-2, 4.6e-3), (1.5e-2, 3.9e-3): endpoints on ∂L
+                // lie half a texel outside the outermost centres (clamped: first order in 1/n).
+                (Sampling::Centres, true) => [(4.5e-2, 7.5e-3), (3.5e-2, 7e-3), (2.3e-2, 6e-3)],
+                // measured: (7.0e-2, 6.7e-3), (5.9e-2, 4.7e-3), (7.9e-3, 8.8e-4)
+                (Sampling::Nodes, false) => [(0.11, 1.0e-2), (9e-2, 7e-3), (1.2e-2, 1.3e-3)],
+                // measured: (1.6e-2, 2.8e-3), (8.1e-3, 2.0e-3), (1.1e-7, 2.2e-5): for a, b on fixed
+                // sides f is bilinear in their positions along the sides, and the nodes include the
+                // corners, so quadrilinear is exact up to f32 rounding away from a = b.
+                (Sampling::Nodes, true) => [(2.5e-2, 4e-3), (1.2e-2, 3e-3), (1e-6, 4e-5)],
+            };
+            for k in 0..3 {
+                let s = table[1][k];
+                assert!(s.max_regular < bounds[k].0 && s.mean < bounds[k].1, "{title}: {:?} at n = 32: {s:?} vs {:?}", FILTERS[k], bounds[k]);
+            }
             for k in 0..3 {
                 for i in 1..ns.len() {
                     assert!(table[i][k].mean < table[i - 1][k].mean, "{title}: {:?} mean must decrease with n: {table:?}", FILTERS[k]);
@@ -178,8 +219,8 @@ fn textured_exact_matches_brute_force_sampling() {
         println!("{name}: coverage_2d_textured vs {m}² point sampling, 60 cases: max |Δ| = {worst:.2e}");
         assert!(nontrivial > 20, "{name}: {nontrivial}");
         // Midpoint sampling errs only in the cells the region's 3 straight sides cut
-        // (≈ 3·m of m² cells, errors of random sign): measured ≤ TODO; a wrong texel
-        // orientation or a missed texel errs by ≥ 1/16 of the light.
+        // (≈ 3·m of m² cells, errors of random sign): measured 2.3e-4 (two-colour) and 1.5e-4
+        // (16 lights); a wrong texel orientation or a missed texel errs by ≥ 1/64 of the light.
         assert!(worst < 2e-3, "{name}: {worst}");
     }
 }
@@ -195,7 +236,7 @@ fn textured_quadrilinear_lookup_vs_exact() {
                     if boundary { "on ∂L" } else { "in L" }
                 );
                 println!("{:>6} {:>10} {:>12} {:>10}", "n", "max", "max regular", "mean");
-                let mut prev = Stats { max: f64::INFINITY, max_regular: f64::INFINITY, mean: f64::INFINITY };
+                let mut prev = Stats { mean: f64::INFINITY, ..Stats::default() };
                 for n in ns {
                     let t = CoverageTexture::build_sampled(n, HU as f32, HV as f32, Some(&tex), sampling);
                     let texel = (2.0 * HU / n as f64).max(2.0 * HV / n as f64);
@@ -224,6 +265,21 @@ fn textured_quadrilinear_lookup_vs_exact() {
                     }
                     println!("{n:>6} {:>10.2e} {:>12.2e} {:>10.2e}", st.max, st.max_regular, st.mean);
                     assert!(st.mean < prev.mean, "{name} {sampling:?}: mean error must decrease with n");
+                    if n == 32 {
+                        // (regular max, mean) measured × ≈1.5; the irregular places are those of
+                        // the untextured table (near a = b, chord line through O, near O).
+                        let (bm, bmean) = match (name, sampling, boundary) {
+                            ("two-colour", Sampling::Centres, false) => (3.5e-2, 2.2e-3), // 2.4e-2, 1.4e-3
+                            ("two-colour", Sampling::Centres, true) => (4.6e-2, 6.6e-3),  // 3.1e-2, 4.4e-3
+                            ("two-colour", Sampling::Nodes, false) => (3.6e-2, 2.1e-3),   // 2.4e-2, 1.4e-3
+                            ("two-colour", Sampling::Nodes, true) => (6e-3, 1.3e-4),      // 4.0e-3, 8.5e-5
+                            (_, Sampling::Centres, false) => (4.6e-2, 3.7e-3),            // 3.1e-2, 2.5e-3
+                            (_, Sampling::Centres, true) => (4.6e-2, 6.3e-3),             // 3.1e-2, 4.2e-3
+                            (_, Sampling::Nodes, false) => (4.7e-2, 3.8e-3),              // 3.2e-2, 2.5e-3
+                            (_, Sampling::Nodes, true) => (1.2e-2, 5.1e-4),               // 8.3e-3, 3.4e-4
+                        };
+                        assert!(st.max_regular < bm && st.mean < bmean, "{name} {sampling:?} ∂L={boundary}: {st:?}");
+                    }
                     prev = st;
                 }
             }

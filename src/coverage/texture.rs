@@ -73,6 +73,7 @@ pub fn clip_projected_edge(hu: f32, hv: f32, p: [f32; 3], e0: [f32; 3], e1: [f32
 }
 
 /// [`clip_projected_edge`] for any [`Real`] (f64 for the accuracy oracle).
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(hp > 0)` also rejects NaN
 pub fn clip_projected_edge_t<T: Real>(hu: T, hv: T, p: [T; 3], e0: [T; 3], e1: [T; 3]) -> Option<([T; 2], [T; 2])> {
     let z = T::ZERO;
     let hp = p[2];
