@@ -341,7 +341,16 @@ fn coverage_texture(
     if let Some(e) = cache.entries.iter().find(|e| e.0 == n && e.1 == hs && e.2 == key_tex) {
         return e.3.clone();
     }
-    let t = std::sync::Arc::new(crate::coverage::texture::CoverageTexture::build(n, frame.hu, frame.hv, tex));
+    // Node sampling (samples on the light border and corners): clipped endpoints nearly always
+    // lie on the border, where texel-centre samples would need clamping (helper measurements:
+    // quadrilinear n = 32 max 1.5e-2 → 1e-7 for endpoints on the border).
+    let t = std::sync::Arc::new(crate::coverage::texture::CoverageTexture::build_sampled(
+        n,
+        frame.hu,
+        frame.hv,
+        tex,
+        crate::coverage::texture::Sampling::Nodes,
+    ));
     cache.builds += 1;
     if cache.entries.len() >= 8 {
         cache.entries.remove(0);

@@ -44,11 +44,10 @@ fn texture_lookup_converges_to_exact_coverage_in_the_image() {
         assert!(e.mae < last, "error must fall with n");
         last = e.mae;
         if n == 32 {
-            // Measured at n = 32: MAE 7.8e-5, p99 1.3e-3, max 1.4e-2 (a few pixels where an
-            // edge's clipped chord is very short or hugs the light's border, and the four
-            // subtextures straddle a steep part of f). Without the exact fallback near the
-            // light centre the max was 7.8e-2 (see `pass2::Textured`).
-            assert!(e.mae < 2e-4 && e.p99_abs < 3e-3 && e.max_abs < 2e-2, "n=32: MAE {} p99 {} max {}", e.mae, e.p99_abs, e.max_abs);
+            // Measured at n = 32 (node sampling): MAE 1.9e-5, p99 6.4e-4, max 4.5e-3 — within
+            // the lookup bounds (1e-3 mean, 1e-2 max) for whole images. With texel-centre
+            // sampling and no exact fallback near the light centre the max was 7.8e-2.
+            assert!(e.mae < 5e-5 && e.p99_abs < 1.5e-3 && e.max_abs < 1e-2, "n=32: MAE {} p99 {} max {}", e.mae, e.p99_abs, e.max_abs);
         }
     }
 }

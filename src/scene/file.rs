@@ -23,6 +23,9 @@
 //! color = [1.0, 1.0, 1.0]        # optional, default white
 //! intensity = 1.0                # optional, default 1
 //! # texture = "fire.png"         # rect only, optional: PNG (sRGB), relative to the scene file
+//! # video = "fire/%03d.png"       # rect only, optional: numbered PNG frames (printf-style %d,
+//! #                              # %0Nd) or a folder of PNGs (sorted by name); overrides texture
+//! # fps = 24.0                   # video frame rate, default 24
 //!
 //! [[object]]                     # at least one
 //! mesh = "models/bunny.obj"      # .obj, .gltf or .glb, relative to the scene file
@@ -132,6 +135,11 @@ struct LightDef {
     intensity: Option<f32>,
     /// Rect only: PNG texture (sRGB, decoded to linear) relative to the scene file.
     texture: Option<String>,
+    /// Rect only: video texture, a numbered pattern (`fire/%03d.png`, frames counted from 0
+    /// or 1 until the first missing number) or a folder of PNGs (sorted by file name).
+    video: Option<String>,
+    /// Video frame rate in frames per second (default 24).
+    fps: Option<f32>,
 }
 
 /// A number or a list of numbers (`size`).
@@ -351,8 +359,8 @@ fn light(file: &Path, base_dir: &Path, i: usize, l: &LightDef) -> Result<Light> 
             if l.u.is_some() || l.v.is_some() {
                 return Err(bad("`u`/`v` are for rect lights; a sphere light takes `radius`".into()));
             }
-            if l.texture.is_some() {
-                return Err(bad("`texture` is only supported on rect lights".into()));
+            if l.texture.is_some() || l.video.is_some() {
+                return Err(bad("`texture` and `video` are only supported on rect lights".into()));
             }
             let r = l.radius.ok_or_else(|| bad("a sphere light needs `radius`".into()))?;
             LightShape::Sphere { radius: positive(file, &k("radius"), r)? }
@@ -362,14 +370,66 @@ fn light(file: &Path, base_dir: &Path, i: usize, l: &LightDef) -> Result<Light> 
         Some(t) => Some(Arc::new(load_light_texture(&base_dir.join(t)).map_err(|e| referenced_by(e, file, &format!("light[{i}].texture")))?)),
         None => None,
     };
+    let video = match &l.video {
+        Some(pattern) => {
+            let fps = l.fps.unwrap_or(24.0);
+            if !(fps.is_finite() && fps > 0.0) {
+                return Err(bad(format!("fps = {fps}: must be positive")));
+            }
+            let paths = video_frame_paths(&base_dir.join(pattern)).map_err(|e| referenced_by(e, file, &format!("light[{i}].video")))?;
+            let frames = paths
+                .iter()
+                .map(|p| load_light_texture(p).map(Arc::new).map_err(|e| referenced_by(e, file, &format!("light[{i}].video"))))
+                .collect::<Result<Vec<_>>>()?;
+            Some(crate::scene::VideoTexture { frames, fps })
+        }
+        None if l.fps.is_some() => return Err(bad("`fps` needs a `video`".into())),
+        None => None,
+    };
     Ok(Light {
         center,
         shape,
         color: color(file, &k("color"), l.color, Vec3::ONE)?,
         intensity: non_negative(file, &k("intensity"), l.intensity.unwrap_or(1.0))?,
         texture,
-        video: None,
+        video,
     })
+}
+
+/// Frame files of a video texture: a folder (its .png files by name) or a printf-style pattern
+/// with one `%d` / `%0Nd` (numbered from 0, or from 1 if 0 is missing, up to the first gap).
+pub fn video_frame_paths(pattern: &Path) -> Result<Vec<std::path::PathBuf>> {
+    if pattern.is_dir() {
+        let mut v: Vec<_> = std::fs::read_dir(pattern)
+            .map_err(|e| Error::io(pattern, e))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x.eq_ignore_ascii_case("png")))
+            .collect();
+        v.sort();
+        if v.is_empty() {
+            return Err(Error::invalid_in(pattern, "video folder holds no .png frame"));
+        }
+        return Ok(v);
+    }
+    let s = pattern.to_string_lossy().to_string();
+    let Some(pos) = s.find('%') else {
+        return Err(Error::invalid_in(pattern, "video must be a folder or a pattern with %d / %0Nd"));
+    };
+    let rest = &s[pos + 1..];
+    let dpos = rest.find('d').ok_or_else(|| Error::invalid_in(pattern, "video pattern: expected %d or %0Nd"))?;
+    let width: usize = if dpos == 0 {
+        0
+    } else {
+        rest[..dpos].parse().map_err(|_| Error::invalid_in(pattern, "video pattern: expected %d or %0Nd"))?
+    };
+    let (head, tail) = (&s[..pos], &rest[dpos + 1..]);
+    let name = |k: usize| std::path::PathBuf::from(format!("{head}{k:0width$}{tail}"));
+    let start = if name(0).exists() { 0 } else { 1 };
+    let frames: Vec<_> = (start..start + 100_000).map(name).take_while(|p| p.exists()).collect();
+    if frames.is_empty() {
+        return Err(Error::invalid_in(pattern, format!("no video frame found ({} does not exist)", name(start).display())));
+    }
+    Ok(frames)
 }
 
 /// sRGB transfer function → linear.
