@@ -102,6 +102,17 @@ struct RenderArgs {
     #[arg(long, value_name = "BITS", default_value_t = 32, value_parser = parse_bits)]
     vbuffer_bits: u8,
 
+    /// Render an animation: frames A..B (half-open; A..=B inclusive) of a scene with a
+    /// video-textured light, at `--fps` (default: the first video's rate). The output paths
+    /// (-o, --exr, --vbuffer) must contain a printf-style frame number, e.g. out_%04d.png.
+    /// Coverage textures are rebuilt only when a light's video frame changes.
+    #[arg(long, value_name = "A..B", value_parser = parse_frames)]
+    frames: Option<(u32, u32)>,
+
+    /// Frame rate of `--frames` (frames per second).
+    #[arg(long, value_name = "FPS")]
+    fps: Option<f32>,
+
     /// Print the frame statistics: counts, shadow-pass bandwidth, and time per pass.
     #[arg(long)]
     stats: bool,
@@ -183,6 +194,17 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     };
     if args.plan {
         print!("{}", penumbra::plan(&scene, &opts));
+    }
+
+    if let Some(range) = args.frames {
+        return match args.threads {
+            Some(n) => rayon::ThreadPoolBuilder::new()
+                .num_threads(n as usize)
+                .build()
+                .map_err(|e| Error::invalid(format!("--threads {n}: cannot start the thread pool: {e}")))?
+                .install(|| run_frames(args, &scene, &opts, range)),
+            None => run_frames(args, &scene, &opts, range),
+        };
     }
 
     let render_start = Instant::now();
@@ -315,4 +337,82 @@ fn parse_bits(s: &str) -> Result<u8, String> {
         "8" => Ok(8),
         _ => Err(format!("'{s}': the V-buffer has 32 (float) or 8 bits")),
     }
+}
+
+fn parse_frames(s: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("'{s}': expected A..B (half-open) or A..=B, e.g. 0..48");
+    let (a, b, inclusive) = if let Some((a, b)) = s.split_once("..=") {
+        (a, b, true)
+    } else if let Some((a, b)) = s.split_once("..") {
+        (a, b, false)
+    } else {
+        return Err(bad());
+    };
+    let (a, b): (u32, u32) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+    let b = if inclusive { b.checked_add(1).ok_or_else(bad)? } else { b };
+    if a >= b || b - a > 100_000 {
+        return Err(format!("'{s}': the range is empty or longer than 100000 frames"));
+    }
+    Ok((a, b))
+}
+
+/// Substitutes the frame number into a printf-style `%d` / `%0Nd` path.
+fn frame_path(p: &Path, frame: u32) -> Result<PathBuf> {
+    let s = p.to_string_lossy();
+    let err = || Error::invalid_in(p, "with --frames the output path needs a frame number pattern such as %04d");
+    let pos = s.find('%').ok_or_else(err)?;
+    let rest = &s[pos + 1..];
+    let d = rest.find('d').ok_or_else(err)?;
+    let width: usize = if d == 0 { 0 } else { rest[..d].parse().map_err(|_| err())? };
+    Ok(PathBuf::from(format!("{}{frame:0width$}{}", &s[..pos], &rest[d + 1..])))
+}
+
+fn run_frames(args: &RenderArgs, scene: &penumbra::Scene, opts: &RenderOptions, (a, b): (u32, u32)) -> Result<()> {
+    let fps = args.fps.or_else(|| scene.lights.iter().find_map(|l| l.video.as_ref().map(|v| v.fps))).unwrap_or(24.0);
+    if !(fps.is_finite() && fps > 0.0) {
+        return Err(Error::invalid(format!("--fps {fps}: must be positive")));
+    }
+    // Check every pattern before rendering anything.
+    frame_path(&args.output, a)?;
+    for p in [&args.exr, &args.vbuffer].into_iter().flatten() {
+        frame_path(p, a)?;
+    }
+    let mut cache = penumbra::pipeline::TextureCache::default();
+    let bar = (!args.quiet).then(|| {
+        let pb = indicatif::ProgressBar::new((b - a) as u64);
+        pb.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {msg}").unwrap());
+        pb
+    });
+    let start = Instant::now();
+    let mut times = Vec::new();
+    for f in a..b {
+        let t = Instant::now();
+        let frame = penumbra::pipeline::render_frame(scene, opts, f as f64 / fps as f64, &mut cache)?;
+        times.push(t.elapsed());
+        penumbra::output::write_png(&frame_path(&args.output, f)?, frame.width, frame.height, &frame.color)?;
+        if let Some(p) = &args.exr {
+            penumbra::output::write_exr(&frame_path(p, f)?, frame.width, frame.height, &frame.color)?;
+        }
+        if let Some(p) = &args.vbuffer {
+            write_vbuffer(&frame_path(p, f)?, &frame)?;
+        }
+        if let Some(pb) = &bar {
+            pb.set_message(format!("{:.1} ms", times.last().unwrap().as_secs_f64() * 1e3));
+            pb.inc(1);
+        }
+    }
+    if let Some(pb) = bar {
+        pb.finish_and_clear();
+    }
+    if !args.quiet {
+        let mean = times.iter().map(|d| d.as_secs_f64()).sum::<f64>() / times.len() as f64 * 1e3;
+        println!(
+            "wrote {} frames ({}) in {}: {mean:.1} ms per frame (render, coverage texture rebuilds included), {} coverage texture builds",
+            b - a,
+            frame_path(&args.output, a)?.display(),
+            fmt_duration(start.elapsed()),
+            cache.builds
+        );
+    }
+    Ok(())
 }

@@ -296,6 +296,7 @@ impl std::str::FromStr for Filter {
 
 /// Piecewise-constant density over L with the prefix sums the exact fast integration needs.
 /// `K` channels. Cell (i, j) as in [`coverage_2d_textured`].
+#[derive(Clone, Debug)]
 struct Density<const K: usize> {
     w: usize,
     h: usize,
@@ -515,6 +516,36 @@ struct Centre<const K: usize> {
     phim: [f64; K],
 }
 
+/// The per-endpoint terms of [`pair_mass`] for a point `c` of L.
+fn centre<const K: usize>(d: &Density<K>, hu: f64, hv: f64, c: [f64; 2]) -> Centre<K> {
+    let zero = [0.0; K];
+    if c == [0.0, 0.0] {
+        return Centre { c, at_o: true, r: zero, g: zero, tau: 0.0, phi: zero, rm: zero, taum: 0.0, phim: zero };
+    }
+    let (pc, tau) = exit(hu, hv, c);
+    let pm = [-pc[0], -pc[1]];
+    let taum = if tau >= 2.0 { tau - 2.0 } else { tau + 2.0 };
+    Centre {
+        c,
+        at_o: false,
+        r: d.seg([0.0, 0.0], c),
+        g: d.seg(c, pc),
+        tau,
+        phi: d.phi(tau, pc[1]),
+        rm: d.seg([0.0, 0.0], pm),
+        taum,
+        phim: d.phi(taum, pm[1]),
+    }
+}
+
+/// The light's radiance density with its prefix sums, kept by a [`CoverageTexture`] so that
+/// exact values can be computed where the table is known to be inaccurate.
+#[derive(Clone, Debug)]
+enum AnyDensity {
+    Gray(Box<Density<1>>),
+    Rgb(Box<Density<3>>),
+}
+
 /// Unnormalised mass of the region of `coverage_2d(a, b)` for texel centres a, b.
 #[inline(always)]
 fn pair_mass<const K: usize>(d: &Density<K>, a: &Centre<K>, b: &Centre<K>) -> [f64; K] {
@@ -586,9 +617,26 @@ pub struct CoverageTexture {
     hv: f32,
     sampling: Sampling,
     data: Vec<f32>,
+    density: AnyDensity,
 }
 
 impl CoverageTexture {
+    /// Exact f(a, b) (same definition as the table entries) for arbitrary clipped endpoints,
+    /// in O(light-texture rows crossed): the fallback where interpolation is inaccurate.
+    pub fn exact(&self, a: [f32; 2], b: [f32; 2]) -> [f32; 3] {
+        let (hu, hv) = (self.hu as f64, self.hv as f64);
+        let (a, b) = ([a[0] as f64, a[1] as f64], [b[0] as f64, b[1] as f64]);
+        fn norm<const K: usize>(d: &Density<K>, hu: f64, hv: f64, a: [f64; 2], b: [f64; 2]) -> [f32; 3] {
+            let m = pair_mass(d, &centre(d, hu, hv, a), &centre(d, hu, hv, b));
+            let v: [f32; K] = std::array::from_fn(|c| if d.total[c] > 0.0 { (m[c] / d.total[c]).clamp(0.0, 1.0) as f32 } else { 0.0 });
+            std::array::from_fn(|c| v[c.min(K - 1)])
+        }
+        match &self.density {
+            AnyDensity::Gray(d) => norm(d, hu, hv, a, b),
+            AnyDensity::Rgb(d) => norm(d, hu, hv, a, b),
+        }
+    }
+
     /// Precomputes the table at texel centres for both endpoints, exactly (f64) and in parallel
     /// over subtextures. `texture = None`: uniform light, 1 channel; `Some`: RGB, 3 channels,
     /// each normalised by its total (a channel with total 0 stores 0). Cost per entry is O(1)
@@ -604,14 +652,18 @@ impl CoverageTexture {
         match texture {
             None => {
                 let d = Density::<1>::new(hu as f64, hv as f64, 1, 1, vec![[1.0]]);
-                Self::build_with(n, hu, hv, &d, sampling)
+                let mut t = Self::build_with(n, hu, hv, &d, sampling);
+                t.density = AnyDensity::Gray(Box::new(d));
+                t
             }
             Some(t) => {
                 check_texture(t);
                 let (w, h) = (t.width as usize, t.height as usize);
                 let rho = (0..w * h).map(|k| texel(t, k % w, k / w)).collect();
                 let d = Density::<3>::new(hu as f64, hv as f64, w, h, rho);
-                Self::build_with(n, hu, hv, &d, sampling)
+                let mut t = Self::build_with(n, hu, hv, &d, sampling);
+                t.density = AnyDensity::Rgb(Box::new(d));
+                t
             }
         }
     }
@@ -622,25 +674,7 @@ impl CoverageTexture {
             .into_par_iter()
             .map(|k| {
                 let (i, j) = (k % n, k / n);
-                let c = [sampling.pos(n, hu64, i), sampling.pos(n, hv64, j)];
-                let zero = [0.0; K];
-                if c == [0.0, 0.0] {
-                    return Centre { c, at_o: true, r: zero, g: zero, tau: 0.0, phi: zero, rm: zero, taum: 0.0, phim: zero };
-                }
-                let (pc, tau) = exit(hu64, hv64, c);
-                let pm = [-pc[0], -pc[1]];
-                let taum = if tau >= 2.0 { tau - 2.0 } else { tau + 2.0 };
-                Centre {
-                    c,
-                    at_o: false,
-                    r: d.seg([0.0, 0.0], c),
-                    g: d.seg(c, pc),
-                    tau,
-                    phi: d.phi(tau, pc[1]),
-                    rm: d.seg([0.0, 0.0], pm),
-                    taum,
-                    phim: d.phi(taum, pm[1]),
-                }
+                centre(d, hu64, hv64, [sampling.pos(n, hu64, i), sampling.pos(n, hv64, j)])
             })
             .collect();
         let inv: [f64; K] = std::array::from_fn(|c| if d.total[c] > 0.0 { 1.0 / d.total[c] } else { 0.0 });
@@ -655,7 +689,8 @@ impl CoverageTexture {
                 }
             }
         });
-        CoverageTexture { n, channels: K, hu, hv, sampling, data }
+        let density = AnyDensity::Gray(Box::new(Density::<1>::new(hu64, hv64, 1, 1, vec![[1.0]])));
+        CoverageTexture { n, channels: K, hu, hv, sampling, data, density }
     }
 
     /// Texels per side of the light grid (the table has n⁴ entries).

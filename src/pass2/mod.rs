@@ -148,10 +148,12 @@ impl Coverage for Textured<'_> {
                 if dist < FALLBACK_TEXELS * texel * (dx * dx + dy * dy).sqrt() {
                     return match self.light_tex {
                         None => [rect_edge_coverage(hu, hv, pl, w.e0l, w.e1l, s); 3],
-                        Some(t) => {
-                            let (a, b) = ([a[0] as f64, a[1] as f64], [b[0] as f64, b[1] as f64]);
-                            let (a, b) = if s > 0.0 { (a, b) } else { (b, a) };
-                            crate::coverage::texture::coverage_2d_textured(hu as f64, hv as f64, a, b, t).map(|c| c as f32)
+                        Some(_) => {
+                            if s > 0.0 {
+                                self.tex.exact(a, b)
+                            } else {
+                                self.tex.exact(b, a)
+                            }
                         }
                     };
                 }
