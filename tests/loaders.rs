@@ -551,10 +551,11 @@ fn shipped_scenes_load_and_validate() {
             s.validate().unwrap();
             assert!(!s.meshes.is_empty() && !s.lights.is_empty(), "{}", p.display());
             assert_eq!((s.camera.width, s.camera.height), (512, 512), "{}", p.display());
-            // Every light above the scene emits downwards (towards the geometry).
+            // Every rect light emits towards the geometry (the centre of the scene's bounds).
+            let b = s.bounds();
             for l in &s.lights {
                 if let penumbra::scene::LightShape::Rect { u, v } = l.shape {
-                    assert!(u.cross(v).y < 0.0, "{}: rect light emits upwards", p.display());
+                    assert!(u.cross(v).dot((b.min + b.max) * 0.5 - l.center) > 0.0, "{}: rect light emits away from the scene", p.display());
                 }
             }
             // Flat receivers/casters face the light (+Y).

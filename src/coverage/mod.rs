@@ -109,7 +109,7 @@ struct Poly<T> {
 
 impl<T: Real> Poly<T> {
     /// Keeps the part with `l·(x, y, 1) ≥ 0`.
-    #[inline]
+    #[inline(always)]
     fn clip(&self, l: H<T>) -> Poly<T> {
         let mut out = Poly { v: [[T::ZERO; 2]; 8], n: 0 };
         if self.n == 0 {
@@ -152,7 +152,7 @@ impl<T: Real> Poly<T> {
 /// Coverage of the rectangular light `[-hu, hu] × [-hv, hv]` by the hard shadow quad of the edge
 /// `e0 → e1` seen from `p` (all in the light frame), given `s = ±1`, the side of p w.r.t. the quad's
 /// plane (see the module doc). Returns a value in [0, 1].
-#[inline]
+#[inline(always)]
 pub fn rect_edge_coverage<T: Real>(hu: T, hv: T, p: [T; 3], e0: [T; 3], e1: [T; 3], s: T) -> T {
     let z = T::ZERO;
     let Some([l1, l2, l3]) = region_lines(p, e0, e1, s) else { return z };
@@ -223,7 +223,7 @@ fn disk_triangle_area<T: Real>(a: [T; 2], b: [T; 2], r: T) -> T {
 
 /// The three half-planes (as homogeneous lines, keep l·x ≥ 0) bounding the covered region in the
 /// light plane, or `None` when nothing of the edge lies between p and the light.
-#[inline]
+#[inline(always)]
 fn region_lines<T: Real>(p: [T; 3], e0: [T; 3], e1: [T; 3], s: T) -> Option<[H<T>; 3]> {
     let z = T::ZERO;
     let hp = p[2];

@@ -165,8 +165,9 @@ struct RasterTri {
 /// Clips a convex eye-space polygon against `z <= -near`. The new vertex on an edge is always
 /// computed from the inside vertex towards the outside one, so the two triangles sharing an edge
 /// produce bit-identical clip vertices (no cracks).
-pub fn clip_near(poly: &[DVec3], near: f64, out: &mut Vec<DVec3>) {
-    out.clear();
+pub fn clip_near(poly: &[DVec3; 3], near: f64) -> ([DVec3; 4], usize) {
+    let mut out = [DVec3::ZERO; 4];
+    let mut m = 0;
     let n = poly.len();
     for i in 0..n {
         let a = poly[i];
@@ -174,19 +175,22 @@ pub fn clip_near(poly: &[DVec3], near: f64, out: &mut Vec<DVec3>) {
         let da = -a.z - near;
         let db = -b.z - near;
         if da >= 0.0 {
-            out.push(a);
+            out[m] = a;
+            m += 1;
         }
         if (da >= 0.0) != (db >= 0.0) {
             let (pin, pout, din, dout) = if da >= 0.0 { (a, b, da, db) } else { (b, a, db, da) };
             let t = din / (din - dout);
             let mut v = pin + (pout - pin) * t;
             v.z = -near; // exactly on the plane
-            out.push(v);
+            out[m] = v;
+            m += 1;
         }
     }
+    (out, m)
 }
 
-fn setup_triangle(view: &View, v: [DVec3; 3], mesh: u32, tri: u32, scratch: &mut Vec<DVec3>) -> Option<RasterTri> {
+fn setup_triangle(view: &View, v: [DVec3; 3], mesh: u32, tri: u32) -> Option<RasterTri> {
     // Orientation of the triangle seen from the eye: det[v0, v1, v2] (eye at origin).
     let det = v[0].dot(v[1].cross(v[2]));
     if det == 0.0 || !det.is_finite() {
@@ -197,10 +201,11 @@ fn setup_triangle(view: &View, v: [DVec3; 3], mesh: u32, tri: u32, scratch: &mut
     if k == 0.0 {
         return None;
     }
-    clip_near(&v, view.near, scratch);
-    if scratch.len() < 3 {
+    let (clipped, m) = clip_near(&v, view.near);
+    if m < 3 {
         return None;
     }
+    let scratch = &clipped[..m];
     let rays = &view.rays;
     let (mut min_x, mut min_y, mut max_x, mut max_y) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
     for &p in scratch.iter() {
@@ -212,8 +217,7 @@ fn setup_triangle(view: &View, v: [DVec3; 3], mesh: u32, tri: u32, scratch: &mut
     }
     let rect = PixelRect::from_screen_bounds(min_x, min_y, max_x, max_y, view.width, view.height)?;
     let mut edges = [EdgeFn::default(); 4];
-    let m = scratch.len();
-    debug_assert!(m <= 4);
+
     for i in 0..m {
         let e = EdgeFn::new(rays, scratch[i], scratch[(i + 1) % m]);
         edges[i] = if det > 0.0 { e } else { e.neg() };
@@ -226,15 +230,17 @@ fn setup_triangle(view: &View, v: [DVec3; 3], mesh: u32, tri: u32, scratch: &mut
 /// Depth pass: rasterizes every triangle of the scene into a [`GBuffer`].
 /// Returns the buffer and the number of pixels that passed the edge tests (for `--stats`).
 pub fn rasterize(scene: &Scene, view: &View, sequential: bool) -> (GBuffer, u64) {
+    // Triangle setup, in parallel; `collect` keeps submission order, so bins (and the depth
+    // test's tie-breaking) are the same as sequentially.
     let mut tris: Vec<RasterTri> = Vec::with_capacity(scene.triangle_count());
-    let mut scratch = Vec::with_capacity(4);
     for (mi, mesh) in scene.meshes.iter().enumerate() {
-        let eye_pos: Vec<DVec3> = mesh.positions.iter().map(|p| view.to_eye(p.as_dvec3())).collect();
-        for (ti, idx) in mesh.indices.iter().enumerate() {
-            let v = idx.map(|i| eye_pos[i as usize]);
-            if let Some(t) = setup_triangle(view, v, mi as u32, ti as u32, &mut scratch) {
-                tris.push(t);
-            }
+        let eye_pos: Vec<DVec3> = mesh.positions.par_iter().map(|p| view.to_eye(p.as_dvec3())).collect();
+        let setup = |(ti, idx): (usize, &[u32; 3])| setup_triangle(view, idx.map(|i| eye_pos[i as usize]), mi as u32, ti as u32);
+        if sequential {
+            tris.extend(mesh.indices.iter().enumerate().filter_map(setup));
+        } else {
+            let v: Vec<RasterTri> = mesh.indices.par_iter().enumerate().filter_map(setup).collect();
+            tris.extend(v);
         }
     }
     let mut pixels = TiledBuffer::new(view.width, view.height, GPixel::EMPTY);

@@ -57,10 +57,12 @@ impl PixelRect {
         if !(min_x <= max_x && min_y <= max_y) {
             return None;
         }
-        // Pixel x is covered only if its centre x + 0.5 lies in [min_x, max_x]; widen by one
-        // pixel so rounding in the projection can never lose a pixel.
-        let lo = |v: f64, n: u32| ((v - 0.5).floor() - 1.0).clamp(0.0, n as f64) as u32;
-        let hi = |v: f64, n: u32| ((v - 0.5).ceil() + 2.0).clamp(0.0, n as f64) as u32;
+        // Pixel x is covered only if its centre x + 0.5 lies in [min_x, max_x]; widen by 1e-3
+        // pixel, far above the rounding of the f64 projection and of the f32 edge functions
+        // (~1e-7 relative, i.e. ~1e-4 px at 1000 px), so rounding can never lose a pixel.
+        const MARGIN: f64 = 1e-3;
+        let lo = |v: f64, n: u32| (v - 0.5 - MARGIN).ceil().clamp(0.0, n as f64) as u32;
+        let hi = |v: f64, n: u32| ((v - 0.5 + MARGIN).floor() + 1.0).clamp(0.0, n as f64) as u32;
         let r = PixelRect { x0: lo(min_x, width), y0: lo(min_y, height), x1: hi(max_x, width), y1: hi(max_y, height) };
         (!r.is_empty()).then_some(r)
     }

@@ -35,7 +35,10 @@ impl Adjacency {
                 keyed.push((((lo as u64) << 32) | hi as u64, (t * 3 + k) as u32));
             }
         }
-        keyed.sort_unstable();
+        {
+            use rayon::slice::ParallelSliceMut;
+            keyed.par_sort_unstable();
+        }
         let mut edges = Vec::new();
         let mut tri_edges = vec![[(u32::MAX, 0i8); 3]; mesh.topology.len()];
         let mut i = 0;
