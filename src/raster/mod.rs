@@ -227,9 +227,28 @@ fn setup_triangle(view: &View, v: [DVec3; 3], mesh: u32, tri: u32) -> Option<Ras
     Some(RasterTri { edges, n_edges: m as u8, inv_t, rect, mesh, tri })
 }
 
-/// Depth pass: rasterizes every triangle of the scene into a [`GBuffer`].
-/// Returns the buffer and the number of pixels that passed the edge tests (for `--stats`).
-pub fn rasterize(scene: &Scene, view: &View, sequential: bool) -> (GBuffer, u64) {
+/// Calls `f(x, y, 1/t)` for every pixel of `r` whose centre the triangle covers (edge tests
+/// with the exact tie rule): the one coverage decision of the depth pass.
+#[inline]
+fn for_each_covered(t: &RasterTri, r: &PixelRect, mut f: impl FnMut(u32, u32, f32)) {
+    let edges = &t.edges[..t.n_edges as usize];
+    for y in r.y0..r.y1 {
+        let yf = y as f32;
+        let mut rows = [0f32; 4];
+        for (k, e) in edges.iter().enumerate() {
+            rows[k] = e.row(yf);
+        }
+        let zrow = t.inv_t.row(yf);
+        for x in r.x0..r.x1 {
+            let xf = x as f32;
+            if edges.iter().enumerate().all(|(k, e)| e.inside(e.a * xf + rows[k])) {
+                f(x, y, t.inv_t.a * xf + zrow);
+            }
+        }
+    }
+}
+
+fn setup_all(scene: &Scene, view: &View, sequential: bool) -> Vec<RasterTri> {
     // Triangle setup, in parallel; `collect` keeps submission order, so bins (and the depth
     // test's tie-breaking) are the same as sequentially.
     let mut tris: Vec<RasterTri> = Vec::with_capacity(scene.triangle_count());
@@ -243,6 +262,24 @@ pub fn rasterize(scene: &Scene, view: &View, sequential: bool) -> (GBuffer, u64)
             tris.extend(v);
         }
     }
+    tris
+}
+
+/// How many triangles cover each pixel centre (row-major), with the depth pass's exact edge
+/// tests and no depth test: the fill-rule oracle's counterpart (each pixel inside a watertight
+/// planar mesh must be covered exactly once).
+pub fn coverage_count(scene: &Scene, view: &View) -> Vec<u32> {
+    let mut n = vec![0u32; (view.width * view.height) as usize];
+    for t in setup_all(scene, view, true) {
+        for_each_covered(&t, &t.rect, |x, y, _| n[(y * view.width + x) as usize] += 1);
+    }
+    n
+}
+
+/// Depth pass: rasterizes every triangle of the scene into a [`GBuffer`].
+/// Returns the buffer and the number of pixels that passed the edge tests (for `--stats`).
+pub fn rasterize(scene: &Scene, view: &View, sequential: bool) -> (GBuffer, u64) {
+    let tris = setup_all(scene, view, sequential);
     let mut pixels = TiledBuffer::new(view.width, view.height, GPixel::EMPTY);
     let rects: Vec<Option<PixelRect>> = tris.iter().map(|t| Some(t.rect)).collect();
     let bins = Bins::build(&pixels.grid, &rects);
@@ -252,39 +289,17 @@ pub fn rasterize(scene: &Scene, view: &View, sequential: bool) -> (GBuffer, u64)
         let tile_rect = PixelRect { x0: c.x0, y0: c.y0, x1: c.x1, y1: c.y1 };
         for &ti in &bins.lists[c.index] {
             let t = &tris[ti as usize];
-            let r = t.rect.intersect(&tile_rect);
-            let edges = &t.edges[..t.n_edges as usize];
-            for y in r.y0..r.y1 {
-                let yf = y as f32;
-                let mut rows = [0f32; 4];
-                for (k, e) in edges.iter().enumerate() {
-                    rows[k] = e.row(yf);
+            for_each_covered(t, &t.rect.intersect(&tile_rect), |x, y, inv| {
+                covered += 1;
+                if !(inv > 0.0) {
+                    return;
                 }
-                let zrow = t.inv_t.row(yf);
-                for x in r.x0..r.x1 {
-                    let xf = x as f32;
-                    let mut inside = true;
-                    for (k, e) in edges.iter().enumerate() {
-                        if !e.inside(e.a * xf + rows[k]) {
-                            inside = false;
-                            break;
-                        }
-                    }
-                    if !inside {
-                        continue;
-                    }
-                    covered += 1;
-                    let inv = t.inv_t.a * xf + zrow;
-                    if !(inv > 0.0) {
-                        continue;
-                    }
-                    let depth = 1.0 / inv;
-                    let px = &mut tile[c.local(x, y)];
-                    if depth < px.t {
-                        *px = GPixel { t: depth, mesh: t.mesh, tri: t.tri };
-                    }
+                let depth = 1.0 / inv;
+                let px = &mut tile[c.local(x, y)];
+                if depth < px.t {
+                    *px = GPixel { t: depth, mesh: t.mesh, tri: t.tri };
                 }
-            }
+            });
         }
         counts[c.index].store(covered, std::sync::atomic::Ordering::Relaxed);
     });
