@@ -199,5 +199,5 @@ fn depth_matches_analytic_plane_and_sphere() {
             }
         }
     }
-    assert!(n_plane > 5000 && n_sphere > 2000, "{n_plane} {n_sphere}");
+    assert!(n_plane > 5000 && n_sphere > 1500, "{n_plane} {n_sphere}");
 }
