@@ -5,10 +5,13 @@
 
 use rayon::prelude::*;
 
-/// Tile side in pixels. 32×32 = 1024 pixels: a 512×512 frame has 256 tiles, enough to balance
-/// rayon's work stealing on few cores while keeping a tile's G-buffer and V-buffer (12 KiB) in L1/L2
-/// (see the `tile_size` note in the README / issue notes for measurements).
-pub const TILE: usize = 32;
+/// Tile side in pixels. Measured (whole `render`, 512×512, 2-core Xeon VM, 9 interleaved runs,
+/// median): default scene 115 / 117 / 120 ms, 69k-triangle bunny 116 / 121 / 130 ms, sphere
+/// grid 221 / 224 / 233 ms for tiles of 16 / 32 / 64 px. Small tiles cull quads and wedges more
+/// finely against each tile's receiver bounds and balance rayon's work stealing better; the cost
+/// (more bin entries for large primitives) is small. A tile's G-buffer (8 B/px) and V-buffer
+/// stay in L1.
+pub const TILE: usize = 16;
 pub const TILE_PIXELS: usize = TILE * TILE;
 
 /// A tile's position and its pixel rectangle `[x0, x1) × [y0, y1)` clipped to the image.
@@ -224,7 +227,10 @@ mod tests {
     #[test]
     fn overlapping_tiles() {
         let g = TileGrid::new(100, 100);
-        let r = PixelRect { x0: 31, y0: 0, x1: 33, y1: 1 };
+        let t = TILE as u32;
+        let r = PixelRect { x0: t - 1, y0: 0, x1: t + 1, y1: 1 };
         assert_eq!(g.tiles_overlapping(&r).collect::<Vec<_>>(), vec![0, 1]);
+        let r = PixelRect { x0: 0, y0: t - 1, x1: 1, y1: t + 1 };
+        assert_eq!(g.tiles_overlapping(&r).collect::<Vec<_>>(), vec![0, g.tiles_x as usize]);
     }
 }
