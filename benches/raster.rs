@@ -35,7 +35,15 @@ pub fn rock() -> Mesh {
         let d = 1.0 + 0.04 * ((v.x * 23.0).sin() * (v.y * 19.0).cos() + (v.z * 29.0 + v.x * 7.0).sin());
         *v *= d;
     }
-    Mesh::new("rock", p, None, idx, Mat4::from_scale_rotation_translation(Vec3::splat(0.5), glam::Quat::IDENTITY, Vec3::new(0.0, 0.55, 0.0)), Material::default()).unwrap()
+    Mesh::new(
+        "rock",
+        p,
+        None,
+        idx,
+        Mat4::from_scale_rotation_translation(Vec3::splat(0.5), glam::Quat::IDENTITY, Vec3::new(0.0, 0.55, 0.0)),
+        Material::default(),
+    )
+    .unwrap()
 }
 
 fn scene_with(caster: Mesh, eye: Vec3, target: Vec3, light: Light) -> Scene {
@@ -52,7 +60,12 @@ fn frame(c: &mut Criterion) {
     methods(&mut g, &scene);
     g.finish();
 
-    let rock = scene_with(rock(), Vec3::new(0.0, 1.6, 2.4), Vec3::new(0.0, 0.4, 0.0), Light::rect(Vec3::new(0.8, 2.5, 0.5), Vec3::X * 0.6, Vec3::Z * 0.6));
+    let rock = scene_with(
+        rock(),
+        Vec3::new(0.0, 1.6, 2.4),
+        Vec3::new(0.0, 0.4, 0.0),
+        Light::rect(Vec3::new(0.8, 2.5, 0.5), Vec3::X * 0.6, Vec3::Z * 0.6),
+    );
     let mut g = c.benchmark_group("mesh70k");
     configure(&mut g);
     methods(&mut g, &rock);
@@ -63,8 +76,21 @@ fn frame(c: &mut Criterion) {
     let bunny = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/stanford-bunny/stanford-bunny.obj");
     if let Ok(meshes) = penumbra::scene::obj::load_obj(&bunny) {
         let m = &meshes[0];
-        let mesh = Mesh::new("bunny", m.positions.clone(), m.normals.clone(), m.indices.clone(), Mat4::from_scale(Vec3::splat(6.0)) * Mat4::from_translation(Vec3::new(0.0, -0.033, 0.0)), Material::default()).unwrap();
-        let sc = scene_with(mesh, Vec3::new(0.0, 1.5, 2.7), Vec3::new(0.0, 0.5, 0.0), Light::rect(Vec3::new(0.6, 3.0, 0.9), Vec3::X * 0.7, Vec3::Z * 0.7));
+        let mesh = Mesh::new(
+            "bunny",
+            m.positions.clone(),
+            m.normals.clone(),
+            m.indices.clone(),
+            Mat4::from_scale(Vec3::splat(6.0)) * Mat4::from_translation(Vec3::new(0.0, -0.033, 0.0)),
+            Material::default(),
+        )
+        .unwrap();
+        let sc = scene_with(
+            mesh,
+            Vec3::new(0.0, 1.5, 2.7),
+            Vec3::new(0.0, 0.5, 0.0),
+            Light::rect(Vec3::new(0.6, 3.0, 0.9), Vec3::X * 0.7, Vec3::Z * 0.7),
+        );
         let mut g = c.benchmark_group("bunny");
         configure(&mut g);
         methods(&mut g, &sc);

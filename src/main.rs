@@ -186,12 +186,8 @@ fn run_render(args: &RenderArgs) -> Result<()> {
 
     let long_method = matches!(args.method, Method::Rt { .. } | Method::Accum { .. });
     let progress = !args.quiet && (args.progress || (long_method && std::io::stderr().is_terminal()));
-    let opts = RenderOptions {
-        method: args.method.clone(),
-        sequential: args.threads == Some(1),
-        progress,
-        vbuffer_bits: args.vbuffer_bits,
-    };
+    let opts =
+        RenderOptions { method: args.method.clone(), sequential: args.threads == Some(1), progress, vbuffer_bits: args.vbuffer_bits };
     if args.plan {
         print!("{}", penumbra::plan(&scene, &opts));
     }
@@ -258,10 +254,7 @@ fn write_outputs(args: &RenderArgs, frame: &Frame) -> Result<()> {
 }
 
 fn write_vbuffer(path: &Path, frame: &Frame) -> Result<()> {
-    let v = frame
-        .vbuffers
-        .first()
-        .ok_or_else(|| Error::invalid_in(path, "the frame has no V-buffer (no light)"))?;
+    let v = frame.vbuffers.first().ok_or_else(|| Error::invalid_in(path, "the frame has no V-buffer (no light)"))?;
     penumbra::output::write_exr(path, frame.width, frame.height, v)
 }
 

@@ -221,7 +221,8 @@ pub fn plan(scene: &Scene, opts: &RenderOptions) -> Plan {
     p.stages.push(("depth".into(), format!("{} triangles, {}x{} in {}px tiles", scene.triangle_count(), w, h, crate::raster::tiles::TILE)));
     p.buffers.push(("G-buffer (depth f32 + mesh/triangle ids)".into(), px * 12));
     p.stages.push(("shading".into(), format!("diffuse + specular from {} light centre(s), ambient", scene.lights.len())));
-    p.buffers.push((format!("shading terms (ambient + {} x direct, RGB f32)", scene.lights.len()), px * 12 * (1 + scene.lights.len() as u64)));
+    p.buffers
+        .push((format!("shading terms (ambient + {} x direct, RGB f32)", scene.lights.len()), px * 12 * (1 + scene.lights.len() as u64)));
     let volumes = matches!(opts.method, Method::Hard | Method::Ssv | Method::SsvTex { .. } | Method::Accum { .. });
     if casters.is_empty() {
         p.left_out.push("all shadow passes: no mesh casts a shadow (V = 1)".into());
@@ -263,12 +264,18 @@ pub fn plan(scene: &Scene, opts: &RenderOptions) -> Plan {
                     match &tex {
                         Some((n, f)) => {
                             let what = if l.video.is_some() { "rebuilt when the video frame changes" } else { "built once" };
-                            p.stages.push((format!("light {i}: coverage texture"), format!("{n}² subtextures of {n}², {channels} channel(s), {what}")));
+                            p.stages.push((
+                                format!("light {i}: coverage texture"),
+                                format!("{n}² subtextures of {n}², {channels} channel(s), {what}"),
+                            ));
                             p.buffers.push((format!("light {i}: coverage texture {n}^4 x {channels} f32"), n.pow(4) * 4 * channels));
                             p.stages.push((format!("light {i}: pass 2"), format!("wedges, coverage texture, {f} filtering")));
                         }
                         None => {
-                            p.stages.push((format!("light {i}: pass 2"), format!("wedges, exact {} coverage", if shape == "rect" { "clipping" } else { "disk" })));
+                            p.stages.push((
+                                format!("light {i}: pass 2"),
+                                format!("wedges, exact {} coverage", if shape == "rect" { "clipping" } else { "disk" }),
+                            ));
                             p.left_out.push(format!("light {i}: coverage texture (untextured light, exact coverage)"));
                         }
                     }
@@ -276,14 +283,20 @@ pub fn plan(scene: &Scene, opts: &RenderOptions) -> Plan {
                 if opts.vbuffer_bits == 8 && opts.method != Method::Hard {
                     p.buffers.push((format!("light {i}: V-buffer (f32 umbra count) + 2 x 8-bit penumbra channels"), px * 6));
                 } else {
-                    p.buffers.push((format!("light {i}: V-buffer (f32, {channels} channel{})", if channels > 1 { "s" } else { "" }), px * 4 * channels));
+                    p.buffers.push((
+                        format!("light {i}: V-buffer (f32, {channels} channel{})", if channels > 1 { "s" } else { "" }),
+                        px * 4 * channels,
+                    ));
                 }
                 if channels == 1 {
                     p.left_out.push(format!("light {i}: RGB V-buffer (uncoloured light: colour applied in shading)"));
                 }
             }
             Method::Rt { samples } => {
-                p.stages.push((format!("light {i}: ray-traced reference"), format!("{samples} shadow rays per pixel, obvhs CWBVH over casters")));
+                p.stages.push((
+                    format!("light {i}: ray-traced reference"),
+                    format!("{samples} shadow rays per pixel, obvhs CWBVH over casters"),
+                ));
                 p.buffers.push((format!("light {i}: V-buffer (f32 RGB)"), px * 12));
             }
             Method::Accum { samples } => {
@@ -465,10 +478,14 @@ pub fn render_frame(scene: &Scene, opts: &RenderOptions, frame_time: f64, cache:
                 let vb = if opts.vbuffer_bits == 8 { 2 } else { 4 };
                 if let Some((n, filter)) = tex_mode {
                     let pass2::Emitter::Rect(frame) = emitter else {
-                        return Err(crate::Error::invalid(format!("light {li}: coverage textures need a rect light (a sphere light uses exact coverage)")));
+                        return Err(crate::Error::invalid(format!(
+                            "light {li}: coverage textures need a rect light (a sphere light uses exact coverage)"
+                        )));
                     };
                     if texture.is_some() && opts.vbuffer_bits == 8 {
-                        return Err(crate::Error::invalid(format!("light {li}: the 8-bit V-buffer holds one channel; textured lights need 32 bits")));
+                        return Err(crate::Error::invalid(format!(
+                            "light {li}: the 8-bit V-buffer holds one channel; textured lights need 32 bits"
+                        )));
                     }
                     let t = Instant::now();
                     let tex = coverage_texture(cache, n, &frame, texture.as_deref());
@@ -482,7 +499,16 @@ pub fn render_frame(scene: &Scene, opts: &RenderOptions, frame_time: f64, cache:
                         (c, Some(rgb))
                     } else if opts.vbuffer_bits == 8 {
                         let mut pen = TiledBuffer::new(view.width, view.height, [0u8; 2]);
-                        let c = pass2::render(&wedges, &cov, &view, &gbuf, &tile_bounds, &mut pen, |v, w, c| pass2::accumulate_8bit(v, w, c[0]), seq);
+                        let c = pass2::render(
+                            &wedges,
+                            &cov,
+                            &view,
+                            &gbuf,
+                            &tile_bounds,
+                            &mut pen,
+                            |v, w, c| pass2::accumulate_8bit(v, w, c[0]),
+                            seq,
+                        );
                         resolve_8bit(&mut v, &pen);
                         (c, None)
                     } else {
@@ -491,7 +517,13 @@ pub fn render_frame(scene: &Scene, opts: &RenderOptions, frame_time: f64, cache:
                     stats.time("pass2", t.elapsed());
                     count_pass2(&mut stats, c, if rgb.is_some() { 12 } else { vb });
                     if let Some(rgb) = rgb {
-                        vbuffers.push(rgb.to_row_major().iter().zip(&receiver).map(|(v, &r)| if r { v.clamp(Vec3::ZERO, Vec3::ONE) } else { Vec3::ONE }).collect());
+                        vbuffers.push(
+                            rgb.to_row_major()
+                                .iter()
+                                .zip(&receiver)
+                                .map(|(v, &r)| if r { v.clamp(Vec3::ZERO, Vec3::ONE) } else { Vec3::ONE })
+                                .collect(),
+                        );
                         continue;
                     }
                 } else {

@@ -99,9 +99,7 @@ fn thread_count_does_not_change_the_image() {
 fn vbuffer_exr_is_written_in_unit_range() {
     let dir = scratch("vbuffer");
     let (png, exr, v) = (dir.join("c.png"), dir.join("c.exr"), dir.join("v.exr"));
-    let out = penumbra(&[
-        "render", "--width", "64", "--height", "48", "--stats", "--exr", p(&exr), "--vbuffer", p(&v), "-o", p(&png),
-    ]);
+    let out = penumbra(&["render", "--width", "64", "--height", "48", "--stats", "--exr", p(&exr), "--vbuffer", p(&v), "-o", p(&png)]);
     assert!(out.status.success(), "{}", stderr(&out));
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("triangles") && stdout.contains("MB") && stdout.contains("ms"), "{stdout}");

@@ -126,7 +126,12 @@ fn untextured_lookup_errors_are_bounded_and_decrease_with_n() {
     for sampling in [Sampling::Centres, Sampling::Nodes] {
         for boundary in [false, true] {
             let table: Vec<[Stats; 3]> = ns.iter().map(|&n| lookup_errors(n, sampling, boundary, 200_000)).collect();
-            let title = format!("{sampling:?}, endpoints {}: light {}×{}, 200k random (a, b)", if boundary { "on ∂L" } else { "in L" }, 2.0 * HU, 2.0 * HV);
+            let title = format!(
+                "{sampling:?}, endpoints {}: light {}×{}, 200k random (a, b)",
+                if boundary { "on ∂L" } else { "in L" },
+                2.0 * HU,
+                2.0 * HV
+            );
             print_table(&title, &ns, &table);
             // Bounds at n = 32 (regular max, mean): measured values × ≈1.5, see the tables.
             let bounds: [(f64, f64); 3] = match (sampling, boundary) {
@@ -144,7 +149,12 @@ fn untextured_lookup_errors_are_bounded_and_decrease_with_n() {
             };
             for k in 0..3 {
                 let s = table[1][k];
-                assert!(s.max_regular < bounds[k].0 && s.mean < bounds[k].1, "{title}: {:?} at n = 32: {s:?} vs {:?}", FILTERS[k], bounds[k]);
+                assert!(
+                    s.max_regular < bounds[k].0 && s.mean < bounds[k].1,
+                    "{title}: {:?} at n = 32: {s:?} vs {:?}",
+                    FILTERS[k],
+                    bounds[k]
+                );
             }
             for k in 0..3 {
                 for i in 1..ns.len() {

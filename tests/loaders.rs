@@ -452,11 +452,16 @@ casts_shadow = false
     assert_eq!(s.lights[1].shape, penumbra::scene::LightShape::Sphere { radius: 0.25 });
     let m = &s.meshes[0];
     assert_eq!(m.name, "unit box");
-    assert_eq!(m.material, Material { base_color: Vec3::new(0.1, 0.9, 0.1), specular: 0.5, shininess: 10.0, casts_shadow: false, two_sided: false });
+    assert_eq!(
+        m.material,
+        Material { base_color: Vec3::new(0.1, 0.9, 0.1), specular: 0.5, shininess: 10.0, casts_shadow: false, two_sided: false }
+    );
     // Scale X by 2 first, then rotate 90° about Y: the long side ends up along Z.
     let b = m.bounds();
     assert!((b.min - Vec3::new(-0.5, 0.5, -1.0)).length() < 1e-5 && (b.max - Vec3::new(0.5, 1.5, 1.0)).length() < 1e-5, "{b:?}");
-    let want = Mat4::from_translation(Vec3::Y) * Mat4::from_quat(Quat::from_rotation_y(90f32.to_radians())) * Mat4::from_scale(Vec3::new(2.0, 1.0, 1.0));
+    let want = Mat4::from_translation(Vec3::Y)
+        * Mat4::from_quat(Quat::from_rotation_y(90f32.to_radians()))
+        * Mat4::from_scale(Vec3::new(2.0, 1.0, 1.0));
     let (p, _, _) = primitives::boxx(Vec3::ONE);
     for (got, orig) in m.positions.iter().zip(p) {
         assert!((*got - want.transform_point3(orig)).length() < 1e-5);
@@ -480,28 +485,64 @@ fn scene_file_errors_name_the_file() {
         ("width0.toml", format!("{CAMERA_AND_LIGHT}{ok_object}").replace("width = 64", "width = 0"), &["width"]),
         ("width_huge.toml", format!("{CAMERA_AND_LIGHT}{ok_object}").replace("width = 64", "width = 100000"), &["width"]),
         ("width_negative.toml", format!("{CAMERA_AND_LIGHT}{ok_object}").replace("width = 64", "width = -5"), &["width", "invalid"]),
-        ("nan_camera.toml", format!("{CAMERA_AND_LIGHT}{ok_object}").replace("eye = [0.0, 3.0, 4.5]", "eye = [nan, 3.0, 4.5]"), &["camera.eye", "finite"]),
+        (
+            "nan_camera.toml",
+            format!("{CAMERA_AND_LIGHT}{ok_object}").replace("eye = [0.0, 3.0, 4.5]", "eye = [nan, 3.0, 4.5]"),
+            &["camera.eye", "finite"],
+        ),
         ("inf_fov.toml", format!("{CAMERA_AND_LIGHT}{ok_object}").replace("fov_y = 40.0", "fov_y = inf"), &["fov_y"]),
-        ("short_array.toml", format!("{CAMERA_AND_LIGHT}{ok_object}").replace("target = [0.0, 0.4, 0.0]", "target = [0.0, 0.4]"), &["length"]),
+        (
+            "short_array.toml",
+            format!("{CAMERA_AND_LIGHT}{ok_object}").replace("target = [0.0, 0.4, 0.0]", "target = [0.0, 0.4]"),
+            &["length"],
+        ),
         ("no_camera.toml", format!("{ok_object}\n[[light]]\nkind = \"sphere\"\ncenter = [0.0, 3.0, 0.0]\nradius = 0.5\n"), &["camera"]),
         ("no_light.toml", format!("{CAMERA_AND_LIGHT}{ok_object}").split("[[light]]").next().unwrap().to_string() + ok_object, &["light"]),
         ("no_object.toml", CAMERA_AND_LIGHT.to_string(), &["object"]),
-        ("bad_primitive.toml", format!("{CAMERA_AND_LIGHT}\n[[object]]\nprimitive = \"dodecahedron\"\n"), &["unknown variant", "dodecahedron"]),
-        ("bad_kind.toml", format!("{CAMERA_AND_LIGHT}{ok_object}").replace("kind = \"rect\"", "kind = \"spot\""), &["unknown variant", "spot"]),
+        (
+            "bad_primitive.toml",
+            format!("{CAMERA_AND_LIGHT}\n[[object]]\nprimitive = \"dodecahedron\"\n"),
+            &["unknown variant", "dodecahedron"],
+        ),
+        (
+            "bad_kind.toml",
+            format!("{CAMERA_AND_LIGHT}{ok_object}").replace("kind = \"rect\"", "kind = \"spot\""),
+            &["unknown variant", "spot"],
+        ),
         ("wrong_key.toml", format!("{CAMERA_AND_LIGHT}\n[[object]]\nprimitive = \"box\"\nradius = 1.0\n"), &["radius", "does not apply"]),
         ("bad_size.toml", format!("{CAMERA_AND_LIGHT}\n[[object]]\nprimitive = \"box\"\nsize = [1.0, 2.0]\n"), &["size"]),
         ("neg_radius.toml", format!("{CAMERA_AND_LIGHT}\n[[object]]\nprimitive = \"sphere\"\nradius = -1.0\n"), &["radius", "> 0"]),
-        ("nan_translate.toml", format!("{CAMERA_AND_LIGHT}\n[[object]]\nprimitive = \"sphere\"\ntranslate = [0.0, nan, 0.0]\n"), &["translate", "finite"]),
+        (
+            "nan_translate.toml",
+            format!("{CAMERA_AND_LIGHT}\n[[object]]\nprimitive = \"sphere\"\ntranslate = [0.0, nan, 0.0]\n"),
+            &["translate", "finite"],
+        ),
         ("zero_scale.toml", format!("{CAMERA_AND_LIGHT}\n[[object]]\nprimitive = \"sphere\"\nscale = 0.0\n"), &["scale"]),
         ("huge_segments.toml", format!("{CAMERA_AND_LIGHT}\n[[object]]\nprimitive = \"sphere\"\nsegments = 100000000\n"), &["segments"]),
         ("both.toml", format!("{CAMERA_AND_LIGHT}\n[[object]]\nprimitive = \"sphere\"\nmesh = \"a.obj\"\n"), &["either"]),
         ("neither.toml", format!("{CAMERA_AND_LIGHT}\n[[object]]\ncolor = [1.0, 1.0, 1.0]\n"), &["mesh", "primitive"]),
-        ("light_not_perp.toml", format!("{CAMERA_AND_LIGHT}{ok_object}").replace("v = [0.0, 0.0, 1.0]", "v = [1.0, 0.0, 1.0]"), &["perpendicular"]),
+        (
+            "light_not_perp.toml",
+            format!("{CAMERA_AND_LIGHT}{ok_object}").replace("v = [0.0, 0.0, 1.0]", "v = [1.0, 0.0, 1.0]"),
+            &["perpendicular"],
+        ),
         ("light_no_v.toml", format!("{CAMERA_AND_LIGHT}{ok_object}").replace("v = [0.0, 0.0, 1.0]", ""), &["`v`"]),
-        ("missing_mesh.toml", format!("{CAMERA_AND_LIGHT}\n[[object]]\nmesh = \"definitely_missing_mesh.obj\"\n"), &["no such file", "not found", "cannot find"]),
+        (
+            "missing_mesh.toml",
+            format!("{CAMERA_AND_LIGHT}\n[[object]]\nmesh = \"definitely_missing_mesh.obj\"\n"),
+            &["no such file", "not found", "cannot find"],
+        ),
         ("bad_ext.toml", format!("{CAMERA_AND_LIGHT}\n[[object]]\nmesh = \"model.stl\"\n"), &["unsupported", ".stl"]),
-        ("missing_texture.toml", format!("{CAMERA_AND_LIGHT}{ok_object}").replace("kind = \"rect\"", "kind = \"rect\"\ntexture = \"no_such_texture.png\""), &["no_such_texture.png"]),
-        ("camera_up.toml", format!("{CAMERA_AND_LIGHT}{ok_object}").replace("target = [0.0, 0.4, 0.0]", "target = [0.0, 0.4, 0.0]\nup = [0.0, 0.0, 0.0]"), &["up"]),
+        (
+            "missing_texture.toml",
+            format!("{CAMERA_AND_LIGHT}{ok_object}").replace("kind = \"rect\"", "kind = \"rect\"\ntexture = \"no_such_texture.png\""),
+            &["no_such_texture.png"],
+        ),
+        (
+            "camera_up.toml",
+            format!("{CAMERA_AND_LIGHT}{ok_object}").replace("target = [0.0, 0.4, 0.0]", "target = [0.0, 0.4, 0.0]\nup = [0.0, 0.0, 0.0]"),
+            &["up"],
+        ),
     ];
     for (name, text, words) in cases {
         let msg = err_string(parse(name, &text));
@@ -517,7 +558,11 @@ fn scene_file_errors_name_the_file() {
     let msg = err_string(load_scene(&sp));
     assert!(msg.contains("nan.obj") && msg.contains("uses_nan.toml"), "{msg}");
     // A missing scene file.
-    assert_err_mentions(&err_string(load_scene(&dir.join("no_scene.toml"))), "no_scene.toml", &["no such file", "not found", "cannot find"]);
+    assert_err_mentions(
+        &err_string(load_scene(&dir.join("no_scene.toml"))),
+        "no_scene.toml",
+        &["no such file", "not found", "cannot find"],
+    );
     // Garbage never panics.
     for junk in ["", "\0\0\0", "[[[", "camera = 5", "[camera]\neye = \"x\"", "[[object]]\nscale = [1, 2]", "ambient = [1e40, 0, 0]"] {
         assert!(parse("junk.toml", junk).is_err());
@@ -531,7 +576,8 @@ fn light_texture_is_loaded_linear() {
     img.put_pixel(0, 0, image::Rgb([255, 0, 128]));
     img.put_pixel(1, 0, image::Rgb([0, 255, 0]));
     img.save(dir.join("tex.png")).unwrap();
-    let text = CAMERA_AND_LIGHT.replace("kind = \"rect\"", "kind = \"rect\"\ntexture = \"tex.png\"") + "\n[[object]]\nprimitive = \"sphere\"\n";
+    let text =
+        CAMERA_AND_LIGHT.replace("kind = \"rect\"", "kind = \"rect\"\ntexture = \"tex.png\"") + "\n[[object]]\nprimitive = \"sphere\"\n";
     let sp = write(&dir, "tex.toml", text);
     let s = load_scene(&sp).unwrap();
     let t = s.lights[0].texture.as_ref().expect("texture loaded");
@@ -555,7 +601,11 @@ fn shipped_scenes_load_and_validate() {
             let b = s.bounds();
             for l in &s.lights {
                 if let penumbra::scene::LightShape::Rect { u, v } = l.shape {
-                    assert!(u.cross(v).dot((b.min + b.max) * 0.5 - l.center) > 0.0, "{}: rect light emits away from the scene", p.display());
+                    assert!(
+                        u.cross(v).dot((b.min + b.max) * 0.5 - l.center) > 0.0,
+                        "{}: rect light emits away from the scene",
+                        p.display()
+                    );
                 }
             }
             // Flat receivers/casters face the light (+Y).
@@ -568,7 +618,9 @@ fn shipped_scenes_load_and_validate() {
             names.push(p.file_name().unwrap().to_string_lossy().into_owned());
         }
     }
-    for want in ["default.toml", "fig6_simple.toml", "fig15_sphere_grid.toml", "fig17_box_large_light.toml", "fig18_overlap.toml", "quad.toml"] {
+    for want in
+        ["default.toml", "fig6_simple.toml", "fig15_sphere_grid.toml", "fig17_box_large_light.toml", "fig18_overlap.toml", "quad.toml"]
+    {
         assert!(names.iter().any(|n| n == want), "scenes/{want} missing");
     }
     let s = default_scene();
@@ -607,7 +659,9 @@ fn primitives_are_closed_and_outward() {
             assert!((b - a).cross(c - a).dot(avg) > 0.0, "{name}: triangle {t} faces inward");
         }
     }
-    for (name, (p, _, idx)) in [("plane", primitives::plane(2.0, 1.0)), ("quad", primitives::quad(1.0, 1.0)), ("triangle", primitives::triangle(1.0))] {
+    for (name, (p, _, idx)) in
+        [("plane", primitives::plane(2.0, 1.0)), ("quad", primitives::quad(1.0, 1.0)), ("triangle", primitives::triangle(1.0))]
+    {
         for t in idx {
             let [a, b, c] = t.map(|i| p[i as usize]);
             assert!((b - a).cross(c - a).normalize().dot(Vec3::Y) > 0.9999, "{name} faces +Y");
@@ -618,7 +672,8 @@ fn primitives_are_closed_and_outward() {
 #[test]
 fn mirrored_scene_objects_stay_outward() {
     for prim in ["box", "sphere", "torus", "cylinder", "cone"] {
-        let text = format!("{CAMERA_AND_LIGHT}\n[[object]]\nprimitive = \"{prim}\"\nscale = [-1.0, 2.0, 1.0]\nrotate = [10.0, 20.0, 30.0]\n");
+        let text =
+            format!("{CAMERA_AND_LIGHT}\n[[object]]\nprimitive = \"{prim}\"\nscale = [-1.0, 2.0, 1.0]\nrotate = [10.0, 20.0, 30.0]\n");
         let s = parse("mirror.toml", &text).unwrap();
         let m = &s.meshes[0];
         assert_closed(&m.topology, prim);

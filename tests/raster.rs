@@ -124,7 +124,15 @@ fn near_plane_clipping_has_no_cracks_and_keeps_depth() {
     let idx: Vec<[u32; 3]> = (0..k).map(|i| [0, 1 + i as u32, 1 + ((i + 1) % k) as u32]).collect();
     let fan = Mesh::new("fan", p, None, idx, Mat4::IDENTITY, Material::default()).unwrap();
     // Camera close to the plane and looking along it: the fan's far vertices are behind it.
-    let cam = Camera { eye: Vec3::new(0.0, -2.0, -0.6), target: Vec3::new(0.0, 3.0, -1.0), up: Vec3::Z, fov_y: 80.0, width: 120, height: 90, near: 0.05 };
+    let cam = Camera {
+        eye: Vec3::new(0.0, -2.0, -0.6),
+        target: Vec3::new(0.0, 3.0, -1.0),
+        up: Vec3::Z,
+        fov_y: 80.0,
+        width: 120,
+        height: 90,
+        near: 0.05,
+    };
     let sc = scene(vec![fan], cam);
     let view = View::new(&sc.camera);
     let counts = coverage_count(&sc, &view);
@@ -160,7 +168,15 @@ fn depth_matches_analytic_plane_and_sphere() {
     let (sp, sn, si) = primitives::sphere(1.0, segs, segs / 2);
     let center = Vec3::new(0.3, 1.2, -0.5);
     let sphere = Mesh::new("sphere", sp, Some(sn), si, Mat4::from_translation(center), Material::default()).unwrap();
-    let cam = Camera { eye: Vec3::new(0.0, 2.5, 5.0), target: Vec3::new(0.0, 0.8, 0.0), up: Vec3::Y, fov_y: 45.0, width: 160, height: 120, near: 0.01 };
+    let cam = Camera {
+        eye: Vec3::new(0.0, 2.5, 5.0),
+        target: Vec3::new(0.0, 0.8, 0.0),
+        up: Vec3::Y,
+        fov_y: 45.0,
+        width: 160,
+        height: 120,
+        near: 0.01,
+    };
     let sc = scene(vec![ground, sphere], cam);
     let view = View::new(&sc.camera);
     let (g, _) = rasterize(&sc, &view, false);

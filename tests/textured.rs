@@ -56,7 +56,8 @@ fn texture_lookup_converges_to_exact_coverage_in_the_image() {
 fn two_colour_light_fig12_matches_reference_per_channel() {
     let mut sc = quad_scene();
     // Left half red, right half blue (a 2×1 texture).
-    sc.lights[0].texture = Some(Arc::new(LightTexture { width: 2, height: 1, texels: vec![Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 1.0)] }));
+    sc.lights[0].texture =
+        Some(Arc::new(LightTexture { width: 2, height: 1, texels: vec![Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 1.0)] }));
     let m = mask(&sc);
     let (ssv, rt) = (v(&sc, Method::Ssv), v(&sc, Method::Rt { samples: 1024 }));
     for c in [0, 2] {

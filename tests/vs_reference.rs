@@ -25,7 +25,17 @@ fn errors(file: &str, w: u32, h: u32) -> Errors {
     let (ssv, hard, rt) = (run(Method::Ssv), run(Method::Hard), run(Method::Rt { samples: 1024 }));
     let view = penumbra::raster::View::new(&sc.camera);
     let (g, _) = penumbra::raster::rasterize(&sc, &view, true);
-    let ground: Vec<bool> = g.pixels.to_row_major().iter().map(|p| p.is_hit() && { let m = &sc.meshes[p.mesh as usize]; !m.material.casts_shadow || m.name == "ground" }).collect();
+    let ground: Vec<bool> = g
+        .pixels
+        .to_row_major()
+        .iter()
+        .map(|p| {
+            p.is_hit() && {
+                let m = &sc.meshes[p.mesh as usize];
+                !m.material.casts_shadow || m.name == "ground"
+            }
+        })
+        .collect();
     let x = |f: &penumbra::Frame| f.vbuffers[0].iter().map(|v| v.x).collect::<Vec<f32>>();
     let (vs, vh, vr) = (x(&ssv), x(&hard), x(&rt));
     let all = compare(&vr, &vs, &ssv.receiver);

@@ -112,7 +112,15 @@ pub fn clip_projected_edge_t<T: Real>(hu: T, hv: T, p: [T; 3], e0: [T; 3], e1: [
     if !(a[2] > z && b[2] > z) {
         return None;
     }
-    let clampt = |v: T, h: T| if v < -h { -h } else if v > h { h } else { v };
+    let clampt = |v: T, h: T| {
+        if v < -h {
+            -h
+        } else if v > h {
+            h
+        } else {
+            v
+        }
+    };
     let pa = [clampt(a[0] / a[2], hu), clampt(a[1] / a[2], hv)];
     let pb = [clampt(b[0] / b[2], hu), clampt(b[1] / b[2], hv)];
     Some((pa, pb))
@@ -396,7 +404,8 @@ impl<const K: usize> Density<K> {
     fn u(&self, x: f64, y: f64) -> [f64; K] {
         let (i, dx) = self.col(x);
         let (j, dy) = self.row(y);
-        let (s, f, g, r) = (self.sat[j * (self.w + 1) + i], self.rf[j * (self.w + 1) + i], self.cg[i * (self.h + 1) + j], self.rho[j * self.w + i]);
+        let (s, f, g, r) =
+            (self.sat[j * (self.w + 1) + i], self.rf[j * (self.w + 1) + i], self.cg[i * (self.h + 1) + j], self.rho[j * self.w + i]);
         std::array::from_fn(|c| s[c] + f[c] * dy + g[c] * dx + r[c] * dx * dy)
     }
     /// `∫ F dy` along the segment `p → q`, exactly (up to rounding).
@@ -723,11 +732,7 @@ impl CoverageTexture {
     pub fn get(&self, i1: usize, j1: usize, i2: usize, j2: usize) -> [f32; 3] {
         let n = self.n;
         let k = (((j1 * n + i1) * n + j2) * n + i2) * self.channels;
-        if self.channels == 1 {
-            [self.data[k]; 3]
-        } else {
-            [self.data[k], self.data[k + 1], self.data[k + 2]]
-        }
+        if self.channels == 1 { [self.data[k]; 3] } else { [self.data[k], self.data[k + 1], self.data[k + 2]] }
     }
 
     /// Continuous texel coordinates `u = (x + hu)/(2hu)·n − ½` (and v; [`Sampling::Nodes`]:
@@ -776,8 +781,12 @@ impl CoverageTexture {
             Filter::Quadrilinear => {
                 let (x0, x1, tx) = self.lin(ua);
                 let (y0, y1, ty) = self.lin(va);
-                let (c00, c10, c01, c11) =
-                    (self.bilinear_b(x0, y0, ub, vb), self.bilinear_b(x1, y0, ub, vb), self.bilinear_b(x0, y1, ub, vb), self.bilinear_b(x1, y1, ub, vb));
+                let (c00, c10, c01, c11) = (
+                    self.bilinear_b(x0, y0, ub, vb),
+                    self.bilinear_b(x1, y0, ub, vb),
+                    self.bilinear_b(x0, y1, ub, vb),
+                    self.bilinear_b(x1, y1, ub, vb),
+                );
                 std::array::from_fn(|c| {
                     let lo = c00[c] + (c10[c] - c00[c]) * tx;
                     let hi = c01[c] + (c11[c] - c01[c]) * tx;
@@ -876,7 +885,15 @@ mod tests {
     /// (f32 storage: ≤ 1e-7 rounding, so 1e-6 is "exact").
     #[test]
     fn build_matches_exact_gray() {
-        for (n, hu, hv, sm) in [(8, 1.0f32, 1.0f32, Sampling::Centres), (9, 0.7, 0.3, Sampling::Centres), (16, 0.25, 1.5, Sampling::Centres), (7, 1.0, 1.0, Sampling::Centres), (8, 1.0, 1.0, Sampling::Nodes), (9, 0.7, 0.3, Sampling::Nodes), (5, 1.0, 1.0, Sampling::Nodes)] {
+        for (n, hu, hv, sm) in [
+            (8, 1.0f32, 1.0f32, Sampling::Centres),
+            (9, 0.7, 0.3, Sampling::Centres),
+            (16, 0.25, 1.5, Sampling::Centres),
+            (7, 1.0, 1.0, Sampling::Centres),
+            (8, 1.0, 1.0, Sampling::Nodes),
+            (9, 0.7, 0.3, Sampling::Nodes),
+            (5, 1.0, 1.0, Sampling::Nodes),
+        ] {
             let t = CoverageTexture::build_sampled(n, hu, hv, None, sm);
             assert_eq!(t.channels(), 1);
             let mut worst = 0.0f64;
@@ -898,7 +915,13 @@ mod tests {
     #[test]
     fn build_matches_exact_textured() {
         let mut r = Rng(99);
-        for (n, w, h, hu, hv, sm) in [(8usize, 5u32, 3u32, 1.0f32, 0.6f32, Sampling::Centres), (11, 16, 16, 0.5, 0.5, Sampling::Centres), (6, 1, 7, 2.0, 0.4, Sampling::Centres), (9, 5, 3, 1.0, 0.6, Sampling::Nodes), (8, 16, 16, 0.5, 0.5, Sampling::Nodes)] {
+        for (n, w, h, hu, hv, sm) in [
+            (8usize, 5u32, 3u32, 1.0f32, 0.6f32, Sampling::Centres),
+            (11, 16, 16, 0.5, 0.5, Sampling::Centres),
+            (6, 1, 7, 2.0, 0.4, Sampling::Centres),
+            (9, 5, 3, 1.0, 0.6, Sampling::Nodes),
+            (8, 16, 16, 0.5, 0.5, Sampling::Nodes),
+        ] {
             let mut texels: Vec<Vec3> = (0..w * h).map(|_| Vec3::new(r.f() as f32, r.f() as f32, 0.0)).collect();
             texels[0].z = 1.0; // blue only in one corner texel
             let tex = LightTexture { width: w, height: h, texels };

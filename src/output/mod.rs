@@ -38,10 +38,7 @@ fn check_size(path: &Path, width: u32, height: u32, len: usize) -> Result<()> {
 /// Writes `linear_rgb` as an 8-bit sRGB PNG (values clamped to [0, 1]).
 pub fn write_png(path: &Path, width: u32, height: u32, linear_rgb: &[Vec3]) -> Result<()> {
     check_size(path, width, height, linear_rgb.len())?;
-    let bytes: Vec<u8> = linear_rgb
-        .iter()
-        .flat_map(|c| [linear_to_srgb8(c.x), linear_to_srgb8(c.y), linear_to_srgb8(c.z)])
-        .collect();
+    let bytes: Vec<u8> = linear_rgb.iter().flat_map(|c| [linear_to_srgb8(c.x), linear_to_srgb8(c.y), linear_to_srgb8(c.z)]).collect();
     image::save_buffer_with_format(path, &bytes, width, height, image::ColorType::Rgb8, image::ImageFormat::Png)
         .map_err(|e| image_error(path, e))
 }

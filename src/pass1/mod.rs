@@ -97,8 +97,16 @@ pub fn homogeneous_rect(view: &View, verts: &[DVec4]) -> Option<PixelRect> {
         if w <= 1e-300 {
             // At infinity parallel to the image plane: unbounded in the direction (x, y).
             let (dx, dy) = (v.x / r.bx, v.y / r.by);
-            if dx > 0.0 { x1 = f64::INFINITY } else if dx < 0.0 { x0 = f64::NEG_INFINITY }
-            if dy > 0.0 { y1 = f64::INFINITY } else if dy < 0.0 { y0 = f64::NEG_INFINITY }
+            if dx > 0.0 {
+                x1 = f64::INFINITY
+            } else if dx < 0.0 {
+                x0 = f64::NEG_INFINITY
+            }
+            if dy > 0.0 {
+                y1 = f64::INFINITY
+            } else if dy < 0.0 {
+                y0 = f64::NEG_INFINITY
+            }
             continue;
         }
         let (sx, sy) = r.project(DVec3::new(v.x, v.y, v.z));
@@ -258,9 +266,8 @@ pub fn render(
     let setups: Vec<Option<QuadRaster>> = quads.iter().map(|q| setup_quad(view, q, &receivers)).collect();
     let rects: Vec<Option<PixelRect>> = setups.iter().map(|s| s.map(|s| s.rect)).collect();
     let grid = vbuf.grid;
-    let bins = Bins::build_with(&grid, &rects, |i, t| {
-        quad_may_touch(setups[i].as_ref().unwrap(), &quads[i], &tile_bounds[t], &grid.rect(t))
-    });
+    let bins =
+        Bins::build_with(&grid, &rects, |i, t| quad_may_touch(setups[i].as_ref().unwrap(), &quads[i], &tile_bounds[t], &grid.rect(t)));
     let tested = std::sync::atomic::AtomicU64::new(0);
     vbuf.for_each_tile(sequential, |c, tile| {
         let list = &bins.lists[c.index];

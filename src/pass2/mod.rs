@@ -157,11 +157,7 @@ impl Coverage for Textured<'_> {
                         }
                     };
                 }
-                if s > 0.0 {
-                    self.tex.lookup(a, b, self.filter)
-                } else {
-                    self.tex.lookup(b, a, self.filter)
-                }
+                if s > 0.0 { self.tex.lookup(a, b, self.filter) } else { self.tex.lookup(b, a, self.filter) }
             }
         }
     }

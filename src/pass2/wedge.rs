@@ -56,7 +56,10 @@ impl LightFrame {
 pub enum Emitter {
     Rect(LightFrame),
     /// Sphere light (paper §5.3): wedge planes tangent to the sphere, disk coverage per pixel.
-    Sphere { c: Vec3, r: f32 },
+    Sphere {
+        c: Vec3,
+        r: f32,
+    },
 }
 
 pub const MAX_PLANES: usize = 7;

@@ -46,11 +46,7 @@ impl PixelRays {
     /// The affine function `(x, y) ↦ d(x, y) · n`.
     #[inline]
     pub fn affine(&self, n: DVec3) -> EdgeFn {
-        EdgeFn {
-            a: (n.x * self.bx) as f32,
-            b: (n.y * self.by) as f32,
-            c: (n.x * self.ax + n.y * self.ay - n.z) as f32,
-        }
+        EdgeFn { a: (n.x * self.bx) as f32, b: (n.y * self.by) as f32, c: (n.x * self.ax + n.y * self.ay - n.z) as f32 }
     }
 }
 

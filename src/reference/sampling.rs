@@ -137,12 +137,7 @@ impl TextureDistribution {
     pub fn new(tex: &LightTexture) -> Self {
         let (w, h) = (tex.width as usize, tex.height as usize);
         let lum: Vec<f64> = tex.texels.iter().map(|&c| luminance(c) as f64).collect();
-        let weight = tex
-            .texels
-            .iter()
-            .zip(&lum)
-            .map(|(&c, &l)| if l > 0.0 { c.max(Vec3::ZERO) / l as f32 } else { Vec3::ZERO })
-            .collect();
+        let weight = tex.texels.iter().zip(&lum).map(|(&c, &l)| if l > 0.0 { c.max(Vec3::ZERO) / l as f32 } else { Vec3::ZERO }).collect();
         let mut conditional = Vec::with_capacity(h * (w + 1));
         let mut row_sums = Vec::with_capacity(h);
         for j in 0..h {
@@ -204,7 +199,10 @@ pub enum LightSampler {
         u_longer: bool,
         texture: Option<TextureDistribution>,
     },
-    Sphere { center: Vec3, radius: f32 },
+    Sphere {
+        center: Vec3,
+        radius: f32,
+    },
 }
 
 impl LightSampler {

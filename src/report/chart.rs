@@ -179,12 +179,10 @@ pub fn draw(points: &[ChartPoint], title: &str, x_label: &str, y_label: &str) ->
             (x + 9.0, y + th + 8.0),
         ];
         let fits = |b: &Box2| b.x0 >= 0.0 && b.x1 <= px1 + 4.0 && b.y0 >= TOP - 4.0 && b.y1 <= py1 + 4.0;
-        let boxes: Vec<Box2> = candidates.iter().map(|&(lx, ly)| Box2 { x0: lx - 1.0, y0: ly - 1.0, x1: lx + tw + 1.0, y1: ly + th + 1.0 }).collect();
-        let pick = boxes
-            .iter()
-            .position(|b| fits(b) && !taken.iter().any(|t| t.overlaps(b)))
-            .or_else(|| boxes.iter().position(fits))
-            .unwrap_or(0);
+        let boxes: Vec<Box2> =
+            candidates.iter().map(|&(lx, ly)| Box2 { x0: lx - 1.0, y0: ly - 1.0, x1: lx + tw + 1.0, y1: ly + th + 1.0 }).collect();
+        let pick =
+            boxes.iter().position(|b| fits(b) && !taken.iter().any(|t| t.overlaps(b))).or_else(|| boxes.iter().position(fits)).unwrap_or(0);
         let b = boxes[pick];
         taken.push(b);
         draw_text(&mut pm, &p.label, b.x0 + 1.0, b.y0 + 1.0, SCALE, Color::from_rgba8(30, 30, 30, 255));

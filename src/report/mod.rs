@@ -350,7 +350,13 @@ pub fn fmt_err(v: f64) -> String {
 }
 
 fn fmt_ms(v: f64) -> String {
-    if v >= 100.0 { format!("{v:.0}") } else if v >= 10.0 { format!("{v:.1}") } else { format!("{v:.2}") }
+    if v >= 100.0 {
+        format!("{v:.0}")
+    } else if v >= 10.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.2}")
+    }
 }
 
 /// The text of `report.md`.
@@ -367,7 +373,8 @@ pub fn markdown(r: &Report) -> String {
         r.reference_setup_ms.map_or(String::new(), |x| format!(", of which setup {}", fmt_ms(x)))
     );
     let _ = writeln!(s, "- Machine: {}", r.machine.line());
-    let _ = writeln!(s, "- Timing: median and minimum of {} renders per method in one process, whole `render` call (setup included).", r.runs);
+    let _ =
+        writeln!(s, "- Timing: median and minimum of {} renders per method in one process, whole `render` call (setup included).", r.runs);
     let receivers = r.methods.first().map_or(0, |m| m.vbuffer.receiver_pixels);
     let pen = r.methods.first().map_or(0, |m| m.vbuffer.penumbra_pixels);
     let _ = writeln!(

@@ -255,7 +255,8 @@ pub fn default_scene() -> Scene {
 /// `path_for_errors`.
 pub fn parse_scene(text: &str, base_dir: &Path, path_for_errors: &Path) -> Result<Scene> {
     let file = path_for_errors;
-    let def: SceneDef = toml::from_str(text).map_err(|e| Error::parse(file, format!("invalid scene file: {}", e.to_string().trim_end())))?;
+    let def: SceneDef =
+        toml::from_str(text).map_err(|e| Error::parse(file, format!("invalid scene file: {}", e.to_string().trim_end())))?;
     let bad = |msg: String| Error::invalid_in(file, msg);
 
     let ambient = color(file, "ambient", def.ambient, Vec3::ZERO)?;
@@ -367,7 +368,9 @@ fn light(file: &Path, base_dir: &Path, i: usize, l: &LightDef) -> Result<Light> 
         }
     };
     let texture = match &l.texture {
-        Some(t) => Some(Arc::new(load_light_texture(&base_dir.join(t)).map_err(|e| referenced_by(e, file, &format!("light[{i}].texture")))?)),
+        Some(t) => {
+            Some(Arc::new(load_light_texture(&base_dir.join(t)).map_err(|e| referenced_by(e, file, &format!("light[{i}].texture")))?))
+        }
         None => None,
     };
     let video = match &l.video {
@@ -417,11 +420,8 @@ pub fn video_frame_paths(pattern: &Path) -> Result<Vec<std::path::PathBuf>> {
     };
     let rest = &s[pos + 1..];
     let dpos = rest.find('d').ok_or_else(|| Error::invalid_in(pattern, "video pattern: expected %d or %0Nd"))?;
-    let width: usize = if dpos == 0 {
-        0
-    } else {
-        rest[..dpos].parse().map_err(|_| Error::invalid_in(pattern, "video pattern: expected %d or %0Nd"))?
-    };
+    let width: usize =
+        if dpos == 0 { 0 } else { rest[..dpos].parse().map_err(|_| Error::invalid_in(pattern, "video pattern: expected %d or %0Nd"))? };
     let (head, tail) = (&s[..pos], &rest[dpos + 1..]);
     let name = |k: usize| std::path::PathBuf::from(format!("{head}{k:0width$}{tail}"));
     let start = if name(0).exists() { 0 } else { 1 };
@@ -466,7 +466,8 @@ fn object_transform(file: &Path, i: usize, o: &ObjectDef) -> Result<Mat4> {
     }
     let r = finite3(file, &k("rotate"), o.rotate.unwrap_or([0.0; 3]))?;
     let t = finite3(file, &k("translate"), o.translate.unwrap_or([0.0; 3]))?;
-    let rotation = Mat4::from_rotation_z(r.z.to_radians()) * Mat4::from_rotation_y(r.y.to_radians()) * Mat4::from_rotation_x(r.x.to_radians());
+    let rotation =
+        Mat4::from_rotation_z(r.z.to_radians()) * Mat4::from_rotation_y(r.y.to_radians()) * Mat4::from_rotation_x(r.x.to_radians());
     Ok(Mat4::from_translation(t) * rotation * Mat4::from_scale(scale))
 }
 
@@ -538,7 +539,9 @@ fn build_primitive(file: &Path, i: usize, o: &ObjectDef, kind: PrimitiveKind) ->
         PrimitiveKind::Cylinder => {
             primitives::cylinder(len("radius", o.radius, 0.5)?, len("height", o.height, 1.0)?, count("segments", o.segments, 32, 3)?)
         }
-        PrimitiveKind::Cone => primitives::cone(len("radius", o.radius, 0.5)?, len("height", o.height, 1.0)?, count("segments", o.segments, 32, 3)?),
+        PrimitiveKind::Cone => {
+            primitives::cone(len("radius", o.radius, 0.5)?, len("height", o.height, 1.0)?, count("segments", o.segments, 32, 3)?)
+        }
         PrimitiveKind::Torus => {
             let (r, t) = (len("radius", o.radius, 0.5)?, len("tube_radius", o.tube_radius, 0.2)?);
             if t >= r {
@@ -582,7 +585,8 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<M
         (None, Some(kind)) => {
             let (positions, normals, indices) = build_primitive(file, i, o, kind)?;
             let name = o.name.clone().unwrap_or_else(|| kind.name().to_string());
-            let mesh = Mesh::new(name, positions, Some(normals), wind(indices), transform, material(None, false)?).map_err(|e| e.in_file(file))?;
+            let mesh =
+                Mesh::new(name, positions, Some(normals), wind(indices), transform, material(None, false)?).map_err(|e| e.in_file(file))?;
             out.push(mesh);
             Ok(())
         }
@@ -596,7 +600,8 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<M
             for m in loaded {
                 let name = if m.name.is_empty() { stem.clone() } else { format!("{stem}/{}", m.name) };
                 let mat = material(m.base_color, m.double_sided)?;
-                let mesh = Mesh::new(name, m.positions, m.normals, wind(m.indices), transform, mat).map_err(|e| referenced_by(e, file, &format!("object[{i}]")))?;
+                let mesh = Mesh::new(name, m.positions, m.normals, wind(m.indices), transform, mat)
+                    .map_err(|e| referenced_by(e, file, &format!("object[{i}]")))?;
                 out.push(mesh);
             }
             Ok(())

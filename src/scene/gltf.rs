@@ -5,8 +5,8 @@
 
 use super::obj::LoadedMesh;
 use crate::error::{Error, Result};
-use gltf::accessor::{DataType, Dimensions};
 use glam::{Mat4, Vec3};
+use gltf::accessor::{DataType, Dimensions};
 use std::path::Path;
 
 /// Deepest node hierarchy followed (guards against cyclic or absurd files).
@@ -52,7 +52,11 @@ pub fn load_gltf(path: &Path) -> Result<Vec<LoadedMesh>> {
     let mut stack: Vec<(gltf::Node, Mat4, usize)> = roots.into_iter().rev().map(|n| (n, Mat4::IDENTITY, 0)).collect();
     while let Some((node, parent, depth)) = stack.pop() {
         if visited[node.index()] {
-            eprintln!("warning: {}: node {} is reachable twice (cycle or shared child); using its first occurrence", path.display(), node.index());
+            eprintln!(
+                "warning: {}: node {} is reachable twice (cycle or shared child); using its first occurrence",
+                path.display(),
+                node.index()
+            );
             continue;
         }
         visited[node.index()] = true;
@@ -107,10 +111,7 @@ fn check_accessor(path: &Path, buffers: &[&[u8]], acc: &gltf::Accessor, what: &s
     if stride < size {
         return bad(format!("byte stride {stride} is smaller than the element size {size}"));
     }
-    let end = stride
-        .checked_mul(acc.count() - 1)
-        .and_then(|v| v.checked_add(size))
-        .and_then(|v| v.checked_add(acc.offset()));
+    let end = stride.checked_mul(acc.count() - 1).and_then(|v| v.checked_add(size)).and_then(|v| v.checked_add(acc.offset()));
     if end.is_none_or(|e| e > view.length()) {
         return bad("runs past the end of its buffer view".into());
     }

@@ -87,10 +87,9 @@ impl Mesh {
         }
         let normal_matrix = transform.inverse().transpose();
         let normals = match normals {
-            Some(n) if n.len() == positions.len() && n.iter().all(|v| v.is_finite()) => n
-                .iter()
-                .map(|&v| normal_matrix.transform_vector3(v).normalize_or_zero())
-                .collect(),
+            Some(n) if n.len() == positions.len() && n.iter().all(|v| v.is_finite()) => {
+                n.iter().map(|&v| normal_matrix.transform_vector3(v).normalize_or_zero()).collect()
+            }
             _ => weld::vertex_normals(&positions, &indices),
         };
         let topology = weld::weld(&positions, &indices);

@@ -31,11 +31,17 @@ impl LoadedMesh {
     /// Errors name the file and the mesh.
     pub fn check(&self, path: &Path) -> Result<()> {
         if let Some((i, p)) = self.positions.iter().enumerate().find(|(_, p)| !p.is_finite()) {
-            return Err(Error::invalid_in(path, format!("mesh '{}': vertex {i} has a non-finite (NaN or infinite) coordinate {p}", self.name)));
+            return Err(Error::invalid_in(
+                path,
+                format!("mesh '{}': vertex {i} has a non-finite (NaN or infinite) coordinate {p}", self.name),
+            ));
         }
         if let Some(n) = &self.normals {
             if n.len() != self.positions.len() {
-                return Err(Error::invalid_in(path, format!("mesh '{}': {} normals for {} vertices", self.name, n.len(), self.positions.len())));
+                return Err(Error::invalid_in(
+                    path,
+                    format!("mesh '{}': {} normals for {} vertices", self.name, n.len(), self.positions.len()),
+                ));
             }
             if let Some(i) = n.iter().position(|v| !v.is_finite()) {
                 return Err(Error::invalid_in(path, format!("mesh '{}': normal {i} is not finite (NaN or infinite)", self.name)));
@@ -45,7 +51,11 @@ impl LoadedMesh {
         if let Some((t, tri)) = self.indices.iter().enumerate().find(|(_, t)| t.iter().any(|&i| i as usize >= len)) {
             return Err(Error::invalid_in(
                 path,
-                format!("mesh '{}': triangle {t} uses vertex index {} out of range (only {len} vertices)", self.name, tri.iter().max().copied().unwrap_or(0)),
+                format!(
+                    "mesh '{}': triangle {t} uses vertex index {} out of range (only {len} vertices)",
+                    self.name,
+                    tri.iter().max().copied().unwrap_or(0)
+                ),
             ));
         }
         if let Some(c) = self.base_color

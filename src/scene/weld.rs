@@ -170,13 +170,7 @@ mod tests {
     #[test]
     fn normals_are_area_weighted() {
         // Vertex 0 shared by a big triangle facing +Z and a small one facing +X.
-        let p = vec![
-            Vec3::ZERO,
-            Vec3::new(10.0, 0.0, 0.0),
-            Vec3::new(0.0, 10.0, 0.0),
-            Vec3::new(0.0, 1.0, 0.0),
-            Vec3::new(0.0, 0.0, 1.0),
-        ];
+        let p = vec![Vec3::ZERO, Vec3::new(10.0, 0.0, 0.0), Vec3::new(0.0, 10.0, 0.0), Vec3::new(0.0, 1.0, 0.0), Vec3::new(0.0, 0.0, 1.0)];
         let n = vertex_normals(&p, &[[0, 1, 2], [0, 3, 4]]);
         assert!((n[0].length() - 1.0).abs() < 1e-6);
         assert!(n[0].z > 0.99 && n[0].x > 0.0);

@@ -52,7 +52,16 @@ impl Adjacency {
                 let tri = mesh.topology[t];
                 let a = tri[k];
                 let b = tri[(k + 1) % 3];
-                tri_edges[t][k] = (e, if a == b { 0 } else if a < b { 1 } else { -1 });
+                tri_edges[t][k] = (
+                    e,
+                    if a == b {
+                        0
+                    } else if a < b {
+                        1
+                    } else {
+                        -1
+                    },
+                );
                 i += 1;
             }
         }
@@ -99,7 +108,8 @@ fn cap_orientation(p: [DVec3; 3], point: DVec3, two_sided: bool) -> i8 {
 /// as for the segment `a → b + ε·g` with infinitesimal ε. The same perturbed segment is used for
 /// every triangle, so a segment through a shared edge or vertex of the cap counts exactly once.
 fn segment_crosses(a: DVec3, b: DVec3, p: [DVec3; 3]) -> bool {
-    const G: [DVec3; 2] = [DVec3::new(0.577_215_664_9, 0.314_159_265_3, 0.751_988_8), DVec3::new(-0.271_828_182_8, 0.841_470_984_8, 0.161_803_398_9)];
+    const G: [DVec3; 2] =
+        [DVec3::new(0.577_215_664_9, 0.314_159_265_3, 0.751_988_8), DVec3::new(-0.271_828_182_8, 0.841_470_984_8, 0.161_803_398_9)];
     let sign = |w0: f64, dw: &dyn Fn(DVec3) -> f64| -> i8 {
         if w0 != 0.0 {
             return if w0 > 0.0 { 1 } else { -1 };
@@ -187,12 +197,18 @@ mod tests {
         let p: Vec<Vec3> = (0..8).map(|i| Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32)).collect();
         // Outward CCW faces of the unit cube.
         let mut f: Vec<[u32; 3]> = vec![
-            [0, 2, 3], [0, 3, 1], // z=0
-            [4, 5, 7], [4, 7, 6], // z=1
-            [0, 1, 5], [0, 5, 4], // y=0 (bottom)
-            [2, 6, 7], [2, 7, 3], // y=1 (top)
-            [0, 4, 6], [0, 6, 2], // x=0
-            [1, 3, 7], [1, 7, 5], // x=1
+            [0, 2, 3],
+            [0, 3, 1], // z=0
+            [4, 5, 7],
+            [4, 7, 6], // z=1
+            [0, 1, 5],
+            [0, 5, 4], // y=0 (bottom)
+            [2, 6, 7],
+            [2, 7, 3], // y=1 (top)
+            [0, 4, 6],
+            [0, 6, 2], // x=0
+            [1, 3, 7],
+            [1, 7, 5], // x=1
         ];
         if drop_bottom {
             f.remove(4);
@@ -246,7 +262,8 @@ mod tests {
         let sa = find(&a, &adjacency_for(&a), light, Vec3::ZERO);
         let sb = find(&b, &adjacency_for(&b), light, Vec3::ZERO);
         let key = |s: &Silhouette| {
-            let mut v: Vec<_> = s.edges.iter().map(|e| (e.e0.to_array().map(|c| c.to_bits()), e.e1.to_array().map(|c| c.to_bits()), e.mult)).collect();
+            let mut v: Vec<_> =
+                s.edges.iter().map(|e| (e.e0.to_array().map(|c| c.to_bits()), e.e1.to_array().map(|c| c.to_bits()), e.mult)).collect();
             v.sort();
             v
         };
