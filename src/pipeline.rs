@@ -335,6 +335,11 @@ pub fn light_texture(light: &crate::scene::Light, frame_time: f64) -> Option<std
     }
 }
 
+/// Mean texel radiance of a light texture (what the light emits in total, per channel).
+pub fn texture_mean(t: &crate::scene::LightTexture) -> Vec3 {
+    t.texels.iter().copied().sum::<Vec3>() / t.texels.len().max(1) as f32
+}
+
 /// Coverage textures already built, keyed by (n, light half sizes, texture identity): a video
 /// frame that repeats, or a still light over many frames, is not rebuilt.
 #[derive(Default)]
@@ -414,7 +419,9 @@ pub fn render_frame(scene: &Scene, opts: &RenderOptions, frame_time: f64, cache:
 
     // Shading: diffuse + specular from each light's centre, ambient.
     let t = Instant::now();
-    let shade = shading::shade(scene, &view, &gbuf, seq);
+    let emission: Vec<Vec3> =
+        scene.lights.iter().map(|l| l.emission() * light_texture(l, frame_time).map_or(Vec3::ONE, |t| texture_mean(&t))).collect();
+    let shade = shading::shade(scene, &view, &gbuf, &emission, seq);
     stats.time("shading", t.elapsed());
 
     let needs_volumes = matches!(opts.method, Method::Hard | Method::Ssv | Method::SsvTex { .. } | Method::Accum { .. });
@@ -517,11 +524,14 @@ pub fn render_frame(scene: &Scene, opts: &RenderOptions, frame_time: f64, cache:
                     stats.time("pass2", t.elapsed());
                     count_pass2(&mut stats, c, if rgb.is_some() { 12 } else { vb });
                     if let Some(rgb) = rgb {
+                        // A channel the texture does not emit has nothing to occlude: V = 1 there
+                        // (the reference's convention), not 1 − H.
+                        let dark = texture.as_deref().map_or(Vec3::ZERO, texture_mean).cmple(Vec3::ZERO);
                         vbuffers.push(
                             rgb.to_row_major()
                                 .iter()
                                 .zip(&receiver)
-                                .map(|(v, &r)| if r { v.clamp(Vec3::ZERO, Vec3::ONE) } else { Vec3::ONE })
+                                .map(|(v, &r)| if r { Vec3::select(dark, Vec3::ONE, v.clamp(Vec3::ZERO, Vec3::ONE)) } else { Vec3::ONE })
                                 .collect(),
                         );
                         continue;

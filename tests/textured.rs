@@ -69,6 +69,8 @@ fn two_colour_light_fig12_matches_reference_per_channel() {
         // 0.029 / 0.035.
         assert!(e.mae < 1.5e-3 && e.max_abs < 0.05, "channel {c}: MAE {} max {}", e.mae, e.max_abs);
     }
+    // The light emits no green: nothing to occlude, V = 1 in that channel (as in the reference).
+    assert!(ssv.iter().all(|v| v.y == 1.0) && rt.iter().all(|v| v.y == 1.0));
     // The shadows are coloured: somewhere red is occluded but blue is not, and vice versa.
     let red_only = ssv.iter().zip(&m).filter(|(v, k)| **k && v.x < 0.3 && v.z > 0.7).count();
     let blue_only = ssv.iter().zip(&m).filter(|(v, k)| **k && v.z < 0.3 && v.x > 0.7).count();

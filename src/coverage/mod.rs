@@ -221,16 +221,17 @@ fn disk_triangle_area<T: Real>(a: [T; 2], b: [T; 2], r: T) -> T {
     sector(a, p1) + half * cross(p1, p2) + sector(p2, b)
 }
 
-/// The three half-planes (as homogeneous lines, keep l·x ≥ 0) bounding the covered region in the
-/// light plane, or `None` when nothing of the edge lies between p and the light.
+/// The part of the edge between p and the light (0 ≤ h_e ≤ h_p), projected from p onto the
+/// light plane as homogeneous 2D points `A → B` (W ≥ 0; W = 0 for an endpoint level with p), or
+/// `None` when p is behind the emitting plane or no part of the edge is between.
 #[inline(always)]
-fn region_lines<T: Real>(p: [T; 3], e0: [T; 3], e1: [T; 3], s: T) -> Option<[H<T>; 3]> {
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(hp > 0)` also rejects NaN
+pub(crate) fn projected_edge<T: Real>(p: [T; 3], e0: [T; 3], e1: [T; 3]) -> Option<(H<T>, H<T>)> {
     let z = T::ZERO;
     let hp = p[2];
     if !(hp > z) {
         return None; // behind the emitting plane: nothing to cover
     }
-    // Homogeneous projections of the endpoints from p onto the light plane.
     let proj = |e: [T; 3]| -> H<T> { [hp * e[0] - e[2] * p[0], hp * e[1] - e[2] * p[1], hp - e[2]] };
     let mut a = proj(e0);
     let mut b = proj(e1);
@@ -249,6 +250,15 @@ fn region_lines<T: Real>(p: [T; 3], e0: [T; 3], e1: [T; 3], s: T) -> Option<[H<T
     if b[2] < z {
         b[2] = z;
     }
+    Some((a, b))
+}
+
+/// The three half-planes (as homogeneous lines, keep l·x ≥ 0) bounding the covered region in the
+/// light plane, or `None` when nothing of the edge lies between p and the light.
+#[inline(always)]
+fn region_lines<T: Real>(p: [T; 3], e0: [T; 3], e1: [T; 3], s: T) -> Option<[H<T>; 3]> {
+    let z = T::ZERO;
+    let (a, b) = projected_edge(p, e0, e1)?;
     // Half-planes (l·x ≥ 0): sector side of O→A, sector side of O→B, beyond the edge line.
     let l1 = [-a[1] * s, a[0] * s, z];
     let l2 = [b[1] * s, -b[0] * s, z];

@@ -76,27 +76,7 @@ pub fn clip_projected_edge(hu: f32, hv: f32, p: [f32; 3], e0: [f32; 3], e1: [f32
 #[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(hp > 0)` also rejects NaN
 pub fn clip_projected_edge_t<T: Real>(hu: T, hv: T, p: [T; 3], e0: [T; 3], e1: [T; 3]) -> Option<([T; 2], [T; 2])> {
     let z = T::ZERO;
-    let hp = p[2];
-    if !(hp > z) {
-        return None;
-    }
-    let proj = |e: [T; 3]| -> H<T> { [hp * e[0] - e[2] * p[0], hp * e[1] - e[2] * p[1], hp - e[2]] };
-    let mut a = proj(e0);
-    let mut b = proj(e1);
-    let (ga, gb) = (hp - a[2], hp - b[2]);
-    if !clip_segment(&mut a, &mut b, ga, gb) {
-        return None;
-    }
-    let (wa, wb) = (a[2], b[2]);
-    if !clip_segment(&mut a, &mut b, wa, wb) {
-        return None;
-    }
-    if a[2] < z {
-        a[2] = z;
-    }
-    if b[2] < z {
-        b[2] = z;
-    }
+    let (mut a, mut b) = super::projected_edge(p, e0, e1)?;
     // The four sides as homogeneous half-planes l·(X, Y, W) ≥ 0 (W ≥ 0 along the segment, so the
     // sign of l·(X, Y, W) is the sign of the affine test).
     let sides: [H<T>; 4] = [[-T::ONE, z, hu], [T::ONE, z, hu], [z, -T::ONE, hv], [z, T::ONE, hv]];

@@ -39,7 +39,9 @@ pub fn shading_normal(scene: &Scene, mesh: u32, tri: u32, p: Vec3, eye: Vec3) ->
     if ng.dot(eye - p) < 0.0 { -n } else { n }
 }
 
-pub fn shade(scene: &Scene, view: &View, gbuf: &GBuffer, sequential: bool) -> Shading {
+/// `emission[i]`: the radiance scale of light i this frame (colour × intensity, times the mean
+/// texel radiance for a textured light: the V-buffer then holds the covered fraction per channel).
+pub fn shade(scene: &Scene, view: &View, gbuf: &GBuffer, emission: &[Vec3], sequential: bool) -> Shading {
     let mut ambient = TiledBuffer::new(view.width, view.height, scene.background);
     ambient.for_each_tile(sequential, |c, tile| {
         let g = gbuf.pixels.tile(c.index);
@@ -55,13 +57,13 @@ pub fn shade(scene: &Scene, view: &View, gbuf: &GBuffer, sequential: bool) -> Sh
     let direct = scene
         .lights
         .iter()
-        .map(|light| {
+        .zip(emission)
+        .map(|(light, &e)| {
             let mut buf = TiledBuffer::new(view.width, view.height, Vec3::ZERO);
             let emit_n = match light.shape {
                 LightShape::Rect { u, v } => Some(u.cross(v).normalize()),
                 LightShape::Sphere { .. } => None,
             };
-            let e = light.emission();
             buf.for_each_tile(sequential, |c, tile| {
                 let g = gbuf.pixels.tile(c.index);
                 for y in c.y0..c.y1 {
