@@ -307,23 +307,27 @@ pub fn render(
 /// Row-major, `width * height`; background pixels are 1.
 pub fn point_light_visibility(scene: &Scene, view: &View, gbuf: &GBuffer, point: Vec3, sequential: bool) -> Vec<f32> {
     let adj = silhouette::adjacency_for(scene);
-    point_light_visibility_with(scene, &adj, view, gbuf, point, sequential)
+    let bounds = gbuf.tile_bounds(view);
+    point_light_visibility_with(scene, &adj, &bounds, view, gbuf, point, sequential).0
 }
 
-/// As [`point_light_visibility`], with precomputed adjacency (for many samples per frame).
+/// As [`point_light_visibility`], with the per-frame precomputations (adjacency, tile bounds)
+/// passed in (for many samples per frame); also returns the shadow pass's depth + V-buffer
+/// traffic in bytes (§5.2 accounting, as in the renderer's stats).
 pub fn point_light_visibility_with(
     scene: &Scene,
     adjacency: &[Option<silhouette::Adjacency>],
+    tile_bounds: &[Option<Aabb>],
     view: &View,
     gbuf: &GBuffer,
     point: Vec3,
     sequential: bool,
-) -> Vec<f32> {
+) -> (Vec<f32>, u64) {
     let sil = silhouette::find(scene, adjacency, point, view.eye);
     let quads: Vec<ShadowQuad> = sil.edges.iter().map(|e| ShadowQuad::new(e, point)).collect();
     let mut v = TiledBuffer::new(view.width, view.height, 1.0 - sil.eye_count as f32);
-    let bounds = gbuf.tile_bounds(view);
-    render(&quads, view, gbuf, &bounds, &mut v, sequential);
+    let tested = render(&quads, view, gbuf, tile_bounds, &mut v, sequential);
     let mask = gbuf.pixels.to_row_major();
-    v.to_row_major().iter().zip(mask).map(|(&v, g)| if g.is_hit() { v.clamp(0.0, 1.0) } else { 1.0 }).collect()
+    let out = v.to_row_major().iter().zip(mask).map(|(&v, g)| if g.is_hit() { v.clamp(0.0, 1.0) } else { 1.0 }).collect();
+    (out, tested * 12)
 }

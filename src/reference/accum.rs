@@ -43,14 +43,31 @@ pub fn visibility(
     progress: bool,
     sequential: bool,
 ) -> Vec<Vec3> {
+    visibility_counted(scene, view, gbuf, light_index, samples, progress, sequential).0
+}
+
+/// [`visibility`] and the depth + V-buffer bytes its hard shadow passes moved (§5.2).
+pub fn visibility_counted(
+    scene: &Scene,
+    view: &View,
+    gbuf: &GBuffer,
+    light_index: usize,
+    samples: u32,
+    progress: bool,
+    sequential: bool,
+) -> (Vec<Vec3>, u64) {
     let set = sample_set(scene, view, gbuf, light_index, samples);
+    let adjacency = crate::silhouette::adjacency_for(scene);
+    let bounds = gbuf.tile_bounds(view);
+    let mut bytes = 0u64;
     let n = gbuf.width as usize * gbuf.height as usize;
     let mut vis = vec![Vec3::ZERO; n];
     let mut wsum = Vec3::ZERO;
     let bar = super::rt::progress_bar(progress, set.len() as u64, &format!("accum:{samples}"));
     for &(point, w) in &set {
         wsum += w;
-        let hard = crate::pass1::point_light_visibility(scene, view, gbuf, point, sequential);
+        let (hard, b) = crate::pass1::point_light_visibility_with(scene, &adjacency, &bounds, view, gbuf, point, sequential);
+        bytes += b;
         debug_assert_eq!(hard.len(), n);
         for (acc, &h) in vis.iter_mut().zip(&hard) {
             *acc += w * h;
@@ -59,5 +76,5 @@ pub fn visibility(
     }
     bar.finish_and_clear();
     let mask = gbuf.receiver_mask();
-    vis.iter().zip(&mask).map(|(&v, &m)| if m { normalize(v, wsum) } else { Vec3::ONE }).collect()
+    (vis.iter().zip(&mask).map(|(&v, &m)| if m { normalize(v, wsum) } else { Vec3::ONE }).collect(), bytes)
 }

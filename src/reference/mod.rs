@@ -47,7 +47,8 @@ pub fn visibility(
         }
         Method::Accum { samples } => {
             let t = Instant::now();
-            let v = accum::visibility(scene, view, gbuf, light_index, samples, progress, sequential);
+            let (v, bytes) = accum::visibility_counted(scene, view, gbuf, light_index, samples, progress, sequential);
+            stats.shadow_bandwidth_bytes += bytes;
             stats.time("accum", t.elapsed());
             v
         }
