@@ -288,6 +288,12 @@ fn stats_table(s: &Stats, render_time: Duration) -> String {
     row(&mut t, "silhouette edges", grouped(s.silhouette_edges));
     row(&mut t, "wedges", grouped(s.wedges));
     row(&mut t, "wedges with fallback planes", grouped(s.wedge_fallback_planes));
+    if s.lights_skipped > 0 {
+        row(&mut t, "lights skipped (emit away from all receivers)", grouped(s.lights_skipped));
+    }
+    if s.coverage_texture_bytes > 0 {
+        row(&mut t, "coverage texture memory", format!("{:.2} MB", s.coverage_texture_bytes as f64 / 1e6));
+    }
     row(&mut t, "eye-in-volume count", grouped(s.eye_volume_count));
     row(&mut t, "pixels, depth pass", grouped(s.pixels_depth));
     row(&mut t, "pixels, pass 1 (hard quads)", grouped(s.pixels_pass1));

@@ -148,6 +148,8 @@ pub struct Stats {
     pub pixel_wedge_evaluations: u64,
     /// Bytes of depth and V-buffer read and written by the shadow passes (paper §5.2).
     pub shadow_bandwidth_bytes: u64,
+    /// Lights whose shadow passes were left out (they emit away from every receiver in view).
+    pub lights_skipped: usize,
     /// Memory of the coverage textures used (0 for exact coverage).
     pub coverage_texture_bytes: u64,
     pub times: Vec<(String, Duration)>,
@@ -238,9 +240,17 @@ pub fn plan(scene: &Scene, opts: &RenderOptions) -> Plan {
     if non_casters > 0 {
         p.left_out.push(format!("{non_casters} receiver-only mesh(es): no adjacency, no silhouettes, not in any BVH"));
     }
+    let bounds = scene.bounds();
     for (i, l) in scene.lights.iter().enumerate() {
         if casters.is_empty() {
             break;
+        }
+        if let LightShape::Rect { u, v } = &l.shape {
+            let n = u.cross(*v).normalize();
+            if !bounds.is_empty() && crate::pass1::plane_range(n, -n.dot(l.center), &bounds).1 <= 0.0 {
+                p.left_out.push(format!("light {i}: all shadow passes (it emits away from all geometry)"));
+                continue;
+            }
         }
         let shape = match l.shape {
             LightShape::Rect { .. } => "rect",
@@ -444,6 +454,15 @@ pub fn render_frame(scene: &Scene, opts: &RenderOptions, frame_time: f64, cache:
         if !has_casters || bounds.is_none() {
             vbuffers.push(all_lit());
             continue;
+        }
+        // A rect light that emits away from every receiver in view lights nothing: no passes.
+        if let (LightShape::Rect { u, v }, Some(b)) = (&light.shape, &bounds) {
+            let n = u.cross(*v).normalize();
+            if crate::pass1::plane_range(n, -n.dot(light.center), b).1 <= 0.0 {
+                stats.lights_skipped += 1;
+                vbuffers.push(all_lit());
+                continue;
+            }
         }
         match &opts.method {
             Method::Hard | Method::Ssv | Method::SsvTex { .. } => {

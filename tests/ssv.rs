@@ -249,3 +249,24 @@ fn eight_bit_vbuffer_matches_float_within_quantization() {
     assert!(max > 0.0, "quantization must be visible somewhere");
     assert!(mean < 2e-3, "mean {mean}");
 }
+
+#[test]
+fn light_behind_everything_runs_no_shadow_pass() {
+    let q = unit_quad(1.5);
+    let mut sc = quad_scene(polygon(&q, material(true)), camera(64, 48));
+    // The same light turned to emit upwards, away from every receiver.
+    sc.lights[0] = penumbra::scene::Light::rect(Vec3::new(0.3, 3.0, 0.2), Vec3::new(0.0, 0.0, 0.8), Vec3::new(1.2, 0.0, 0.0));
+    let f = render(&sc, &RenderOptions::default()).unwrap();
+    assert_eq!(f.stats.lights_skipped, 1);
+    assert_eq!(f.stats.silhouette_edges + f.stats.wedges, 0);
+    assert!(f.vbuffers[0].iter().all(|v| *v == Vec3::ONE));
+    // Nothing is lit by it either: the image is the ambient term alone.
+    let amb = sc.ambient * sc.meshes[0].material.base_color;
+    let view = View::new(&sc.camera);
+    let (g, _) = rasterize(&sc, &view, true);
+    for (i, c) in f.color.iter().enumerate() {
+        if g.hit(i as u32 % 64, i as u32 / 64).is_some_and(|h| h.mesh == 0) {
+            assert!((*c - amb).abs().max_element() < 1e-6);
+        }
+    }
+}
