@@ -43,7 +43,11 @@ pub fn build(scene: &Scene) -> ShadowBvh {
     for m in scene.meshes.iter().filter(|m| m.material.casts_shadow) {
         for t in 0..m.indices.len() {
             let [a, b, c] = m.triangle(t);
-            input.push(Triangle { v0: a.into(), v1: b.into(), v2: c.into() });
+            // Zero-area triangles block no ray, and obvhs' wide-BVH conversion can index out of
+            // bounds on them (seen with several coincident degenerate triangles): leave them out.
+            if (b - a).cross(c - a).length_squared() > 0.0 {
+                input.push(Triangle { v0: a.into(), v1: b.into(), v2: c.into() });
+            }
         }
     }
     let triangles = input.len();

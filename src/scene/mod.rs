@@ -14,6 +14,10 @@ use crate::error::{Error, Result};
 use glam::{Mat4, Vec3};
 use std::sync::Arc;
 
+/// Largest coordinate magnitude accepted for vertices, the camera and lights: far beyond any real
+/// scene, and small enough that squared distances and cross products stay finite in f32.
+pub const MAX_COORDINATE: f32 = 1e15;
+
 /// Largest image side accepted (pixels). Larger sizes are refused with a clear error.
 pub const MAX_IMAGE_SIDE: u32 = 16384;
 
@@ -82,8 +86,10 @@ impl Mesh {
             return Err(Error::invalid(format!("mesh '{name}': transform is not finite")));
         }
         let positions: Vec<Vec3> = positions.iter().map(|&p| transform.transform_point3(p)).collect();
-        if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite()) {
-            return Err(Error::invalid(format!("mesh '{name}': transformed vertex {i} is not finite ({p})")));
+        if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite() || p.abs().max_element() > MAX_COORDINATE) {
+            return Err(Error::invalid(format!(
+                "mesh '{name}': vertex {i} is at {p} after its transform: coordinates must be finite and at most {MAX_COORDINATE:e} in magnitude"
+            )));
         }
         let normal_matrix = transform.inverse().transpose();
         let normals = match normals {
@@ -238,6 +244,9 @@ impl Scene {
         if !(c.eye.is_finite() && c.target.is_finite() && c.up.is_finite()) {
             return Err(Error::invalid("camera eye, target and up must be finite"));
         }
+        if c.eye.abs().max_element() > MAX_COORDINATE || c.target.abs().max_element() > MAX_COORDINATE {
+            return Err(Error::invalid(format!("camera eye and target must be at most {MAX_COORDINATE:e} in magnitude")));
+        }
         if (c.target - c.eye).length_squared() <= 0.0 {
             return Err(Error::invalid("camera target equals eye: no view direction"));
         }
@@ -254,7 +263,12 @@ impl Scene {
             return Err(Error::invalid("ambient and background must be finite"));
         }
         for (i, l) in self.lights.iter().enumerate() {
-            if !l.center.is_finite() || !l.color.is_finite() || !l.intensity.is_finite() || l.intensity < 0.0 {
+            if !l.center.is_finite()
+                || l.center.abs().max_element() > MAX_COORDINATE
+                || !l.color.is_finite()
+                || !l.intensity.is_finite()
+                || l.intensity < 0.0
+            {
                 return Err(Error::invalid(format!("light {i}: centre, colour and intensity must be finite (intensity >= 0)")));
             }
             match &l.shape {
