@@ -39,5 +39,37 @@ fn build(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, build);
+/// Per-evaluation cost of the coverage kernels pass 2 calls per (pixel, wedge): 4096 seeded
+/// random receiver points and edges around a unit light, evaluated in one iteration.
+fn kernels(c: &mut Criterion) {
+    use penumbra::coverage::{disk_edge_coverage, rect_edge_coverage};
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut rnd = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let cases: Vec<([f32; 3], [f32; 3], [f32; 3], f32)> = (0..4096)
+        .map(|_| {
+            let e0 = [rnd() * 2.0 - 1.0, rnd() * 2.0 - 1.0, 0.5 + rnd()];
+            let e1 = [e0[0] + rnd() * 0.4 - 0.2, e0[1] + rnd() * 0.4 - 0.2, e0[2] + rnd() * 0.2];
+            let p = [rnd() * 3.0 - 1.5, rnd() * 3.0 - 1.5, 2.0 + rnd()];
+            let n = glam::Vec3::from(e0).cross(e1.into());
+            (p, e0, e1, if n.dot(p.into()) >= 0.0 { 1.0 } else { -1.0 })
+        })
+        .collect();
+    let mut group = c.benchmark_group("coverage_kernel");
+    group.sample_size(20);
+    group.throughput(criterion::Throughput::Elements(cases.len() as u64));
+    group.bench_function("rect exact x4096", |b| {
+        b.iter(|| cases.iter().map(|&(p, e0, e1, s)| rect_edge_coverage(0.5f32, 0.5, p, e0, e1, s)).sum::<f32>())
+    });
+    group.bench_function("disk exact x4096", |b| {
+        b.iter(|| cases.iter().map(|&(p, e0, e1, s)| disk_edge_coverage(0.5f32, p, e0, e1, s)).sum::<f32>())
+    });
+    group.finish();
+}
+
+criterion_group!(benches, build, kernels);
 criterion_main!(benches);

@@ -116,6 +116,19 @@ impl<T: Real> Poly<T> {
             return out;
         }
         let f = |p: [T; 2]| l[0] * p[0] + l[1] * p[1] + l[2];
+        // Common cases first: the line misses the polygon (all in: unchanged; all out: empty).
+        let (mut all_in, mut all_out) = (true, true);
+        for v in &self.v[..self.n] {
+            let inside = f(*v) >= T::ZERO;
+            all_in &= inside;
+            all_out &= !inside;
+        }
+        if all_in {
+            return *self;
+        }
+        if all_out {
+            return out;
+        }
         let mut prev = self.v[self.n - 1];
         let mut fp = f(prev);
         for i in 0..self.n {
