@@ -8,14 +8,10 @@ use glam::Vec3;
 use penumbra::coverage::texture::{CoverageTexture, Filter, Sampling, coverage_2d, coverage_2d_textured};
 use penumbra::scene::LightTexture;
 
-struct Rng(u64);
+mod common;
+use common::Rng;
+
 impl Rng {
-    fn f(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
     fn inside(&mut self, hu: f64, hv: f64) -> [f64; 2] {
         [(2.0 * self.f() - 1.0) * hu, (2.0 * self.f() - 1.0) * hv]
     }

@@ -2,19 +2,11 @@
 //! a watertight mesh covered exactly once, and by the triangle a point-in-triangle test picks),
 //! near-plane clipping without cracks, and depth against analytic ray–plane / ray–sphere hits.
 
+mod common;
+use common::Rng;
 use glam::{DVec3, Mat4, Vec3};
 use penumbra::raster::{View, coverage_count, rasterize};
 use penumbra::scene::{Camera, Material, Mesh, Scene, primitives};
-
-struct Rng(u64);
-impl Rng {
-    fn f(&mut self) -> f32 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 40) as f32 / (1u64 << 24) as f32
-    }
-}
 
 fn scene(meshes: Vec<Mesh>, camera: Camera) -> Scene {
     Scene { meshes, camera, lights: vec![], ambient: Vec3::ZERO, background: Vec3::ZERO }
@@ -26,7 +18,7 @@ fn random_sheet(r: &mut Rng, n: usize, center: Vec3, size: f32) -> Mesh {
     let mut p = Vec::new();
     for j in 0..n {
         for i in 0..n {
-            let jit = |r: &mut Rng| if i == 0 || j == 0 || i == n - 1 || j == n - 1 { 0.0 } else { (r.f() - 0.5) * 0.6 };
+            let jit = |r: &mut Rng| if i == 0 || j == 0 || i == n - 1 || j == n - 1 { 0.0 } else { (r.f() as f32 - 0.5) * 0.6 };
             let (u, v) = ((i as f32 + jit(r)) / (n - 1) as f32 - 0.5, (j as f32 + jit(r)) / (n - 1) as f32 - 0.5);
             p.push(center + Vec3::new(u * size, v * size * 0.8, u * size * 0.3 - v * size * 0.5));
         }

@@ -1,32 +1,13 @@
 //! Property tests of the geometry kernels (seeded, many random cases): a wedge contains every
 //! point of its edge's penumbra; coverage lies in [0, 1]; the f32 coverage path agrees with f64.
 
+mod common;
+use common::Rng;
 use glam::{DVec3, Vec3};
 use penumbra::coverage::rect_edge_coverage;
 use penumbra::pass1::ShadowQuad;
 use penumbra::pass2::{LightFrame, wedge};
 use penumbra::silhouette::SilhouetteEdge;
-
-struct Rng(u64);
-impl Rng {
-    fn f(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.f()
-    }
-    fn unit(&mut self) -> DVec3 {
-        loop {
-            let v = DVec3::new(self.range(-1.0, 1.0), self.range(-1.0, 1.0), self.range(-1.0, 1.0));
-            if v.length_squared() > 0.01 && v.length_squared() <= 1.0 {
-                return v.normalize();
-            }
-        }
-    }
-}
 
 struct Case {
     light: LightFrame,

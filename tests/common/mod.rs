@@ -2,6 +2,31 @@
 #![allow(dead_code)]
 
 use glam::{DVec2, DVec3, Mat4, Vec3};
+
+/// Seeded xorshift64 generator: the random cases of every test are reproducible.
+pub struct Rng(pub u64);
+
+impl Rng {
+    /// Uniform in [0, 1).
+    pub fn f(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    pub fn range(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * self.f()
+    }
+    /// Uniform direction.
+    pub fn unit(&mut self) -> DVec3 {
+        loop {
+            let v = DVec3::new(self.range(-1.0, 1.0), self.range(-1.0, 1.0), self.range(-1.0, 1.0));
+            if v.length_squared() > 0.01 && v.length_squared() <= 1.0 {
+                return v.normalize();
+            }
+        }
+    }
+}
 use penumbra::scene::{Camera, Light, Material, Mesh, Scene};
 
 pub fn material(casts: bool) -> Material {
