@@ -7,6 +7,9 @@
 //! [`silhouette`] (edges seen from the light centre) → [`pass1`] (hard shadow quads, §3.2.1) →
 //! [`pass2`] (penumbra wedges, §3.1 and §3.2.2, with [`coverage`]) → [`resolve`] (Figure 3) → image.
 
+// `!(x > 0.0)` is used on purpose throughout: it also rejects NaN, which `x <= 0.0` would not.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod coverage;
 pub mod error;
 pub mod metrics;

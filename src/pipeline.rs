@@ -35,7 +35,7 @@ impl Method {
             match arg {
                 None => Ok(default),
                 Some(a) => match a.parse::<u32>() {
-                    Ok(n) if n >= 1 && n <= 1 << 20 => Ok(n),
+                    Ok(n) if (1..=1 << 20).contains(&n) => Ok(n),
                     _ => Err(format!("'{s}': sample count must be an integer in 1..=1048576")),
                 },
             }

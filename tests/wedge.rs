@@ -139,10 +139,7 @@ fn sphere_wedge_contains_every_penumbra_point() {
     for i in 0..3000 {
         let c = DVec3::new(r.range(-2.0, 2.0), r.range(-2.0, 2.0), r.range(-2.0, 2.0));
         let rad = r.range(0.05, 1.0);
-        let pick = |r: &mut Rng| loop {
-            let p = c + r.unit() * r.range(rad * 1.2, 4.0);
-            break p;
-        };
+        let pick = |r: &mut Rng| c + r.unit() * r.range(rad * 1.2, 4.0);
         let (e0, e1) = match i % 3 {
             0 => (pick(&mut r), pick(&mut r)),
             1 => {

@@ -191,12 +191,12 @@ pub fn build(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
     let dir = t1 - t0;
     let mut fb = 0;
     for c in &corners {
-        if let Some(n) = support(t0, dir.cross(*c - t0), &corners, tol) {
-            if accept(n, t0) {
-                let before = planes.len();
-                push_unique(&mut planes, n, t0);
-                fb += planes.len() - before;
-            }
+        if let Some(n) = support(t0, dir.cross(*c - t0), &corners, tol)
+            && accept(n, t0)
+        {
+            let before = planes.len();
+            push_unique(&mut planes, n, t0);
+            fb += planes.len() - before;
         }
     }
     missing += 2u8.saturating_sub(fb as u8);

@@ -286,10 +286,10 @@ impl Scene {
                     }
                 }
             }
-            if let Some(t) = &l.texture {
-                if t.width == 0 || t.height == 0 || t.texels.len() != (t.width * t.height) as usize {
-                    return Err(Error::invalid(format!("light {i}: texture has inconsistent size")));
-                }
+            if let Some(t) = &l.texture
+                && (t.width == 0 || t.height == 0 || t.texels.len() != (t.width * t.height) as usize)
+            {
+                return Err(Error::invalid(format!("light {i}: texture has inconsistent size")));
             }
         }
         for m in &self.meshes {

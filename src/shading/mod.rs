@@ -74,10 +74,10 @@ pub fn shade(scene: &Scene, view: &View, gbuf: &GBuffer, emission: &[Vec3], sequ
                             continue;
                         }
                         let p = receiver_point(view, x, y, gp.t);
-                        if let Some(en) = emit_n {
-                            if en.dot(p - light.center) <= 0.0 {
-                                continue;
-                            }
+                        if let Some(en) = emit_n
+                            && en.dot(p - light.center) <= 0.0
+                        {
+                            continue;
                         }
                         let n = shading_normal(scene, gp.mesh, gp.tri, p, view.eye);
                         let l = (light.center - p).normalize_or_zero();
