@@ -79,3 +79,53 @@ fn default_scene_with_torus() {
     assert!(e.ssv_ground < 0.013 && e.ssv_all < 0.02, "MAE ground {} all {}", e.ssv_ground, e.ssv_all);
     assert!(e.ssv_ground < e.hard_ground / 3.0);
 }
+
+/// The Stanford bunny from ../shared/assets (69k triangles, 223 boundary edges in its base): an
+/// open scanned mesh. Skipped when the assets are absent (a user's clone has none).
+#[test]
+fn stanford_bunny_open_scan_when_present() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/stanford-bunny/stanford-bunny.obj");
+    if !path.exists() {
+        eprintln!("skipped: {} not present", path.display());
+        return;
+    }
+    let toml = format!(
+        r#"
+[camera]
+eye = [0.0, 0.25, 0.45]
+target = [0.0, 0.09, 0.0]
+width = 128
+height = 128
+[[light]]
+kind = "rect"
+center = [0.1, 0.5, 0.15]
+u = [0.12, 0.0, 0.0]
+v = [0.0, 0.0, 0.12]
+[[object]]
+name = "ground"
+primitive = "plane"
+size = 1.0
+translate = [0.0, 0.033, 0.0]
+casts_shadow = false
+[[object]]
+mesh = "{}"
+"#,
+        path.display()
+    );
+    let sc = penumbra::scene::file::parse_scene(&toml, Path::new("/"), Path::new("bunny.toml")).unwrap();
+    let run = |m: Method| render(&sc, &RenderOptions { method: m, ..Default::default() }).unwrap();
+    let (ssv, rt) = (run(Method::Ssv), run(Method::Rt { samples: 256 }));
+    let x = |f: &penumbra::Frame| f.vbuffers[0].iter().map(|v| v.x).collect::<Vec<f32>>();
+    let view = penumbra::raster::View::new(&sc.camera);
+    let (g, _) = penumbra::raster::rasterize(&sc, &view, true);
+    let ground: Vec<bool> = g.pixels.to_row_major().iter().map(|p| p.is_hit() && p.mesh == 0).collect();
+    let e = compare(&x(&rt), &x(&ssv), &ground);
+    eprintln!(
+        "bunny: ssv vs rt:256 on the ground: MAE {:.4} penumbra MAE {:.4} max {:.3} ({} penumbra px)",
+        e.mae, e.penumbra_mae, e.max_abs, e.penumbra_pixels
+    );
+    assert!(x(&ssv).iter().all(|v| v.is_finite()));
+    assert!(e.penumbra_pixels > 300);
+    // Measured: MAE 0.0011 over the ground (rt:256 noise is ~1.5e-3 in the penumbra).
+    assert!(e.mae < 0.003, "MAE {}", e.mae);
+}

@@ -86,6 +86,23 @@ impl Wedge {
     pub fn planes(&self) -> &[Vec4] {
         &self.planes[..self.n_planes as usize]
     }
+    /// Invariants: finite unit-normal planes, and both edge vertices inside the wedge (the edge
+    /// is part of its own penumbra volume's boundary).
+    pub fn validate(&self) -> Result<(), String> {
+        for p in self.planes() {
+            if !p.is_finite() || (p.truncate().length() - 1.0).abs() > 1e-3 {
+                return Err(format!("wedge plane {p} is not a finite unit-normal plane"));
+            }
+        }
+        for v in [self.quad.e0, self.quad.e1] {
+            let worst = self.planes().iter().map(|p| p.truncate().dot(v) + p.w).fold(f32::INFINITY, f32::min);
+            let scale = 1.0 + v.abs().max_element();
+            if worst < -1e-4 * scale {
+                return Err(format!("edge vertex {v} is outside its wedge by {worst}"));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Plane through `o` with normal `n` oriented so that all light corners are on the
@@ -236,5 +253,8 @@ pub fn build(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
         let d = -n.dot(*o) + 4.0 * f32::EPSILON as f64 * (scale + o.length());
         out[i] = Vec4::new(n.x as f32, n.y as f32, n.z as f32, d as f32);
     }
-    Wedge { quad: *quad, e0l: light.to_light(quad.e0), e1l: light.to_light(quad.e1), planes: out, n_planes: n_planes as u8, missing }
+    let w =
+        Wedge { quad: *quad, e0l: light.to_light(quad.e0), e1l: light.to_light(quad.e1), planes: out, n_planes: n_planes as u8, missing };
+    debug_assert!(w.validate().is_ok(), "{:?}", w.validate());
+    w
 }

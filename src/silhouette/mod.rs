@@ -166,6 +166,7 @@ pub fn find(scene: &Scene, adjacency: &[Option<Adjacency>], point: Vec3, eye: Ve
                 }
             }
         }
+        debug_assert!(is_cycle(&adj.edges, &mult), "mesh '{}': the cap boundary must be a closed 1-cycle", mesh.name);
         for (e, &m) in adj.edges.iter().zip(&mult) {
             if m == 0 {
                 continue;
@@ -176,6 +177,20 @@ pub fn find(scene: &Scene, adjacency: &[Option<Adjacency>], point: Vec3, eye: Ve
         }
     }
     out
+}
+
+/// The silhouette is the boundary of a 2-chain (the cap), hence a 1-cycle: at every vertex the
+/// multiplicities of the edges leaving it sum to those of the edges entering it. Checked in
+/// debug builds (tests run with debug assertions).
+fn is_cycle(edges: &[[u32; 2]], mult: &[i32]) -> bool {
+    let mut net: std::collections::HashMap<u32, i64> = std::collections::HashMap::new();
+    for (e, &m) in edges.iter().zip(mult) {
+        if m != 0 {
+            *net.entry(e[0]).or_default() += m as i64;
+            *net.entry(e[1]).or_default() -= m as i64;
+        }
+    }
+    net.values().all(|&v| v == 0)
 }
 
 /// Adjacency for every caster mesh (None for meshes that cast no shadow: nothing to plan).
