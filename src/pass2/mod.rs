@@ -271,8 +271,3 @@ pub fn sphere_frame(c: Vec3, p: Vec3) -> LightFrame {
     let v = n.cross(u);
     LightFrame { lc: c, u_hat: u, v_hat: v, n: u.cross(v), hu: 0.0, hv: 0.0 }
 }
-
-/// Convenience for tests: is `p` inside the wedge (world space)?
-pub fn wedge_contains(w: &Wedge, p: Vec3) -> bool {
-    w.contains(p)
-}

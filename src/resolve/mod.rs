@@ -5,11 +5,6 @@ use crate::raster::tiles::TiledBuffer;
 use crate::shading::Shading;
 use glam::Vec3;
 
-/// Clamps a V-buffer to [0, 1] (RGB; equal channels for an uncoloured light).
-pub fn clamp_v(v: &[Vec3]) -> Vec<Vec3> {
-    v.iter().map(|v| v.clamp(Vec3::ZERO, Vec3::ONE)).collect()
-}
-
 /// Row-major image from the shading terms and the clamped row-major V-buffers.
 pub fn resolve(shading: &Shading, vbuffers: &[Vec<Vec3>]) -> Vec<Vec3> {
     let mut img = shading.ambient.to_row_major();
