@@ -275,24 +275,33 @@ pub fn render(
             return;
         }
         let pts = tile_points(view, gbuf, c);
-        let tr = PixelRect { x0: c.x0, y0: c.y0, x1: c.x1, y1: c.y1 };
+        let blocks = block_bounds(&pts);
         let mut n = 0u64;
         for &qi in list {
             let q = &quads[qi as usize];
             let s = setups[qi as usize].as_ref().unwrap();
-            let r = s.rect.intersect(&tr);
-            for y in r.y0..r.y1 {
-                let yf = y as f32;
-                let rows = [s.edges[0].row(yf), s.edges[1].row(yf), s.edges[2].row(yf), s.edges[3].row(yf)];
-                for x in r.x0..r.x1 {
-                    let i = c.local(x, y);
-                    let p = pts[i];
-                    if p.x.is_nan() {
-                        continue;
-                    }
-                    n += 1;
-                    if (q.side(p) >= 0.0) != s.eye_positive && line_footprint(&s.edges, x as f32, &rows) {
-                        tile[i] += s.delta;
+            // Fine culling per BLOCK² sub-block, with the same test as the tile binning.
+            for (bi, b) in blocks.iter().enumerate() {
+                let bx0 = c.x0 + (bi % BLOCKS_PER_SIDE * BLOCK) as u32;
+                let by0 = c.y0 + (bi / BLOCKS_PER_SIDE * BLOCK) as u32;
+                let br = PixelRect { x0: bx0, y0: by0, x1: (bx0 + BLOCK as u32).min(c.x1), y1: (by0 + BLOCK as u32).min(c.y1) };
+                let r = s.rect.intersect(&br);
+                if r.is_empty() || !quad_may_touch(s, q, b, &r) {
+                    continue;
+                }
+                for y in r.y0..r.y1 {
+                    let yf = y as f32;
+                    let rows = [s.edges[0].row(yf), s.edges[1].row(yf), s.edges[2].row(yf), s.edges[3].row(yf)];
+                    for x in r.x0..r.x1 {
+                        let i = c.local(x, y);
+                        let p = pts[i];
+                        if p.x.is_nan() {
+                            continue;
+                        }
+                        n += 1;
+                        if (q.side(p) >= 0.0) != s.eye_positive && line_footprint(&s.edges, x as f32, &rows) {
+                            tile[i] += s.delta;
+                        }
                     }
                 }
             }
