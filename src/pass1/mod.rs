@@ -234,6 +234,14 @@ pub fn block_bounds(pts: &[Vec3]) -> [Option<Aabb>; BLOCKS_PER_SIDE * BLOCKS_PER
     out
 }
 
+/// Pixel rectangle of sub-block `bi` of tile `c` (clipped to the image).
+#[inline]
+pub fn block_rect(c: &crate::raster::tiles::TileCoord, bi: usize) -> PixelRect {
+    let x0 = c.x0 + (bi % BLOCKS_PER_SIDE * BLOCK) as u32;
+    let y0 = c.y0 + (bi / BLOCKS_PER_SIDE * BLOCK) as u32;
+    PixelRect { x0, y0, x1: (x0 + BLOCK as u32).min(c.x1), y1: (y0 + BLOCK as u32).min(c.y1) }
+}
+
 /// Receiver points of one tile (NaN where nothing was hit).
 pub fn tile_points(view: &View, gbuf: &GBuffer, c: crate::raster::tiles::TileCoord) -> Vec<Vec3> {
     let g = gbuf.pixels.tile(c.index);
@@ -282,10 +290,7 @@ pub fn render(
             let s = setups[qi as usize].as_ref().unwrap();
             // Fine culling per BLOCK² sub-block, with the same test as the tile binning.
             for (bi, b) in blocks.iter().enumerate() {
-                let bx0 = c.x0 + (bi % BLOCKS_PER_SIDE * BLOCK) as u32;
-                let by0 = c.y0 + (bi / BLOCKS_PER_SIDE * BLOCK) as u32;
-                let br = PixelRect { x0: bx0, y0: by0, x1: (bx0 + BLOCK as u32).min(c.x1), y1: (by0 + BLOCK as u32).min(c.y1) };
-                let r = s.rect.intersect(&br);
+                let r = s.rect.intersect(&block_rect(&c, bi));
                 if r.is_empty() || !quad_may_touch(s, q, b, &r) {
                     continue;
                 }

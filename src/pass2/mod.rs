@@ -13,7 +13,7 @@
 pub mod wedge;
 
 use crate::coverage::{disk_edge_coverage, rect_edge_coverage};
-use crate::pass1::{BLOCK, BLOCKS_PER_SIDE, ShadowQuad, block_bounds, plane_range, tile_points};
+use crate::pass1::{ShadowQuad, block_bounds, block_rect, plane_range, tile_points};
 use crate::raster::tiles::{Bins, PixelRect, TILE_PIXELS, TiledBuffer};
 use crate::raster::{GBuffer, View};
 use crate::scene::Aabb;
@@ -215,10 +215,7 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
                 if !w.planes().iter().all(|pl| plane_range(pl.truncate(), pl.w, b).1 >= 0.0) {
                     continue;
                 }
-                let bx0 = c.x0 + (bi % BLOCKS_PER_SIDE * BLOCK) as u32;
-                let by0 = c.y0 + (bi / BLOCKS_PER_SIDE * BLOCK) as u32;
-                let br = PixelRect { x0: bx0, y0: by0, x1: (bx0 + BLOCK as u32).min(c.x1), y1: (by0 + BLOCK as u32).min(c.y1) };
-                let r = wr.intersect(&br);
+                let r = wr.intersect(&block_rect(&c, bi));
                 for y in r.y0..r.y1 {
                     for x in r.x0..r.x1 {
                         let i = c.local(x, y);
