@@ -29,6 +29,10 @@ Examples:
       Average of 256 hard shadow images; the first light's V-buffer to v.exr.
   penumbra render --threads 1 -o gold.png
       The sequential gold path (same pixels as any thread count).
+  penumbra render scenes/fire_light.toml --frames 0..24 -o fire_%02d.png
+      An animation of a video-textured light, one PNG per frame.
+  penumbra render --method ssv-tex:64:bilinear --plan
+      Soft shadows through a 64^4 coverage texture, after printing the plan.
 
 Errors name the file at fault and exit with status 1.";
 
@@ -92,8 +96,10 @@ struct RenderArgs {
     threads: Option<u32>,
 
     /// Visibility method: `hard` (shadow volumes from the light centre), `ssv` (soft shadow
-    /// volumes, the paper's algorithm), `rt:N` (ray-traced reference, N shadow rays per pixel),
-    /// `accum:N` (average of N hard shadow images from points on the light).
+    /// volumes with exact clipping coverage, the paper's algorithm), `ssv-tex:N:FILTER` (with a
+    /// coverage texture of N² subtextures of N², FILTER = nearest, bilinear or quad; default
+    /// ssv-tex:32:quad), `rt:N` (ray-traced reference, N shadow rays per pixel), `accum:N`
+    /// (average of N hard shadow images from points on the light).
     #[arg(long, value_name = "METHOD", default_value = "ssv", value_parser = parse_method)]
     method: Method,
 
@@ -117,7 +123,8 @@ struct RenderArgs {
     #[arg(long)]
     stats: bool,
 
-    /// Print the render plan.
+    /// Print the render plan before rendering: the stages, buffers and precomputations this
+    /// scene needs, and what is left out.
     #[arg(long)]
     plan: bool,
 
