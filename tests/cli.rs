@@ -127,3 +127,22 @@ fn compare_is_wired() {
     assert_eq!(out.status.code(), Some(1), "stderr: {}", stderr(&out));
     assert!(stderr(&out).contains("no-such-scene.toml"), "{}", stderr(&out));
 }
+
+#[test]
+fn frames_render_a_video_light_sequence_and_plan_is_printed() {
+    let dir = scratch("frames");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/fire_light.toml");
+    let out = dir.join("f_%02d.png");
+    let o = penumbra(&["render", p(&scene), "--frames", "0..3", "--width", "32", "--height", "24", "-o", p(&out), "--plan"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for k in 0..3 {
+        assert!(dir.join(format!("f_{k:02}.png")).exists(), "frame {k} missing");
+    }
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("coverage texture") && stdout.contains("rebuilt when the video frame changes"), "{stdout}");
+    assert!(stdout.contains("3 coverage texture builds"), "{stdout}");
+    // An output path without a frame number pattern is refused before anything renders.
+    let o = penumbra(&["render", p(&scene), "--frames", "0..2", "-o", p(&dir.join("x.png"))]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("%04d"), "{}", stderr(&o));
+}
