@@ -193,7 +193,11 @@ pub fn plane_range(n: Vec3, d: f32, b: &Aabb) -> (f32, f32) {
 fn quad_may_touch(s: &QuadRaster, q: &ShadowQuad, bounds: &Option<Aabb>, r: &PixelRect) -> bool {
     let Some(b) = bounds else { return false };
     let (lo, hi) = plane_range(q.n, -q.n.dot(q.lc), b);
-    let far_side_reachable = if s.eye_positive { lo < 0.0 } else { hi >= 0.0 };
+    // The per-pixel test is `q.side(p) = n·(p − lc)` in f32; the box range is computed another
+    // way, so widen it by a margin far above both roundings (a pixel culled here that the
+    // per-pixel test would count would break the agreement with pass 2's sign).
+    let margin = 1e-4 * q.n.abs().dot(b.min.abs().max(b.max.abs()) + q.lc.abs());
+    let far_side_reachable = if s.eye_positive { lo < margin } else { hi >= -margin };
     if !far_side_reachable {
         return false;
     }
@@ -202,8 +206,10 @@ fn quad_may_touch(s: &QuadRaster, q: &ShadowQuad, bounds: &Option<Aabb>, r: &Pix
     for e in &s.edges {
         let v = [e.eval(x0, y0), e.eval(x1, y0), e.eval(x0, y1), e.eval(x1, y1)];
         let (mn, mx) = v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
-        pos &= mx >= 0.0;
-        neg &= mn <= 0.0;
+        // Affine, so the extremes are at the corners up to rounding: allow for it.
+        let tol = 1e-5 * (e.a.abs() * x1.max(1.0) + e.b.abs() * y1.max(1.0) + e.c.abs());
+        pos &= mx >= -tol;
+        neg &= mn <= tol;
     }
     pos || neg
 }
