@@ -116,3 +116,28 @@ fn video_light_renders_frames_and_reuses_repeated_textures() {
     assert_eq!(vs[0], vs[3]);
     assert_ne!(vs[0], vs[1]);
 }
+
+#[test]
+fn plan_lists_only_what_the_scene_needs() {
+    let sc = quad_scene();
+    let p = penumbra::plan(&sc, &RenderOptions::default());
+    let text = p.to_string();
+    assert!(text.contains("exact clipping coverage"), "{text}");
+    assert!(p.left_out.iter().any(|l| l.contains("coverage texture")), "{text}");
+    assert!(p.left_out.iter().any(|l| l.contains("RGB V-buffer")), "{text}");
+    assert!(p.left_out.iter().any(|l| l.contains("receiver-only")), "{text}");
+    // A textured light needs the texture and an RGB V-buffer: 3 × 4 bytes per pixel more.
+    let mut tex = sc.clone();
+    tex.lights[0].texture = Some(Arc::new(LightTexture { width: 2, height: 1, texels: vec![Vec3::X, Vec3::Z] }));
+    let pt = penumbra::plan(&tex, &RenderOptions::default());
+    assert!(pt.stages.iter().any(|(s, w)| s.contains("coverage texture") && w.contains("3 channel")), "{pt}");
+    assert!(pt.total_bytes() > p.total_bytes() + 32u64.pow(4) * 12);
+    // No caster: every shadow pass is left out, and the render agrees (V = 1).
+    let mut none = sc.clone();
+    none.meshes[1].material.casts_shadow = false;
+    let pn = penumbra::plan(&none, &RenderOptions::default());
+    assert!(pn.left_out.iter().any(|l| l.contains("no mesh casts")), "{pn}");
+    assert!(!pn.stages.iter().any(|(s, _)| s.contains("pass")), "{pn}");
+    let f = render(&none, &RenderOptions::default()).unwrap();
+    assert!(f.vbuffers[0].iter().all(|v| *v == Vec3::ONE) && f.stats.wedges == 0);
+}
