@@ -445,7 +445,7 @@ pub fn render_frame(scene: &Scene, opts: &RenderOptions, frame_time: f64, cache:
         Vec::new()
     };
     let tile_bounds = gbuf.tile_bounds(&view);
-    let bounds = gbuf.receiver_bounds(&view);
+    let bounds = raster::union_of(&tile_bounds);
     let pixels = (view.width * view.height) as u64;
 
     let mut vbuffers = Vec::with_capacity(scene.lights.len());

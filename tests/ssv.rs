@@ -144,7 +144,6 @@ fn hole_in_far_side_casts_same_shadow() {
     let (lo, hi) = (Vec3::new(-0.4, 1.0, -0.3), Vec3::new(0.4, 1.6, 0.3));
     let closed = v_of(&quad_scene(box_mesh(lo, hi, false), camera(96, 72)), Method::Ssv);
     let open = v_of(&quad_scene(box_mesh(lo, hi, true), camera(96, 72)), Method::Ssv);
-    let worst = closed.iter().zip(&open).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
     assert!(closed.iter().any(|&v| v < 0.01), "the box must cast an umbra");
     // Pixels that see the box's inside through the hole differ legitimately; compare the ground
     // only, i.e. where both renders see the same surface: V must agree exactly there.
@@ -162,7 +161,6 @@ fn hole_in_far_side_casts_same_shadow() {
         }
     }
     assert!(cmp > 3000);
-    let _ = worst;
 }
 
 #[test]

@@ -273,10 +273,7 @@ pub fn render(
     vbuf: &mut TiledBuffer<f32>,
     sequential: bool,
 ) -> u64 {
-    let receivers = tile_bounds.iter().flatten().fold(Aabb::EMPTY, |a, b| a.union(*b));
-    if receivers.is_empty() {
-        return 0;
-    }
+    let Some(receivers) = crate::raster::union_of(tile_bounds) else { return 0 };
     let setups: Vec<Option<QuadRaster>> = quads.iter().map(|q| setup_quad(view, q, &receivers)).collect();
     let rects: Vec<Option<PixelRect>> = setups.iter().map(|s| s.map(|s| s.rect)).collect();
     let grid = vbuf.grid;

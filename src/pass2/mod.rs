@@ -177,10 +177,7 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
     sequential: bool,
 ) -> Pass2Counts {
     use rayon::prelude::*;
-    let bounds = &tile_bounds.iter().flatten().fold(Aabb::EMPTY, |a, b| a.union(*b));
-    if bounds.is_empty() {
-        return Pass2Counts::default();
-    }
+    let Some(bounds) = &crate::raster::union_of(tile_bounds) else { return Pass2Counts::default() };
     let rects: Vec<Option<PixelRect>> = if sequential {
         wedges.iter().map(|w| wedge_rect(view, w, bounds)).collect()
     } else {

@@ -116,8 +116,7 @@ impl GBuffer {
     }
     /// Bounds of all receiver points in view (`None` if nothing is hit).
     pub fn receiver_bounds(&self, view: &View) -> Option<crate::scene::Aabb> {
-        let b = self.tile_bounds(view).into_iter().flatten().fold(crate::scene::Aabb::EMPTY, |a, b| a.union(b));
-        (!b.is_empty()).then_some(b)
+        union_of(&self.tile_bounds(view))
     }
     /// Per tile, the bounds of its receiver points (`None` for a tile that sees no surface):
     /// the shadow passes' analogue of a hierarchical depth buffer.
@@ -142,6 +141,12 @@ impl GBuffer {
             })
             .collect()
     }
+}
+
+/// Union of per-tile receiver bounds (`None` if no tile sees a surface).
+pub fn union_of(tile_bounds: &[Option<crate::scene::Aabb>]) -> Option<crate::scene::Aabb> {
+    let b = tile_bounds.iter().flatten().fold(crate::scene::Aabb::EMPTY, |a, b| a.union(*b));
+    (!b.is_empty()).then_some(b)
 }
 
 /// `p = eye + t·d(x, y)`, the one definition of the receiver point.
