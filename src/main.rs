@@ -108,6 +108,12 @@ struct RenderArgs {
     #[arg(long, value_name = "BITS", default_value_t = 32, value_parser = parse_bits)]
     vbuffer_bits: u8,
 
+    /// Pass 2's exact rect coverage kernel: `packet` (16 pixels per call, SIMD, chosen for the
+    /// running CPU at start) or `scalar` (one pixel per call: the gold path the packet kernel is
+    /// tested against; equal within 1e-5).
+    #[arg(long, value_name = "KERNEL", default_value = "packet", value_parser = parse_kernel)]
+    kernel: penumbra::pass2::Kernel,
+
     /// Render an animation: frames A..B (half-open; A..=B inclusive) of a scene with a
     /// video-textured light, at `--fps` (default: the first video's rate). The output paths
     /// (-o, --exr, --vbuffer) must contain a printf-style frame number, e.g. out_%04d.png.
@@ -135,6 +141,14 @@ struct RenderArgs {
     /// No progress bar and no summary lines; errors are still printed.
     #[arg(short = 'q', long, overrides_with = "progress")]
     quiet: bool,
+}
+
+fn parse_kernel(s: &str) -> std::result::Result<penumbra::pass2::Kernel, String> {
+    match s {
+        "packet" => Ok(penumbra::pass2::Kernel::Packet),
+        "scalar" => Ok(penumbra::pass2::Kernel::Scalar),
+        _ => Err(format!("unknown kernel '{s}': expected packet or scalar")),
+    }
 }
 
 fn parse_method(s: &str) -> std::result::Result<Method, String> {
@@ -193,8 +207,14 @@ fn run_render(args: &RenderArgs) -> Result<()> {
 
     let long_method = matches!(args.method, Method::Rt { .. } | Method::Accum { .. });
     let progress = !args.quiet && (args.progress || (long_method && std::io::stderr().is_terminal()));
-    let opts =
-        RenderOptions { method: args.method.clone(), sequential: args.threads == Some(1), progress, vbuffer_bits: args.vbuffer_bits };
+    let opts = RenderOptions {
+        method: args.method.clone(),
+        sequential: args.threads == Some(1),
+        progress,
+        vbuffer_bits: args.vbuffer_bits,
+        kernel: args.kernel,
+        ..RenderOptions::default()
+    };
     if args.plan {
         print!("{}", penumbra::plan(&scene, &opts));
     }

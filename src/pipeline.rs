@@ -109,7 +109,7 @@ impl MethodSpec {
         if self.vbuffer_bits == 8 { format!("{}+8bit", self.method.label()) } else { self.method.label() }
     }
     pub fn options(&self, progress: bool) -> RenderOptions {
-        RenderOptions { method: self.method.clone(), sequential: false, progress, vbuffer_bits: self.vbuffer_bits }
+        RenderOptions { method: self.method.clone(), progress, vbuffer_bits: self.vbuffer_bits, ..RenderOptions::default() }
     }
 }
 
@@ -123,11 +123,13 @@ pub struct RenderOptions {
     pub progress: bool,
     /// V-buffer precision of pass 2: 32 (f32) or 8 (§4.2: 6 bits of levels + 2 overflow bits).
     pub vbuffer_bits: u8,
+    /// Pass 2's exact rect coverage kernel: SIMD packets (default) or the scalar gold path.
+    pub kernel: crate::pass2::Kernel,
 }
 
 impl Default for RenderOptions {
     fn default() -> Self {
-        RenderOptions { method: Method::Ssv, sequential: false, progress: false, vbuffer_bits: 32 }
+        RenderOptions { method: Method::Ssv, sequential: false, progress: false, vbuffer_bits: 32, kernel: Default::default() }
     }
 }
 
@@ -557,7 +559,7 @@ pub fn render_frame(scene: &Scene, opts: &RenderOptions, frame_time: f64, cache:
                     }
                 } else {
                     let t = Instant::now();
-                    let cov = pass2::Exact(emitter);
+                    let cov = pass2::Exact(emitter, opts.kernel);
                     let c = if opts.vbuffer_bits == 8 {
                         // §4.2: 6 bits of penumbra levels + 2 overflow bits per channel; additive
                         // and subtractive contributions in separate channels, subtracted at the end.

@@ -25,6 +25,7 @@
 //! `−m·s·cov` per wedge. When the projected edge misses L, cov = 0 (L is convex and contains O),
 //! so only points in the edge's penumbra volume need evaluating: that is what wedges bound.
 
+pub mod packet;
 pub mod texture;
 
 /// The scalar operations the coverage kernel needs, for `f32` (the renderer) and `f64`

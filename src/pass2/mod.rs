@@ -12,10 +12,11 @@
 
 pub mod wedge;
 
+use crate::coverage::packet::{LANES, PacketEdge, classify_row, rect_coverage_row};
 use crate::coverage::{disk_edge_coverage, rect_edge_coverage};
-use crate::pass1::{ShadowQuad, block_bounds, block_rect, plane_range, tile_points};
-use crate::raster::tiles::{Bins, PixelRect, TILE_PIXELS, TiledBuffer};
-use crate::raster::{GBuffer, View};
+use crate::pass1::ShadowQuad;
+use crate::raster::tiles::{Bins, PixelRect, TILE, TileCoord, TiledBuffer};
+use crate::raster::{GBuffer, View, receiver_point};
 use crate::scene::Aabb;
 use glam::{DMat3, DVec3, Vec3};
 pub use wedge::{Emitter, LightFrame, Wedge};
@@ -86,13 +87,66 @@ pub trait Coverage: Sync {
     /// Coverage of the light by `w`'s edge seen from p (`pl`: p in the light frame), given the
     /// side `s` of p w.r.t. the edge's quad plane.
     fn eval(&self, w: &Wedge, p: Vec3, pl: [f32; 3], s: f32) -> Self::Out;
+    /// "No coverage".
+    fn zero(&self) -> Self::Out;
+    /// Coverage of the lanes of tile row `row` that are `inside` the wedge (other lanes of
+    /// `out` are left undefined), with their plane sides `s`. `packet`: the wedge's edge clipped
+    /// for [`crate::coverage::packet`] (`None`: no part of it is on the emitting side). The
+    /// default evaluates the scalar kernel lane by lane.
+    #[allow(clippy::too_many_arguments)]
+    fn eval_row(
+        &self,
+        w: &Wedge,
+        packet: Option<&PacketEdge>,
+        tp: &TilePoints,
+        row: usize,
+        inside: &[u32; LANES],
+        s: &[f32; LANES],
+        out: &mut [Self::Out; LANES],
+    ) {
+        let _ = packet;
+        for i in 0..LANES {
+            if inside[i] != 0 {
+                out[i] = self.eval(w, tp.point(row, i), tp.light_point(row, i), s[i]);
+            }
+        }
+    }
 }
 
-/// Exact clipping coverage of a rect or sphere light.
-pub struct Exact(pub Emitter);
+/// Exact clipping coverage of a rect or sphere light, with the kernel to use for rects.
+pub struct Exact(pub Emitter, pub Kernel);
 
 impl Coverage for Exact {
     type Out = f32;
+    fn zero(&self) -> f32 {
+        0.0
+    }
+    fn eval_row(
+        &self,
+        w: &Wedge,
+        packet: Option<&PacketEdge>,
+        tp: &TilePoints,
+        row: usize,
+        inside: &[u32; LANES],
+        s: &[f32; LANES],
+        out: &mut [f32; LANES],
+    ) {
+        match (&self.0, self.1) {
+            (Emitter::Rect(l), Kernel::Packet) => {
+                *out = match packet {
+                    None => [0.0; LANES],
+                    Some(e) => rect_coverage_row(l.hu, l.hv, e, &tp.light[0][row], &tp.light[1][row], &tp.light[2][row], s, inside),
+                }
+            }
+            _ => {
+                for i in 0..LANES {
+                    if inside[i] != 0 {
+                        out[i] = self.eval(w, tp.point(row, i), tp.light_point(row, i), s[i]);
+                    }
+                }
+            }
+        }
+    }
     fn frame(&self) -> Option<&LightFrame> {
         match &self.0 {
             Emitter::Rect(l) => Some(l),
@@ -133,6 +187,9 @@ pub const FALLBACK_TEXELS: f32 = 1.5;
 
 impl Coverage for Textured<'_> {
     type Out = [f32; 3];
+    fn zero(&self) -> [f32; 3] {
+        [0.0; 3]
+    }
     fn frame(&self) -> Option<&LightFrame> {
         Some(&self.frame)
     }
@@ -163,8 +220,70 @@ impl Coverage for Textured<'_> {
     }
 }
 
+/// The receiver points of one tile in structure-of-arrays form, one [`LANES`]-wide row per
+/// tile row: world coordinates (for the plane tests), light-frame coordinates (for the rect
+/// coverage kernels) and which pixels see a surface. Built once per tile, on the stack.
+pub struct TilePoints {
+    pub world: [[[f32; LANES]; TILE]; 3],
+    pub light: [[[f32; LANES]; TILE]; 3],
+    /// 1 where the pixel sees a surface, else 0.
+    pub valid: [[u32; LANES]; TILE],
+}
+
+impl TilePoints {
+    pub fn new(view: &View, gbuf: &GBuffer, c: TileCoord, frame: Option<&LightFrame>) -> TilePoints {
+        let mut tp = TilePoints { world: [[[f32::NAN; LANES]; TILE]; 3], light: [[[f32::NAN; LANES]; TILE]; 3], valid: [[0; LANES]; TILE] };
+        let g = gbuf.pixels.tile(c.index);
+        for y in c.y0..c.y1 {
+            let r = (y - c.y0) as usize;
+            for x in c.x0..c.x1 {
+                let i = (x - c.x0) as usize;
+                let gp = g[c.local(x, y)];
+                if !gp.is_hit() {
+                    continue;
+                }
+                let p = receiver_point(view, x, y, gp.t);
+                tp.valid[r][i] = 1;
+                for k in 0..3 {
+                    tp.world[k][r][i] = p[k];
+                }
+                if let Some(f) = frame {
+                    let q = f.to_light(p);
+                    for k in 0..3 {
+                        tp.light[k][r][i] = q[k];
+                    }
+                }
+            }
+        }
+        tp
+    }
+    #[inline]
+    pub fn point(&self, r: usize, i: usize) -> Vec3 {
+        Vec3::new(self.world[0][r][i], self.world[1][r][i], self.world[2][r][i])
+    }
+    #[inline]
+    pub fn light_point(&self, r: usize, i: usize) -> [f32; 3] {
+        [self.light[0][r][i], self.light[1][r][i], self.light[2][r][i]]
+    }
+}
+
+/// Which coverage kernel pass 2 runs for rect lights with exact coverage.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Kernel {
+    /// [`crate::coverage::packet`]: 16 receiver points per call, branch-free, SIMD (default).
+    #[default]
+    Packet,
+    /// [`crate::coverage::rect_edge_coverage`] per pixel: the scalar gold path.
+    Scalar,
+}
+
 /// Pass 2 over all tiles. For each receiver point inside a wedge, `apply(v, −m·s, coverage)`
 /// accumulates into the V-buffer (which holds pass 1's `1 − H` for the f32 path).
+///
+/// Per tile and wedge, the tile's rows are processed as packets of [`LANES`] points: the in-wedge
+/// test and the side test for all lanes at once, then the coverage of the lanes inside
+/// ([`Coverage::eval_row`]). Every lane's decision is the scalar expression, and each pixel
+/// receives its wedges in bin order, so the result does not depend on the lane width.
 #[allow(clippy::too_many_arguments)]
 pub fn render<C: Coverage, T: Clone + Send + Sync>(
     wedges: &[Wedge],
@@ -188,6 +307,7 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
         let Some(b) = &tile_bounds[t] else { return false };
         wedges[i].planes().iter().all(|pl| crate::pass1::plane_range(pl.truncate(), pl.w, b).1 >= 0.0)
     });
+    let packets: Vec<Option<PacketEdge>> = wedges.iter().map(|w| PacketEdge::new(w.e0l, w.e1l)).collect();
     let tested = std::sync::atomic::AtomicU64::new(0);
     let evals = std::sync::atomic::AtomicU64::new(0);
     vbuf.for_each_tile(sequential, |c, tile| {
@@ -195,38 +315,31 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
         if list.is_empty() {
             return;
         }
-        let pts = tile_points(view, gbuf, c);
-        let pl: Vec<[f32; 3]> = match coverage.frame() {
-            Some(light) => pts.iter().map(|&p| if p.x.is_nan() { [f32::NAN; 3] } else { light.to_light(p) }).collect(),
-            None => vec![[0.0; 3]; TILE_PIXELS],
-        };
-        let blocks = block_bounds(&pts);
+        let tp = TilePoints::new(view, gbuf, c, coverage.frame());
         let (mut nt, mut ne) = (0u64, 0u64);
+        let mut out = [coverage.zero(); LANES];
         for &wi in list {
             let w = &wedges[wi as usize];
             let wr = rects[wi as usize].unwrap();
             let weight = w.quad.mult as f32;
-            // Fine culling per BLOCK² sub-block: its receivers must reach inside every plane.
-            for (bi, b) in blocks.iter().enumerate() {
-                let Some(b) = b else { continue };
-                if !w.planes().iter().all(|pl| plane_range(pl.truncate(), pl.w, b).1 >= 0.0) {
+            let r = wr.intersect(&PixelRect { x0: c.x0, y0: c.y0, x1: c.x1, y1: c.y1 });
+            let (i0, i1) = ((r.x0 - c.x0) as usize, (r.x1 - c.x0) as usize);
+            let (lc, n) = (w.quad.lc, w.quad.n);
+            for y in r.y0..r.y1 {
+                let row = (y - c.y0) as usize;
+                let mut inside = [0u32; LANES];
+                inside[i0..i1].copy_from_slice(&tp.valid[row][i0..i1]);
+                nt += inside.iter().sum::<u32>() as u64;
+                let mut s = [0.0f32; LANES];
+                let k = classify_row(w.planes(), n, lc, &tp.world[0][row], &tp.world[1][row], &tp.world[2][row], &mut inside, &mut s);
+                if k == 0 {
                     continue;
                 }
-                let r = wr.intersect(&block_rect(&c, bi));
-                for y in r.y0..r.y1 {
-                    for x in r.x0..r.x1 {
-                        let i = c.local(x, y);
-                        let p = pts[i];
-                        if p.x.is_nan() {
-                            continue;
-                        }
-                        nt += 1;
-                        if !w.contains(p) {
-                            continue;
-                        }
-                        ne += 1;
-                        let s = if w.quad.side(p) >= 0.0 { 1.0 } else { -1.0 };
-                        apply(&mut tile[i], -weight * s, coverage.eval(w, p, pl[i], s));
+                ne += k as u64;
+                coverage.eval_row(w, packets[wi as usize].as_ref(), &tp, row, &inside, &s, &mut out);
+                for i in i0..i1 {
+                    if inside[i] != 0 {
+                        apply(&mut tile[row * TILE + i], -weight * s[i], out[i]);
                     }
                 }
             }

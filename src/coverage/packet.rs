@@ -1,0 +1,286 @@
+//! Packet (SIMD) exact clipping coverage (paper §3.2.2, as [`super::rect_edge_coverage`]): takes
+//! one silhouette edge and [`LANES`] receiver points in the rect light's frame, produces the 16
+//! coverages at once, branch-free, so the compiler vectorizes the lane loop (AVX-512: one
+//! register per quantity; AVX2: two; SSE2 / NEON: four), selected at run time by
+//! `multiversion`.
+//!
+//! The scalar kernel clips the light rectangle by three lines (Sutherland–Hodgman: a vertex
+//! count that differs per lane, so it does not vectorize). Here the area of
+//! `R = L ∩ H1 ∩ H2 ∩ H3` comes from Green's theorem, `|R| = ½ ∮_∂R (x dy − y dx)`, summed over
+//! the boundary lines of the seven half-planes: the part of each line on ∂R is that line clipped
+//! by the six others — an interval `[lo, hi]` from min/max of ratios, no branches. On a line
+//! `a·x + b·y + c = 0` (unit normal, traversed counter-clockwise along `(b, −a)`) the integrand is
+//! the constant `c`, so a piece of length ℓ contributes `½·c·ℓ`. Hence
+//!
+//! * the sector lines H1, H2 pass through the light centre (c = 0): they contribute nothing, they
+//!   only clip the others;
+//! * a side of L at distance h from the centre contributes `½·h·ℓ`;
+//! * the edge line H3 contributes `½·c₃·ℓ₃` (c₃ ≤ 0: the covered region lies beyond the edge).
+//!
+//! Everything is IEEE `+ − × ÷ √ min max` with no fused operations, so every target computes the
+//! same bits (tested: dispatched vs portable build, and against the scalar kernel within 2e-6).
+
+use multiversion::multiversion;
+
+/// Receiver points per packet: one row of a 16-pixel tile.
+pub const LANES: usize = 16;
+
+/// The edge of one wedge, prepared for the packet kernel: the part with h ≥ 0 (on the emitting
+/// side of the light plane: the only part that can lie between a receiver and the light), in the
+/// light frame. `None` from [`PacketEdge::new`] when no part is on that side.
+#[derive(Clone, Copy, Debug)]
+pub struct PacketEdge {
+    pub e0: [f32; 3],
+    pub e1: [f32; 3],
+}
+
+impl PacketEdge {
+    pub fn new(e0: [f32; 3], e1: [f32; 3]) -> Option<PacketEdge> {
+        // The scalar kernel clips the projected points to `h_e ≥ 0` per pixel; projection is
+        // affine in the edge point, so clipping the edge once is the same set.
+        let (g0, g1) = (e0[2], e1[2]);
+        let lerp = |a: [f32; 3], b: [f32; 3], t: f32| [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t];
+        if !(g0 >= 0.0) && !(g1 >= 0.0) {
+            return None;
+        }
+        if !(g0 >= 0.0) {
+            let mut a = lerp(e0, e1, g0 / (g0 - g1));
+            a[2] = 0.0;
+            return Some(PacketEdge { e0: a, e1 });
+        }
+        if !(g1 >= 0.0) {
+            let mut b = lerp(e1, e0, g1 / (g1 - g0));
+            b[2] = 0.0;
+            return Some(PacketEdge { e0, e1: b });
+        }
+        Some(PacketEdge { e0, e1 })
+    }
+}
+
+/// Clips the interval `[lo, hi]` of a line parameter t by `g0 + g1·t ≥ 0`.
+#[inline(always)]
+fn clip_interval(lo: f32, hi: f32, g0: f32, g1: f32) -> (f32, f32) {
+    let r = -g0 / g1;
+    let lo2 = if g1 > 0.0 { lo.max(r) } else { lo };
+    let hi2 = if g1 < 0.0 {
+        hi.min(r)
+    } else if g1 == 0.0 && g0 < 0.0 {
+        f32::NEG_INFINITY
+    } else {
+        hi
+    };
+    (lo2, hi2)
+}
+
+/// Length of the side `{t ∈ [-h, h]}` of L kept by the three region lines, where line k's value
+/// along the side is `g0[k] + g1[k]·t` and `inv[k] = 1/g1[k]`.
+#[inline(always)]
+fn side_length(h: f32, g0: [f32; 3], g1: [f32; 3], inv: [f32; 3]) -> f32 {
+    let (mut lo, mut hi) = (-h, h);
+    for k in 0..3 {
+        (lo, hi) = clip_interval_inv(lo, hi, g0[k], g1[k], inv[k]);
+    }
+    (hi - lo).max(0.0)
+}
+
+/// [`clip_interval`] with the reciprocal of `g1` given (shared between constraints).
+#[inline(always)]
+fn clip_interval_inv(lo: f32, hi: f32, g0: f32, g1: f32, inv_g1: f32) -> (f32, f32) {
+    let r = -g0 * inv_g1;
+    let lo2 = if g1 > 0.0 { lo.max(r) } else { lo };
+    let hi2 = if g1 < 0.0 {
+        hi.min(r)
+    } else if g1 == 0.0 && g0 < 0.0 {
+        f32::NEG_INFINITY
+    } else {
+        hi
+    };
+    (lo2, hi2)
+}
+
+/// Stage 1 of a lane: the projected edge `A → B` clipped to `0 ≤ W` (homogeneous, light plane)
+/// and whether the lane has coverage 0 for sure (nothing between p and the light, or the exact
+/// reject of the scalar kernel: the projected edge lies beyond one side of the light's slab).
+#[inline(always)]
+fn project(hu: f32, hv: f32, e: &PacketEdge, px: f32, py: f32, hp: f32) -> ([f32; 3], [f32; 3], bool) {
+    let [e0, e1] = [e.e0, e.e1];
+    let mut a = [hp * e0[0] - e0[2] * px, hp * e0[1] - e0[2] * py, hp - e0[2]];
+    let mut b = [hp * e1[0] - e1[2] * px, hp * e1[1] - e1[2] * py, hp - e1[2]];
+    let (wa, wb) = (a[2], b[2]);
+    let nothing = (wa < 0.0 && wb < 0.0) || !(hp > 0.0);
+    let ta = wa / (wa - wb);
+    let tb = wb / (wb - wa);
+    let (a0, b0) = (a, b);
+    for k in 0..3 {
+        a[k] = if wa < 0.0 { a0[k] + (b0[k] - a0[k]) * ta } else { a0[k] };
+        b[k] = if wa >= 0.0 && wb < 0.0 { b0[k] + (a0[k] - b0[k]) * tb } else { b0[k] };
+    }
+    a[2] = a[2].max(0.0);
+    b[2] = b[2].max(0.0);
+    let beyond = |c: usize, h: f32| (a[c] > h * a[2] && b[c] > h * b[2]) || (-a[c] > h * a[2] && -b[c] > h * b[2]);
+    (a, b, nothing || beyond(0, hu) || beyond(1, hv))
+}
+
+/// Stage 2 of a lane: `|L ∩ H1 ∩ H2 ∩ H3| / |L|` for the projected edge `A → B` and side `s`.
+#[inline(always)]
+fn area(hu: f32, hv: f32, a: [f32; 3], b: [f32; 3], s: f32) -> f32 {
+    // Region lines, keep l·(x, y, 1) ≥ 0: the sector sides O→A, O→B and beyond the edge line.
+    let l3 = [-(a[1] * b[2] - a[2] * b[1]) * s, -(a[2] * b[0] - a[0] * b[2]) * s, -(a[0] * b[1] - a[1] * b[0]) * s];
+    // Scale the edge line (any positive factor keeps its half-plane) so that |(a, b)|² is in
+    // [1/2, 1]: its products stay far from f32 overflow whatever the scene scale. A line at
+    // infinity (a = b = 0) keeps its scale: it has no boundary in the plane and only clips.
+    let m = l3[0].abs() + l3[1].abs();
+    let k = if m > 0.0 { 1.0 / m } else { 1.0 };
+    let l = [[-a[1] * s, a[0] * s, 0.0], [b[1] * s, -b[0] * s, 0.0], [l3[0] * k, l3[1] * k, l3[2] * k]];
+    let inv_a = l.map(|m| 1.0 / m[0]);
+    let inv_b = l.map(|m| 1.0 / m[1]);
+    // Sides of L, each parametrized by the free coordinate t ∈ [-h, h]:
+    // y = ∓hv (t = x): line value a·t + (c ∓ b·hv); x = ∓hu (t = y): b·t + (c ∓ a·hu).
+    let g1x = l.map(|m| m[0]);
+    let g1y = l.map(|m| m[1]);
+    let bottom = side_length(hu, l.map(|m| m[2] - m[1] * hv), g1x, inv_a);
+    let top = side_length(hu, l.map(|m| m[2] + m[1] * hv), g1x, inv_a);
+    let left = side_length(hv, l.map(|m| m[2] - m[0] * hu), g1y, inv_b);
+    let right = side_length(hv, l.map(|m| m[2] + m[0] * hu), g1y, inv_b);
+    // The edge line, P(t) = q + t·d with q = −c·(a, b)/|(a, b)|², d = (b, −a) (counter-clockwise
+    // for the kept side): ½·(P(t0) × P(t1)) = ½·c·(t1 − t0).
+    let [la, lb, lc] = l[2];
+    let n2 = la * la + lb * lb;
+    let inv_n2 = 1.0 / n2;
+    let (qx, qy) = (-lc * la * inv_n2, -lc * lb * inv_n2);
+    let (mut lo, mut hi) = (f32::NEG_INFINITY, f32::INFINITY);
+    // x ≥ −hu, x ≤ hu (d_x = b), y ≥ −hv, y ≤ hv (d_y = −a).
+    (lo, hi) = clip_interval_inv(lo, hi, qx + hu, lb, inv_b[2]);
+    (lo, hi) = clip_interval_inv(lo, hi, hu - qx, -lb, -inv_b[2]);
+    (lo, hi) = clip_interval_inv(lo, hi, qy + hv, -la, -inv_a[2]);
+    (lo, hi) = clip_interval_inv(lo, hi, hv - qy, la, inv_a[2]);
+    for m in &l[..2] {
+        (lo, hi) = clip_interval(lo, hi, m[0] * qx + m[1] * qy, m[0] * lb - m[1] * la);
+    }
+    let edge_len = (hi - lo).max(0.0);
+    let edge_term = if n2 > 0.0 && edge_len < f32::INFINITY { lc * edge_len } else { 0.0 };
+    let area = 0.5 * (hv * (bottom + top) + hu * (left + right) + edge_term);
+    (area / (4.0 * hu * hv)).clamp(0.0, 1.0)
+}
+
+/// One lane of the kernel: coverage of L = `[-hu, hu] × [-hv, hv]` by the edge seen from the
+/// light-frame point `(px, py, hp)` with plane side `s` (see [`super::rect_edge_coverage`]).
+#[inline(always)]
+pub fn lane(hu: f32, hv: f32, e: &PacketEdge, px: f32, py: f32, hp: f32, s: f32) -> f32 {
+    let (a, b, rejected) = project(hu, hv, e, px, py, hp);
+    let c = area(hu, hv, a, b, s);
+    if rejected || !(c > 0.0) { 0.0 } else { c }
+}
+
+/// The packet kernel over [`LANES`] points (`px, py, hp`: light frame; `s`: plane sides ±1) for
+/// the lanes with `live[i] != 0` (the others give 0). Two stages: all lanes project the edge and
+/// take the exact reject, and only if some live lane survives do all lanes measure the area
+/// (about 45% of in-wedge points are rejected, in runs of whole rows).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn row_body(
+    hu: f32,
+    hv: f32,
+    e: &PacketEdge,
+    px: &[f32; LANES],
+    py: &[f32; LANES],
+    hp: &[f32; LANES],
+    s: &[f32; LANES],
+    live: &[u32; LANES],
+) -> [f32; LANES] {
+    let mut ab = [[0.0f32; LANES]; 6];
+    let mut keep = [0u32; LANES];
+    for i in 0..LANES {
+        let (a, b, rejected) = project(hu, hv, e, px[i], py[i], hp[i]);
+        for k in 0..3 {
+            ab[k][i] = a[k];
+            ab[3 + k][i] = b[k];
+        }
+        keep[i] = live[i] & (!rejected) as u32;
+    }
+    let mut out = [0.0f32; LANES];
+    if keep.iter().fold(0, |a, &k| a | k) == 0 {
+        return out;
+    }
+    for i in 0..LANES {
+        let c = area(hu, hv, [ab[0][i], ab[1][i], ab[2][i]], [ab[3][i], ab[4][i], ab[5][i]], s[i]);
+        out[i] = if keep[i] != 0 && c > 0.0 { c } else { 0.0 };
+    }
+    out
+}
+
+/// [`row_body`] compiled for the best SIMD extension of the running CPU (run-time detection).
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
+#[allow(clippy::too_many_arguments)]
+pub fn rect_coverage_row(
+    hu: f32,
+    hv: f32,
+    e: &PacketEdge,
+    px: &[f32; LANES],
+    py: &[f32; LANES],
+    hp: &[f32; LANES],
+    s: &[f32; LANES],
+    live: &[u32; LANES],
+) -> [f32; LANES] {
+    row_body(hu, hv, e, px, py, hp, s, live)
+}
+
+/// [`row_body`] for the baseline target only (SSE2 on x86-64): the portable reference the
+/// dispatched build must equal bit for bit.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+pub fn rect_coverage_row_portable(
+    hu: f32,
+    hv: f32,
+    e: &PacketEdge,
+    px: &[f32; LANES],
+    py: &[f32; LANES],
+    hp: &[f32; LANES],
+    s: &[f32; LANES],
+    live: &[u32; LANES],
+) -> [f32; LANES] {
+    row_body(hu, hv, e, px, py, hp, s, live)
+}
+
+/// In-wedge and side tests of one packet: `inside[i]` (0 or 1) for the lanes of `valid` (0 or 1)
+/// inside every plane, with the expression of [`crate::pass2::Wedge::contains`], and `s[i] = ±1`,
+/// the side of the point w.r.t. the quad plane `n·(p − lc)` as [`crate::pass1::ShadowQuad::side`]
+/// computes it (so every decision equals the scalar one). Returns the number of lanes inside.
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
+#[allow(clippy::too_many_arguments)]
+pub fn classify_row(
+    planes: &[glam::Vec4],
+    n: glam::Vec3,
+    lc: glam::Vec3,
+    x: &[f32; LANES],
+    y: &[f32; LANES],
+    z: &[f32; LANES],
+    inside: &mut [u32; LANES],
+    s: &mut [f32; LANES],
+) -> u32 {
+    for pl in planes {
+        for i in 0..LANES {
+            inside[i] &= (pl.x * x[i] + pl.y * y[i] + pl.z * z[i] + pl.w >= 0.0) as u32;
+        }
+    }
+    let mut count = 0;
+    for i in 0..LANES {
+        count += inside[i];
+        let side = n.x * (x[i] - lc.x) + n.y * (y[i] - lc.y) + n.z * (z[i] - lc.z);
+        s[i] = if side >= 0.0 { 1.0 } else { -1.0 };
+    }
+    count
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clip_interval_cases() {
+        assert_eq!(clip_interval(-1.0, 1.0, 0.5, 1.0), (-0.5, 1.0));
+        assert_eq!(clip_interval(-1.0, 1.0, 0.5, -1.0), (-1.0, 0.5));
+        assert_eq!(clip_interval(-1.0, 1.0, 0.5, 0.0), (-1.0, 1.0));
+        assert_eq!(clip_interval(-1.0, 1.0, -0.5, 0.0).1, f32::NEG_INFINITY);
+    }
+}

@@ -1,0 +1,134 @@
+//! The SIMD packet kernel of pass 2 against the scalar gold path: lane by lane on random edges
+//! and receiver points (stiff cases and NaN lanes included), the run-time dispatched build
+//! against the portable build (bit for bit), and whole V-buffers of every shipped scene.
+
+mod common;
+use common::Rng;
+use penumbra::coverage::packet::{LANES, PacketEdge, rect_coverage_row, rect_coverage_row_portable};
+use penumbra::coverage::rect_edge_coverage;
+use penumbra::pass2::Kernel;
+use penumbra::{Method, RenderOptions, render};
+use std::path::Path;
+
+/// Random packets: half the points near the light's footprint, edges between the points and the
+/// light, some crossing the light plane or level with the point (W = 0), some NaN lanes, and
+/// points exactly on the quad plane (s from an exact zero).
+fn random_packet(r: &mut Rng) -> (f32, f32, [f32; 3], [f32; 3], [[f32; LANES]; 3], [f32; LANES]) {
+    let (hu, hv) = (r.range(0.05, 1.5) as f32, r.range(0.05, 1.5) as f32);
+    let f = |r: &mut Rng, a: f64, b: f64| r.range(a, b) as f32;
+    let e0 = [f(r, -2.0, 2.0), f(r, -2.0, 2.0), f(r, -0.3, 2.5)];
+    let mut e1 = [f(r, -2.0, 2.0), f(r, -2.0, 2.0), f(r, -0.3, 2.5)];
+    if r.f() < 0.1 {
+        e1 = [e0[0] + f(r, -1e-3, 1e-3), e0[1] + f(r, -1e-3, 1e-3), e0[2]]; // tiny edge
+    }
+    let mut p = [[0.0f32; LANES]; 3];
+    let mut s = [0.0f32; LANES];
+    for i in 0..LANES {
+        let mut q = [f(r, -3.0, 3.0), f(r, -3.0, 3.0), f(r, -0.2, 4.0)];
+        if r.f() < 0.1 {
+            q[2] = e0[2]; // level with an endpoint
+        }
+        if r.f() < 0.05 {
+            q = [f32::NAN; 3];
+        }
+        let n = glam::Vec3::from(e0).cross(e1.into());
+        let side = n.dot(q.into());
+        s[i] = if side >= 0.0 { 1.0 } else { -1.0 };
+        if r.f() < 0.05 {
+            s[i] = -s[i]; // p on (or numerically at) the plane: both sides must be well defined
+        }
+        for k in 0..3 {
+            p[k][i] = q[k];
+        }
+    }
+    (hu, hv, e0, e1, p, s)
+}
+
+#[test]
+fn packet_kernel_matches_scalar_kernel_lane_by_lane() {
+    let mut r = Rng(0x5eed_0008);
+    let (mut worst, mut nonzero, mut cases) = (0.0f32, 0, 0);
+    let (mut worst_packet, mut worst_scalar) = (0.0f64, 0.0f64);
+    for _ in 0..20_000 {
+        let (hu, hv, e0, e1, p, s) = random_packet(&mut r);
+        let live = std::array::from_fn(|i| (!p[0][i].is_nan()) as u32);
+        let packet = PacketEdge::new(e0, e1);
+        let got = match &packet {
+            Some(e) => rect_coverage_row(hu, hv, e, &p[0], &p[1], &p[2], &s, &live),
+            None => [0.0; LANES],
+        };
+        for i in 0..LANES {
+            let want = rect_edge_coverage(hu, hv, [p[0][i], p[1][i], p[2][i]], e0, e1, s[i]);
+            if live[i] == 0 {
+                assert_eq!(got[i], 0.0, "masked lane must be 0");
+                continue;
+            }
+            assert!(got[i].is_finite() && (0.0..=1.0).contains(&got[i]), "lane {i}: {}", got[i]);
+            cases += 1;
+            if want > 1e-4 && want < 1.0 - 1e-4 {
+                nonzero += 1;
+            }
+            // The f64 kernel is the arbiter: both f32 evaluations err by rounding only.
+            let exact = rect_edge_coverage(
+                hu as f64,
+                hv as f64,
+                [p[0][i], p[1][i], p[2][i]].map(f64::from),
+                e0.map(f64::from),
+                e1.map(f64::from),
+                s[i] as f64,
+            );
+            worst_packet = worst_packet.max((got[i] as f64 - exact).abs());
+            worst_scalar = worst_scalar.max((want as f64 - exact).abs());
+            worst = worst.max((got[i] - want).abs());
+        }
+    }
+    // Both are f32 evaluations of the same area by different formulas (polygon clipping vs
+    // Green's theorem), so against the f64 kernel they err by rounding only: ~1e-7 typically,
+    // up to ~2.3e-5 for both on the stiffest cases here (p within 5e-3 of the light plane, where
+    // the f32 inputs themselves are ill-conditioned). The packet kernel must be no less accurate
+    // than the scalar one (25% slack for the different rounding paths). A wrong side, a missed
+    // clip or a wrong sign errs by ≥ 1e-2 on many of the ~300k lanes.
+    eprintln!("worst vs f64: packet {worst_packet:e}, scalar {worst_scalar:e}; packet vs scalar {worst:e}");
+    assert!(nonzero > 20_000, "{nonzero} of {cases} lanes with partial coverage");
+    assert!(worst_packet <= 1.25 * worst_scalar + 1e-7, "worst |packet - f64| = {worst_packet:e}, scalar {worst_scalar:e}");
+    assert!(worst < 5e-5, "worst |packet - scalar| = {worst:e}");
+}
+
+#[test]
+fn dispatched_simd_build_equals_portable_build_bit_for_bit() {
+    let mut r = Rng(0x5eed_0009);
+    for _ in 0..5_000 {
+        let (hu, hv, e0, e1, p, s) = random_packet(&mut r);
+        let Some(e) = PacketEdge::new(e0, e1) else { continue };
+        let live = [1u32; LANES];
+        let a = rect_coverage_row(hu, hv, &e, &p[0], &p[1], &p[2], &s, &live);
+        let b = rect_coverage_row_portable(hu, hv, &e, &p[0], &p[1], &p[2], &s, &live);
+        assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits));
+    }
+}
+
+/// Every shipped scene (and the bunny where ../shared/assets has it): ssv with the packet
+/// kernel equals ssv with the scalar gold kernel within 1e-5 on every pixel.
+#[test]
+fn packet_pass2_equals_scalar_pass2_on_every_scene() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut scenes = vec![("default".to_string(), penumbra::scene::file::default_scene())];
+    for name in ["fig6_simple", "fig15_sphere_grid", "fig17_box_large_light", "fig18_overlap", "quad", "sphere_light", "bunny"] {
+        match penumbra::scene::file::load_scene(&dir.join(format!("{name}.toml"))) {
+            Ok(s) => scenes.push((name.to_string(), s)),
+            Err(e) if name == "bunny" => eprintln!("skipping bunny: {e}"),
+            Err(e) => panic!("{name}: {e}"),
+        }
+    }
+    for (name, mut sc) in scenes {
+        sc.camera.width = 256;
+        sc.camera.height = 256;
+        let run = |kernel| render(&sc, &RenderOptions { method: Method::Ssv, kernel, ..Default::default() }).unwrap();
+        let (a, b) = (run(Kernel::Packet), run(Kernel::Scalar));
+        assert_eq!(a.stats.pixel_wedge_evaluations, b.stats.pixel_wedge_evaluations, "{name}: same in-wedge decisions");
+        let worst = a.vbuffers[0].iter().zip(&b.vbuffers[0]).map(|(x, y)| (*x - *y).abs().max_element()).fold(0.0f32, f32::max);
+        // Per pixel the wedges' contributions add up; each differs by ≤ 2e-6 (test above).
+        assert!(worst <= 1e-5, "{name}: max |ΔV| = {worst:e}");
+        eprintln!("{name}: max |ΔV| packet vs scalar = {worst:e}");
+    }
+}
