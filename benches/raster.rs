@@ -1,102 +1,97 @@
-//! Frame benchmarks: takes a scene at 512×512, times a whole `render` (depth, shading, shadow
-//! passes, resolve) per method, and the stages alone on a 70k-triangle caster.
+//! Frame and stage benchmarks of prepared scenes (`Renderer`): takes the benchmark scenes of
+//! [`penumbra::scene::bench`] at 512×512, times frames with the light moved between frames
+//! (geometry prepared once, everything light- or camera-dependent recomputed), and each stage
+//! on its own.
 //!
 //! `cargo bench --bench raster`:
-//! - group `frame`: the built-in default scene with `hard` and `ssv`;
-//! - group `mesh70k`: a procedural bumpy 70k-triangle "rock" (a displaced sphere: many
-//!   silhouette edges, like a scanned mesh) on a plane, `hard` and `ssv`, plus `depth` alone;
-//! - group `bunny`: the Stanford bunny (69,451 triangles) from ../shared/assets when present.
+//! - group `frame`: `<scene>/<method>` for scenes `default`, `sphere_grid`, `mesh70k` and `bunny`
+//!   (the Stanford bunny, when `../shared/assets` is present) and methods `hard`, `ssv`,
+//!   `ssv-scalar` (the scalar gold kernel in pass 2), `rt:16`;
+//! - group `stages`: `<scene>/depth`, `shading`, `silhouettes`, `pass1`, `pass2` (exact, packet
+//!   kernel) on the same scenes.
+//!
+//! The resolution, light size, edge count and thread sweeps (time against work) are
+//! `cargo run --release --bin bench-sweep -- OUT_DIR`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use glam::{Mat4, Vec3};
-use penumbra::scene::{Light, Material, Mesh, Scene, primitives};
-use penumbra::{Method, RenderOptions, render};
+use penumbra::pass2::{self, Emitter, Kernel, LightFrame};
+use penumbra::raster::tiles::TiledBuffer;
+use penumbra::scene::{LightShape, bench};
+use penumbra::{Method, RenderOptions, Renderer};
 use std::hint::black_box;
 use std::time::Duration;
 
 fn configure(g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>) {
     // Small machine (2 cores): few samples, short measurement.
     g.sample_size(10);
-    g.measurement_time(Duration::from_secs(5));
+    g.measurement_time(Duration::from_secs(4));
     g.warm_up_time(Duration::from_secs(1));
 }
 
-fn methods(g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>, scene: &Scene) {
-    for (name, method) in [("hard", Method::Hard), ("ssv", Method::Ssv)] {
-        let opts = RenderOptions { method, ..RenderOptions::default() };
-        g.bench_function(name, |b| b.iter(|| render(black_box(scene), &opts).expect("render failed")));
-    }
-}
-
-/// A unit sphere with 70k triangles, displaced by a deterministic bumpy function.
-pub fn rock() -> Mesh {
-    let (mut p, _, idx) = primitives::sphere(1.0, 265, 133);
-    for v in &mut p {
-        let d = 1.0 + 0.04 * ((v.x * 23.0).sin() * (v.y * 19.0).cos() + (v.z * 29.0 + v.x * 7.0).sin());
-        *v *= d;
-    }
-    Mesh::new(
-        "rock",
-        p,
-        None,
-        idx,
-        Mat4::from_scale_rotation_translation(Vec3::splat(0.5), glam::Quat::IDENTITY, Vec3::new(0.0, 0.55, 0.0)),
-        Material::default(),
-    )
-    .unwrap()
-}
-
-fn scene_with(caster: Mesh, eye: Vec3, target: Vec3, light: Light) -> Scene {
-    let (gp, gn, gi) = primitives::plane(6.0, 6.0);
-    let ground = Mesh::new("ground", gp, Some(gn), gi, Mat4::IDENTITY, Material { casts_shadow: false, ..Material::default() }).unwrap();
-    let camera = penumbra::scene::Camera { eye, target, up: Vec3::Y, fov_y: 40.0, width: 512, height: 512, near: 0.01 };
-    Scene { meshes: vec![ground, caster], camera, lights: vec![light], ambient: Vec3::splat(0.05), background: Vec3::ZERO }
-}
-
 fn frame(c: &mut Criterion) {
-    let scene = penumbra::scene::file::default_scene();
+    let scenes = bench::all().expect("benchmark scenes load");
     let mut g = c.benchmark_group("frame");
     configure(&mut g);
-    methods(&mut g, &scene);
-    g.finish();
-
-    let rock = scene_with(
-        rock(),
-        Vec3::new(0.0, 1.6, 2.4),
-        Vec3::new(0.0, 0.4, 0.0),
-        Light::rect(Vec3::new(0.8, 2.5, 0.5), Vec3::X * 0.6, Vec3::Z * 0.6),
-    );
-    let mut g = c.benchmark_group("mesh70k");
-    configure(&mut g);
-    methods(&mut g, &rock);
-    let view = penumbra::raster::View::new(&rock.camera);
-    g.bench_function("depth", |b| b.iter(|| penumbra::raster::rasterize(black_box(&rock), &view, false)));
-    g.finish();
-
-    let bunny = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/stanford-bunny/stanford-bunny.obj");
-    if let Ok(meshes) = penumbra::scene::obj::load_obj(&bunny) {
-        let m = &meshes[0];
-        let mesh = Mesh::new(
-            "bunny",
-            m.positions.clone(),
-            m.normals.clone(),
-            m.indices.clone(),
-            Mat4::from_scale(Vec3::splat(6.0)) * Mat4::from_translation(Vec3::new(0.0, -0.033, 0.0)),
-            Material::default(),
-        )
-        .unwrap();
-        let sc = scene_with(
-            mesh,
-            Vec3::new(0.0, 1.5, 2.7),
-            Vec3::new(0.0, 0.5, 0.0),
-            Light::rect(Vec3::new(0.6, 3.0, 0.9), Vec3::X * 0.7, Vec3::Z * 0.7),
-        );
-        let mut g = c.benchmark_group("bunny");
-        configure(&mut g);
-        methods(&mut g, &sc);
-        g.finish();
+    for (name, scene) in &scenes {
+        let r = Renderer::new(scene).expect("valid scene");
+        let methods = [
+            ("hard", Method::Hard, Kernel::Packet),
+            ("ssv", Method::Ssv, Kernel::Packet),
+            ("ssv-scalar", Method::Ssv, Kernel::Scalar),
+            ("rt:16", Method::Rt { samples: 16 }, Kernel::Packet),
+        ];
+        for (label, method, kernel) in methods {
+            let opts = RenderOptions { method, kernel, ..RenderOptions::default() };
+            // Prepare (adjacency, BVH) outside the measurement.
+            r.render(&r.params(), &opts).expect("render");
+            let mut i = 0u64;
+            g.bench_function(format!("{name}/{label}"), |b| {
+                b.iter(|| {
+                    i += 1;
+                    r.render(black_box(&bench::jittered(scene, i)), &opts).expect("render")
+                })
+            });
+        }
     }
+    g.finish();
 }
 
-criterion_group!(benches, frame);
+fn stages(c: &mut Criterion) {
+    use penumbra::{pass1, raster, shading, silhouette};
+    let scenes = bench::all().expect("benchmark scenes load");
+    let mut g = c.benchmark_group("stages");
+    configure(&mut g);
+    for (name, scene) in &scenes {
+        let view = raster::View::new(&scene.camera);
+        let (gbuf, _) = raster::rasterize(scene, &view, false);
+        let tb = gbuf.tile_bounds(&view);
+        let adj = silhouette::adjacency_for(scene);
+        let light = &scene.lights[0];
+        let emission = vec![light.emission(); scene.lights.len()];
+        g.bench_function(format!("{name}/depth"), |b| b.iter(|| raster::rasterize(black_box(scene), &view, false)));
+        g.bench_function(format!("{name}/shading"), |b| b.iter(|| shading::shade(black_box(scene), &view, &gbuf, &emission, false)));
+        g.bench_function(format!("{name}/silhouettes"), |b| b.iter(|| silhouette::find(black_box(scene), &adj, light.center, view.eye)));
+        let sil = silhouette::find(scene, &adj, light.center, view.eye);
+        let quads: Vec<pass1::ShadowQuad> = sil.edges.iter().map(|e| pass1::ShadowQuad::new(e, light.center)).collect();
+        g.bench_function(format!("{name}/pass1"), |b| {
+            b.iter(|| {
+                let mut v = TiledBuffer::new(view.width, view.height, 1.0f32);
+                pass1::render(black_box(&quads), &view, &gbuf, &tb, &mut v, false)
+            })
+        });
+        let LightShape::Rect { u, v } = light.shape else { continue };
+        let emitter = Emitter::Rect(LightFrame::rect(light.center, u, v));
+        let wedges = pass2::build_wedges(&quads, &emitter);
+        let cov = pass2::Exact(emitter, Kernel::Packet);
+        g.bench_function(format!("{name}/pass2"), |b| {
+            b.iter(|| {
+                let mut vb = TiledBuffer::new(view.width, view.height, 1.0f32);
+                pass2::render(black_box(&wedges), &cov, &view, &gbuf, &tb, &mut vb, |v, w, c| *v += w * c, false)
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, frame, stages);
 criterion_main!(benches);

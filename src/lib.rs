@@ -24,7 +24,9 @@ pub mod resolve;
 pub mod scene;
 pub mod shading;
 pub mod silhouette;
+pub mod visibility;
+pub mod volumes;
 
 pub use error::{Error, Result};
-pub use pipeline::{Frame, Method, MethodSpec, Plan, RenderOptions, Stats, plan, render};
+pub use pipeline::{Frame, FrameParams, Method, MethodSpec, Plan, RenderOptions, Renderer, Stats, plan, render};
 pub use scene::Scene;

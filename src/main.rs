@@ -231,15 +231,16 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     }
 
     let render_start = Instant::now();
+    let once = || penumbra::Renderer::new(&scene).and_then(|r| r.render(&r.params(), &opts));
     let frame = match args.threads {
         Some(n) => {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(n as usize)
                 .build()
                 .map_err(|e| Error::invalid(format!("--threads {n}: cannot start the thread pool: {e}")))?;
-            pool.install(|| penumbra::render(&scene, &opts))?
+            pool.install(once)?
         }
-        None => penumbra::render(&scene, &opts)?,
+        None => once()?,
     };
     let render_time = render_start.elapsed();
 
@@ -383,7 +384,9 @@ fn run_frames(args: &RenderArgs, scene: &penumbra::Scene, opts: &RenderOptions, 
     for p in [&args.exr, &args.vbuffer].into_iter().flatten() {
         frame_path(p, a)?;
     }
-    let mut cache = penumbra::pipeline::TextureCache::default();
+    let renderer = penumbra::Renderer::new(scene)?;
+    let mut params = renderer.params();
+    let mut builds = 0;
     let bar = (!args.quiet).then(|| {
         let pb = indicatif::ProgressBar::new((b - a) as u64);
         pb.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {msg}").unwrap());
@@ -393,8 +396,10 @@ fn run_frames(args: &RenderArgs, scene: &penumbra::Scene, opts: &RenderOptions, 
     let mut times = Vec::new();
     for f in a..b {
         let t = Instant::now();
-        let frame = penumbra::pipeline::render_frame(scene, opts, f as f64 / fps as f64, &mut cache)?;
+        params.time = f as f64 / fps as f64;
+        let frame = renderer.render(&params, opts)?;
         times.push(t.elapsed());
+        builds += frame.stats.times.iter().filter(|(n, _)| n == "setup").count();
         penumbra::output::write_png(&frame_path(&args.output, f)?, frame.width, frame.height, &frame.color)?;
         if let Some(p) = &args.exr {
             penumbra::output::write_exr(&frame_path(p, f)?, frame.width, frame.height, &frame.color)?;
@@ -417,7 +422,7 @@ fn run_frames(args: &RenderArgs, scene: &penumbra::Scene, opts: &RenderOptions, 
             b - a,
             frame_path(&args.output, a)?.display(),
             fmt_duration(start.elapsed()),
-            cache.builds
+            builds
         );
     }
     Ok(())

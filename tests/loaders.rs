@@ -609,7 +609,7 @@ fn shipped_scenes_load_and_validate() {
                 }
             }
             // Flat receivers/casters face the light (+Y).
-            for m in &s.meshes {
+            for m in s.meshes.iter() {
                 if m.indices.len() <= 2 {
                     let [a, b, c] = m.triangle(0);
                     assert!((b - a).cross(c - a).y > 0.0, "{}: {} faces down", p.display(), m.name);

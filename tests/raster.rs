@@ -9,7 +9,7 @@ use penumbra::raster::{View, coverage_count, rasterize};
 use penumbra::scene::{Camera, Material, Mesh, Scene, primitives};
 
 fn scene(meshes: Vec<Mesh>, camera: Camera) -> Scene {
-    Scene { meshes, camera, lights: vec![], ambient: Vec3::ZERO, background: Vec3::ZERO }
+    Scene { meshes: meshes.into(), camera, lights: vec![], ambient: Vec3::ZERO, background: Vec3::ZERO }
 }
 
 /// A jittered grid of n×n vertices on a tilted plane, triangulated with random diagonals and

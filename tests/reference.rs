@@ -56,7 +56,8 @@ fn quad_scene() -> Scene {
         height: SIZE,
         near: 0.01,
     };
-    let scene = Scene { meshes: vec![ground, occ], camera, lights: vec![light()], ambient: Vec3::splat(0.1), background: Vec3::ZERO };
+    let scene =
+        Scene { meshes: vec![ground, occ].into(), camera, lights: vec![light()], ambient: Vec3::splat(0.1), background: Vec3::ZERO };
     scene.validate().unwrap();
     scene
 }

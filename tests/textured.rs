@@ -6,7 +6,6 @@
 mod common;
 use common::*;
 use glam::Vec3;
-use penumbra::pipeline::{TextureCache, render_frame};
 use penumbra::scene::{LightTexture, VideoTexture};
 use penumbra::{Method, RenderOptions, render};
 use std::sync::Arc;
@@ -105,14 +104,17 @@ fn video_light_renders_frames_and_reuses_repeated_textures() {
     let frame = |c: Vec3| Arc::new(LightTexture { width: 2, height: 2, texels: vec![c, Vec3::ZERO, Vec3::ZERO, c] });
     let frames = vec![frame(Vec3::X), frame(Vec3::Y), frame(Vec3::Z)];
     sc.lights[0].video = Some(VideoTexture { frames, fps: 1.0 });
-    let mut cache = TextureCache::default();
+    let renderer = penumbra::Renderer::new(&sc).unwrap();
     let opts = RenderOptions::default();
-    let mut vs = Vec::new();
+    let mut params = renderer.params();
+    let (mut vs, mut builds) = (Vec::new(), 0);
     for f in 0..6 {
-        let fr = render_frame(&sc, &opts, f as f64, &mut cache).unwrap();
+        params.time = f as f64;
+        let fr = renderer.render(&params, &opts).unwrap();
+        builds += fr.stats.times.iter().filter(|(n, _)| n == "setup").count();
         vs.push(fr.vbuffers[0].clone());
     }
-    assert_eq!(cache.builds, 3, "frames 3..6 repeat 0..3: no rebuild");
+    assert_eq!(builds, 3, "frames 3..6 repeat 0..3: no rebuild");
     assert_eq!(vs[0], vs[3]);
     assert_ne!(vs[0], vs[1]);
 }
@@ -134,7 +136,7 @@ fn plan_lists_only_what_the_scene_needs() {
     assert!(pt.total_bytes() > p.total_bytes() + 32u64.pow(4) * 12);
     // No caster: every shadow pass is left out, and the render agrees (V = 1).
     let mut none = sc.clone();
-    none.meshes[1].material.casts_shadow = false;
+    Arc::make_mut(&mut none.meshes)[1].material.casts_shadow = false;
     let pn = penumbra::plan(&none, &RenderOptions::default());
     assert!(pn.left_out.iter().any(|l| l.contains("no mesh casts")), "{pn}");
     assert!(!pn.stages.iter().any(|(s, _)| s.contains("pass")), "{pn}");

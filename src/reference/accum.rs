@@ -56,9 +56,25 @@ pub fn visibility_counted(
     progress: bool,
     sequential: bool,
 ) -> (Vec<Vec3>, u64) {
-    let set = sample_set(scene, view, gbuf, light_index, samples);
     let adjacency = crate::silhouette::adjacency_for(scene);
     let bounds = gbuf.tile_bounds(view);
+    visibility_with(scene, &adjacency, &bounds, view, gbuf, light_index, samples, progress, sequential)
+}
+
+/// [`visibility_counted`] with the prepared adjacency and this frame's tile bounds given.
+#[allow(clippy::too_many_arguments)]
+pub fn visibility_with(
+    scene: &Scene,
+    adjacency: &[Option<crate::silhouette::Adjacency>],
+    bounds: &[Option<crate::scene::Aabb>],
+    view: &View,
+    gbuf: &GBuffer,
+    light_index: usize,
+    samples: u32,
+    progress: bool,
+    sequential: bool,
+) -> (Vec<Vec3>, u64) {
+    let set = sample_set(scene, view, gbuf, light_index, samples);
     let mut bytes = 0u64;
     let n = gbuf.width as usize * gbuf.height as usize;
     let mut vis = vec![Vec3::ZERO; n];
@@ -66,7 +82,7 @@ pub fn visibility_counted(
     let bar = super::rt::progress_bar(progress, set.len() as u64, &format!("accum:{samples}"));
     for &(point, w) in &set {
         wsum += w;
-        let (hard, b) = crate::pass1::point_light_visibility_with(scene, &adjacency, &bounds, view, gbuf, point, sequential);
+        let (hard, b) = crate::pass1::point_light_visibility_with(scene, adjacency, bounds, view, gbuf, point, sequential);
         bytes += b;
         debug_assert_eq!(hard.len(), n);
         for (acc, &h) in vis.iter_mut().zip(&hard) {

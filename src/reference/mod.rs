@@ -11,47 +11,91 @@ pub mod analytic;
 pub mod rt;
 pub mod sampling;
 
-use crate::pipeline::{Method, Stats};
-use crate::raster::{GBuffer, View};
+use crate::error::Result;
 use crate::scene::Scene;
+use crate::visibility::{FrameContext, Plan, Stats, Visibility};
 use glam::Vec3;
+use std::sync::{Arc, OnceLock};
 use std::time::Instant;
 
-/// The one entry point the pipeline calls for the reference methods.
-///
-/// * `Method::Rt { samples }`: builds the [`rt::ShadowBvh`] (recorded as `stats.time("setup", …)`),
-///   then traces (recorded as `"rt"`).
-/// * `Method::Accum { samples }`: `samples` hard shadow passes (recorded as `"accum"`).
-///
-/// # Panics
-/// For `Method::Hard` / `Method::Ssv` (not reference methods), or `light_index` out of range.
-#[allow(clippy::too_many_arguments)]
-pub fn visibility(
-    scene: &Scene,
-    view: &View,
-    gbuf: &GBuffer,
-    light_index: usize,
-    method: &Method,
-    progress: bool,
-    sequential: bool,
-    stats: &mut Stats,
-) -> Vec<Vec3> {
-    match *method {
-        Method::Rt { samples } => {
-            let bvh = rt::build(scene);
-            stats.time("setup", bvh.build_time);
-            let t = Instant::now();
-            let v = rt::visibility(scene, view, gbuf, &bvh, light_index, samples, progress, sequential);
-            stats.time("rt", t.elapsed());
-            v
+/// The ray-traced reference as a [`Visibility`] method: `samples` shadow rays per pixel. The
+/// BVH is built on first use and kept for later frames of the same prepared scene.
+pub struct RayTraced {
+    pub samples: u32,
+    bvh: Arc<OnceLock<rt::ShadowBvh>>,
+}
+
+impl RayTraced {
+    pub fn new(samples: u32) -> Self {
+        RayTraced { samples, bvh: Default::default() }
+    }
+    /// With a BVH slot shared by every ray-traced method of a prepared scene (built once).
+    pub fn with_bvh(samples: u32, bvh: Arc<OnceLock<rt::ShadowBvh>>) -> Self {
+        RayTraced { samples, bvh }
+    }
+}
+
+impl Visibility for RayTraced {
+    fn label(&self) -> String {
+        format!("rt:{}", self.samples)
+    }
+    fn plan_light(&self, scene: &Scene, i: usize, p: &mut Plan) {
+        let samples = self.samples;
+        p.stages.push((format!("light {i}: ray-traced reference"), format!("{samples} shadow rays per pixel, obvhs CWBVH over casters")));
+        p.buffers.push((format!("light {i}: V-buffer (f32 RGB)"), crate::pipeline::padded_pixels(&scene.camera) * 12));
+    }
+    /// Builds the [`rt::ShadowBvh`] on first use (recorded as `stats.time("setup", …)`), then
+    /// traces (recorded as `"rt"`).
+    fn light(&self, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Result<Vec<Vec3>> {
+        let mut built = None;
+        let bvh = self.bvh.get_or_init(|| {
+            let b = rt::build(ctx.scene);
+            built = Some(b.build_time);
+            b
+        });
+        if let Some(d) = built {
+            stats.time("setup", d);
         }
-        Method::Accum { samples } => {
-            let t = Instant::now();
-            let (v, bytes) = accum::visibility_counted(scene, view, gbuf, light_index, samples, progress, sequential);
-            stats.shadow_bandwidth_bytes += bytes;
-            stats.time("accum", t.elapsed());
-            v
-        }
-        ref m => panic!("reference::visibility handles rt:N and accum:N, not '{}'", m.label()),
+        let t = Instant::now();
+        let v = rt::visibility(ctx.scene, ctx.view, ctx.gbuf, bvh, li, self.samples, ctx.progress, ctx.sequential);
+        stats.time("rt", t.elapsed());
+        Ok(v)
+    }
+}
+
+/// The paper's N-sample reference (§5.1) as a [`Visibility`] method: the average of `samples`
+/// hard shadow images.
+pub struct Accumulated {
+    pub samples: u32,
+}
+
+impl Visibility for Accumulated {
+    fn label(&self) -> String {
+        format!("accum:{}", self.samples)
+    }
+    fn needs_adjacency(&self) -> bool {
+        true
+    }
+    fn plan_light(&self, scene: &Scene, i: usize, p: &mut Plan) {
+        p.stages.push((format!("light {i}: accumulated hard shadows"), format!("{} hard shadow volume passes", self.samples)));
+        p.buffers.push((format!("light {i}: V-buffer (f32 RGB) + 1 hard pass"), crate::pipeline::padded_pixels(&scene.camera) * 16));
+    }
+    /// `samples` hard shadow passes (recorded as `"accum"`).
+    fn light(&self, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Result<Vec<Vec3>> {
+        let t = Instant::now();
+        let (v, bytes) = accum::visibility_with(
+            ctx.scene,
+            ctx.adjacency,
+            ctx.tile_bounds,
+            ctx.view,
+            ctx.gbuf,
+            li,
+            self.samples,
+            ctx.progress,
+            ctx.sequential,
+        );
+        stats.shadow_bandwidth_bytes += bytes;
+        stats.time("accum", t.elapsed());
+        Ok(v)
     }
 }

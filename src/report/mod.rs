@@ -3,9 +3,11 @@
 //! `report.md` (the tables users quote), `error_vs_time.png` (log-log V-buffer MAE against
 //! median frame time) and per method `<name>_v.png` / `<name>_err.png` (V-buffer and signed
 //! error heat map). Errors are measured on the first light's V-buffer (channel mean, over
-//! receiver pixels, see [`crate::metrics`]) and on the final image's luminance. Times are the
-//! median and minimum of `--runs` renders in one process; the setup part (BVH build of `rt`) is
-//! the pipeline's `"setup"` timing, reported separately. Shadow-pass bandwidth (paper §5.2) is
+//! receiver pixels, see [`crate::metrics`]) and on the final image's luminance. Times are frames
+//! of one prepared scene ([`Renderer`]): the median and minimum of `--runs` frames per method; a
+//! method's one-off precomputations (BVH build of `rt`, coverage texture build, the casters'
+//! edge adjacency: the pipeline's `"setup"` and `"prepare"` timings) happen in its first frame
+//! and are also reported on their own. Shadow-pass bandwidth (paper §5.2) is
 //! the pipeline's `shadow_bandwidth_bytes`.
 
 pub mod chart;
@@ -14,7 +16,7 @@ pub mod heatmap;
 
 use crate::error::{Error, Result};
 use crate::metrics::{self, Metrics};
-use crate::pipeline::{Frame, Method, RenderOptions, render};
+use crate::pipeline::{Frame, Method, RenderOptions, Renderer};
 use crate::scene::Scene;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -121,10 +123,12 @@ pub struct MethodResult {
     pub method: String,
     /// Samples per pixel (rt) or hard shadow images (accum).
     pub samples: Option<u32>,
-    /// Median and minimum over the runs of the whole `render` call (setup included).
+    /// Median and minimum over the runs of the whole frame (`Renderer::render`; the first run
+    /// includes the one-off setup).
     pub median_ms: f64,
     pub min_ms: f64,
-    /// Median over the runs of the pipeline's `"setup"` time (BVH build), if it records one.
+    /// The one-off `"setup"` + `"prepare"` time (BVH build, coverage texture, adjacency) of the
+    /// runs that had one (the first), if any.
     pub setup_ms: Option<f64>,
     pub times_ms: Vec<f64>,
     /// First light's V-buffer (channel mean) against the reference's.
@@ -177,7 +181,7 @@ pub fn file_stem(label: &str) -> String {
 }
 
 fn setup_time(frame: &Frame) -> Option<Duration> {
-    let v: Vec<Duration> = frame.stats.times.iter().filter(|(n, _)| n == "setup").map(|(_, d)| *d).collect();
+    let v: Vec<Duration> = frame.stats.times.iter().filter(|(n, _)| n == "setup" || n == "prepare").map(|(_, d)| *d).collect();
     (!v.is_empty()).then(|| v.iter().sum())
 }
 
@@ -234,7 +238,11 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
     let opts = |method: &Method, progress: bool| RenderOptions { method: method.clone(), progress, ..RenderOptions::default() };
     eprintln!("compare: reference {} ...", reference.label());
     let t = Instant::now();
-    let ref_frame = render(&scene, &opts(&reference, true))?;
+    // One prepared scene for the reference and every method: each run below is a frame of it,
+    // and a method's one-off precomputations (BVH, coverage texture) show as its setup time.
+    let renderer = Renderer::new(&scene)?;
+    let params = renderer.params();
+    let ref_frame = renderer.render(&params, &opts(&reference, true))?;
     let reference_ms = ms(t.elapsed());
     eprintln!("compare: reference {} took {:.1} ms", reference.label(), reference_ms);
     let mask = ref_frame.receiver.clone();
@@ -249,7 +257,7 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
         let mut last = None;
         for _ in 0..args.runs {
             let t = Instant::now();
-            let f = render(&scene, &m.options(false))?;
+            let f = renderer.render(&params, &m.options(false))?;
             times.push(ms(t.elapsed()));
             if let Some(s) = setup_time(&f) {
                 setups.push(ms(s));
@@ -373,8 +381,11 @@ pub fn markdown(r: &Report) -> String {
         r.reference_setup_ms.map_or(String::new(), |x| format!(", of which setup {}", fmt_ms(x)))
     );
     let _ = writeln!(s, "- Machine: {}", r.machine.line());
-    let _ =
-        writeln!(s, "- Timing: median and minimum of {} renders per method in one process, whole `render` call (setup included).", r.runs);
+    let _ = writeln!(
+        s,
+        "- Timing: median and minimum of {} frames per method of one prepared scene (whole frame; a method's one-off setup — BVH, coverage texture, adjacency — falls in its first frame and is also shown on its own).",
+        r.runs
+    );
     let receivers = r.methods.first().map_or(0, |m| m.vbuffer.receiver_pixels);
     let pen = r.methods.first().map_or(0, |m| m.vbuffer.penumbra_pixels);
     let _ = writeln!(

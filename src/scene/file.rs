@@ -291,7 +291,7 @@ pub fn parse_scene(text: &str, base_dir: &Path, path_for_errors: &Path) -> Resul
         object(file, base_dir, i, o, &mut meshes)?;
     }
 
-    let scene = Scene { meshes, camera, lights, ambient, background };
+    let scene = Scene { meshes: meshes.into(), camera, lights, ambient, background };
     scene.validate().map_err(|e| e.in_file(file))?;
     Ok(scene)
 }

@@ -4,6 +4,7 @@
 //! The core never touches files: `file` (TOML), `obj` (tobj) and `gltf` load into these types,
 //! `primitives` builds meshes without files.
 
+pub mod bench;
 pub mod file;
 pub mod gltf;
 pub mod obj;
@@ -219,7 +220,8 @@ impl Light {
 /// A complete scene: what every renderer (raster, ssv, reference) takes.
 #[derive(Clone, Debug)]
 pub struct Scene {
-    pub meshes: Vec<Mesh>,
+    /// Shared: a frame with another camera or lights clones the scene without copying geometry.
+    pub meshes: Arc<Vec<Mesh>>,
     pub camera: Camera,
     pub lights: Vec<Light>,
     /// Ambient term, multiplied by each surface's base colour.
@@ -292,7 +294,7 @@ impl Scene {
                 return Err(Error::invalid(format!("light {i}: texture has inconsistent size")));
             }
         }
-        for m in &self.meshes {
+        for m in self.meshes.iter() {
             debug_assert_eq!(m.positions.len(), m.normals.len());
             debug_assert_eq!(m.indices.len(), m.topology.len());
         }

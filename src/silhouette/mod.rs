@@ -206,7 +206,7 @@ mod tests {
     use glam::Mat4;
 
     fn scene_of(mesh: Mesh) -> Scene {
-        Scene { meshes: vec![mesh], camera: Camera::default(), lights: vec![], ambient: Vec3::ZERO, background: Vec3::ZERO }
+        Scene { meshes: vec![mesh].into(), camera: Camera::default(), lights: vec![], ambient: Vec3::ZERO, background: Vec3::ZERO }
     }
     fn cube(two_sided: bool, drop_bottom: bool) -> Mesh {
         let p: Vec<Vec3> = (0..8).map(|i| Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32)).collect();
@@ -286,7 +286,7 @@ mod tests {
         assert_eq!(key(&sa), key(&sb));
         // One-sided and facing away: no cap, no shadow.
         let mut c = b.clone();
-        c.meshes[0].material.two_sided = false;
+        std::sync::Arc::make_mut(&mut c.meshes)[0].material.two_sided = false;
         assert!(find(&c, &adjacency_for(&c), light, Vec3::ZERO).edges.is_empty());
     }
 }

@@ -50,7 +50,7 @@ pub fn camera(w: u32, h: u32) -> Camera {
 }
 
 pub fn scene(meshes: Vec<Mesh>, camera: Camera, light: Light) -> Scene {
-    Scene { meshes, camera, lights: vec![light], ambient: Vec3::splat(0.05), background: Vec3::ZERO }
+    Scene { meshes: meshes.into(), camera, lights: vec![light], ambient: Vec3::splat(0.05), background: Vec3::ZERO }
 }
 
 /// Light emitting downwards (u × v = -y) at height `h`.

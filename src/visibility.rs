@@ -1,0 +1,141 @@
+//! The interface between the frame and the visibility methods: takes one frame's eye view (the
+//! G-buffer and its per-tile receiver bounds) and the prepared geometry, and a method produces
+//! one light's V-buffer (visible fraction of the light per pixel, RGB, row-major, background 1).
+//!
+//! Every method — hard shadow volumes, soft shadow volumes (exact or coverage texture), the
+//! ray-traced reference, accumulated hard shadows (paper §5.1), and later the GPU backend — is a
+//! type implementing [`Visibility`]; [`crate::pipeline`] owns the frame, the methods own their
+//! own precomputations (BVH, coverage textures). This module depends on no method, so the
+//! pipeline and the references do not depend on each other.
+
+use crate::error::Result;
+use crate::raster::{GBuffer, View};
+use crate::scene::{Aabb, Scene};
+use crate::silhouette::Adjacency;
+use glam::Vec3;
+use std::time::Duration;
+
+/// Counters a user tunes by, and time per pass.
+#[derive(Clone, Debug, Default)]
+pub struct Stats {
+    pub triangles: usize,
+    pub silhouette_edges: usize,
+    pub wedges: usize,
+    /// Wedges for which a paper plane could not be built and a looser bound was used.
+    pub wedge_fallback_planes: usize,
+    /// Shadow volumes containing the eye (per light, summed).
+    pub eye_volume_count: i64,
+    pub pixels_depth: u64,
+    pub pixels_pass1: u64,
+    pub pixels_pass2: u64,
+    /// Receiver points tested against a wedge that were inside it (coverage evaluations).
+    pub pixel_wedge_evaluations: u64,
+    /// Bytes of depth and V-buffer read and written by the shadow passes (paper §5.2).
+    pub shadow_bandwidth_bytes: u64,
+    /// Lights whose shadow passes were left out (they emit away from every receiver in view).
+    pub lights_skipped: usize,
+    /// Memory of the coverage textures used (0 for exact coverage).
+    pub coverage_texture_bytes: u64,
+    /// Time per stage, in the order they ran. `setup` entries are one-off precomputations of a
+    /// method (BVH build, coverage texture build) that later frames of a prepared scene reuse;
+    /// `prepare` entries are geometry precomputations shared by methods (edge adjacency).
+    pub times: Vec<(String, Duration)>,
+}
+
+impl Stats {
+    pub fn time(&mut self, name: &str, d: Duration) {
+        self.times.push((name.to_string(), d));
+    }
+    /// Total time of the stages called `name`.
+    pub fn total(&self, name: &str) -> Duration {
+        self.times.iter().filter(|(n, _)| n == name).map(|(_, d)| *d).sum()
+    }
+}
+
+/// What a render will do: the stages it runs and the buffers and precomputations it allocates,
+/// each with the reason; what the scene does not need is listed as left out.
+#[derive(Clone, Debug, Default)]
+pub struct Plan {
+    pub stages: Vec<(String, String)>,
+    pub buffers: Vec<(String, u64)>,
+    pub left_out: Vec<String>,
+}
+
+impl Plan {
+    pub fn total_bytes(&self) -> u64 {
+        self.buffers.iter().map(|b| b.1).sum()
+    }
+}
+
+impl std::fmt::Display for Plan {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "stages")?;
+        for (i, (s, why)) in self.stages.iter().enumerate() {
+            writeln!(f, "  {:>2}. {s:<28} {why}", i + 1)?;
+        }
+        writeln!(f, "buffers and precomputations")?;
+        for (b, bytes) in &self.buffers {
+            writeln!(f, "  {b:<44} {:>10.2} MB", *bytes as f64 / 1e6)?;
+        }
+        writeln!(f, "  {:<44} {:>10.2} MB", "total", self.total_bytes() as f64 / 1e6)?;
+        if !self.left_out.is_empty() {
+            writeln!(f, "left out")?;
+            for l in &self.left_out {
+                writeln!(f, "  - {l}")?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One frame's eye view and the prepared geometry, as every method reads them.
+pub struct FrameContext<'a> {
+    /// This frame's scene (camera and lights of the frame; geometry shared with the prepared
+    /// scene).
+    pub scene: &'a Scene,
+    pub view: &'a View,
+    pub gbuf: &'a GBuffer,
+    /// Per tile, the bounds of its receiver points (`None`: the tile sees no surface).
+    pub tile_bounds: &'a [Option<Aabb>],
+    /// Row-major: true where a surface is hit.
+    pub receiver: &'a [bool],
+    /// Edge adjacency of every caster mesh (empty unless [`Visibility::needs_adjacency`]).
+    pub adjacency: &'a [Option<Adjacency>],
+    /// Seconds into an animation (selects a video light's frame).
+    pub frame_time: f64,
+    /// The sequential gold path (no rayon) instead of rayon's current pool.
+    pub sequential: bool,
+    /// Show a progress bar on long work.
+    pub progress: bool,
+}
+
+/// A visibility method: fills one light's V-buffer for a frame.
+pub trait Visibility: Send + Sync {
+    /// The method's name as the CLI and the report write it (`ssv`, `rt:64`, `ssv+8bit`, ...).
+    fn label(&self) -> String;
+    /// Whether it needs the casters' edge adjacency (the shadow volume methods).
+    fn needs_adjacency(&self) -> bool {
+        false
+    }
+    /// Adds the stages, buffers and left-out parts of light `li` to `plan`.
+    fn plan_light(&self, scene: &Scene, li: usize, plan: &mut Plan);
+    /// V-buffer of light `li`: row-major RGB, 1 on background pixels, clamped to [0, 1].
+    fn light(&self, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Result<Vec<Vec3>>;
+}
+
+/// The texture a light shows at `frame_time` seconds: the video frame playing then, else the
+/// still texture.
+pub fn light_texture(light: &crate::scene::Light, frame_time: f64) -> Option<std::sync::Arc<crate::scene::LightTexture>> {
+    match &light.video {
+        Some(v) if !v.frames.is_empty() => {
+            let i = ((frame_time * v.fps as f64).floor().max(0.0) as usize) % v.frames.len();
+            Some(v.frames[i].clone())
+        }
+        _ => light.texture.clone(),
+    }
+}
+
+/// Mean texel radiance of a light texture (what the light emits in total, per channel).
+pub fn texture_mean(t: &crate::scene::LightTexture) -> Vec3 {
+    t.texels.iter().copied().sum::<Vec3>() / t.texels.len().max(1) as f32
+}
