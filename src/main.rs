@@ -61,6 +61,13 @@ enum Command {
     /// and their speed (report.md, report.json, charts) in a directory.
     #[command(after_help = COMPARE_EXAMPLES)]
     Compare(penumbra::report::CompareArgs),
+    /// Time the benchmark scenes (default, sphere grid, 70k rock, bunny where present) per
+    /// method and pass, and sweep resolution, light size, silhouette edges and threads against
+    /// the work of pass 2: writes bench.md, bench.json and time_vs_work.png.
+    #[command(
+        after_help = "Examples:\n  penumbra bench --out bench\n      Every benchmark scene and sweep, 7 frames per point.\n  penumbra bench --out b --quick --frames 3\n      A quick look."
+    )]
+    Bench(penumbra::report::bench::BenchArgs),
 }
 
 #[derive(Args, Debug)]
@@ -160,6 +167,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Render(args) => run_render(args),
         Command::Compare(args) => penumbra::report::run_compare(args),
+        Command::Bench(args) => penumbra::report::bench::run_bench(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -10,6 +10,7 @@
 //! and are also reported on their own. Shadow-pass bandwidth (paper §5.2) is
 //! the pipeline's `shadow_bandwidth_bytes`.
 
+pub mod bench;
 pub mod chart;
 pub mod font;
 pub mod heatmap;

@@ -82,7 +82,9 @@ pub fn named(name: &str) -> Result<Option<Scene>> {
             super::file::load_scene(&scenes_dir().join("bunny.toml"))?
         }
         _ => {
-            return Err(crate::Error::invalid(format!("unknown benchmark scene '{name}': expected default, sphere_grid, mesh70k or bunny")));
+            return Err(crate::Error::invalid(format!(
+                "unknown benchmark scene '{name}': expected default, sphere_grid, mesh70k or bunny"
+            )));
         }
     }))
 }
