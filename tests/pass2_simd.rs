@@ -13,7 +13,7 @@ use std::path::Path;
 /// Random packets: half the points near the light's footprint, edges between the points and the
 /// light, some crossing the light plane or level with the point (W = 0), some NaN lanes, and
 /// points exactly on the quad plane (s from an exact zero).
-fn random_packet(r: &mut Rng) -> (f32, f32, [f32; 3], [f32; 3], [[f32; LANES]; 3], [f32; LANES]) {
+fn random_packet(r: &mut Rng) -> (f32, f32, [f32; 3], [f32; 3], [[f32; LANES]; 3], [f32; LANES], [bool; LANES]) {
     let (hu, hv) = (r.range(0.05, 1.5) as f32, r.range(0.05, 1.5) as f32);
     let f = |r: &mut Rng, a: f64, b: f64| r.range(a, b) as f32;
     let e0 = [f(r, -2.0, 2.0), f(r, -2.0, 2.0), f(r, -0.3, 2.5)];
@@ -23,6 +23,7 @@ fn random_packet(r: &mut Rng) -> (f32, f32, [f32; 3], [f32; 3], [[f32; LANES]; 3
     }
     let mut p = [[0.0f32; LANES]; 3];
     let mut s = [0.0f32; LANES];
+    let mut on_plane = [false; LANES];
     for i in 0..LANES {
         let mut q = [f(r, -3.0, 3.0), f(r, -3.0, 3.0), f(r, -0.2, 4.0)];
         if r.f() < 0.1 {
@@ -35,13 +36,18 @@ fn random_packet(r: &mut Rng) -> (f32, f32, [f32; 3], [f32; 3], [[f32; LANES]; 3
         let side = n.dot(q.into());
         s[i] = if side >= 0.0 { 1.0 } else { -1.0 };
         if r.f() < 0.05 {
-            s[i] = -s[i]; // p on (or numerically at) the plane: both sides must be well defined
+            // p on the quad's plane (through the light centre, the origin here), up to rounding:
+            // pass 1's side test may then say either side, and both must be well defined.
+            let (al, be) = (f(r, 0.0, 1.5), f(r, 0.0, 1.5));
+            q = [al * e0[0] + be * e1[0], al * e0[1] + be * e1[1], al * e0[2] + be * e1[2]];
+            s[i] = if r.f() < 0.5 { 1.0 } else { -1.0 };
+            on_plane[i] = true;
         }
         for k in 0..3 {
             p[k][i] = q[k];
         }
     }
-    (hu, hv, e0, e1, p, s)
+    (hu, hv, e0, e1, p, s, on_plane)
 }
 
 #[test]
@@ -50,7 +56,7 @@ fn packet_kernel_matches_scalar_kernel_lane_by_lane() {
     let (mut worst, mut nonzero, mut cases) = (0.0f32, 0, 0);
     let (mut worst_packet, mut worst_scalar) = (0.0f64, 0.0f64);
     for _ in 0..20_000 {
-        let (hu, hv, e0, e1, p, s) = random_packet(&mut r);
+        let (hu, hv, e0, e1, p, s, on_plane) = random_packet(&mut r);
         let live = std::array::from_fn(|i| (!p[0][i].is_nan()) as u32);
         let packet = PacketEdge::new(e0, e1);
         let got = match &packet {
@@ -64,6 +70,11 @@ fn packet_kernel_matches_scalar_kernel_lane_by_lane() {
                 continue;
             }
             assert!(got[i].is_finite() && (0.0..=1.0).contains(&got[i]), "lane {i}: {}", got[i]);
+            if on_plane[i] {
+                // On the plane the coverage jumps between its two one-sided limits, so rounding
+                // may pick either: only a well-defined value is required there.
+                continue;
+            }
             cases += 1;
             if want > 1e-4 && want < 1.0 - 1e-4 {
                 nonzero += 1;
@@ -84,21 +95,22 @@ fn packet_kernel_matches_scalar_kernel_lane_by_lane() {
     }
     // Both are f32 evaluations of the same area by different formulas (polygon clipping vs
     // Green's theorem), so against the f64 kernel they err by rounding only: ~1e-7 typically,
-    // up to ~2.3e-5 for both on the stiffest cases here (p within 5e-3 of the light plane, where
-    // the f32 inputs themselves are ill-conditioned). The packet kernel must be no less accurate
-    // than the scalar one (25% slack for the different rounding paths). A wrong side, a missed
-    // clip or a wrong sign errs by ≥ 1e-2 on many of the ~300k lanes.
+    // up to ~2e-5 (packet) and ~2e-4 (scalar) on the stiffest cases here (p within 5e-3 of the
+    // light plane, tiny edges: the f32 inputs themselves are ill-conditioned). The packet kernel
+    // must be no less accurate than the scalar one (25% slack for the different rounding paths)
+    // and within 5e-5 of f64. A wrong side, a missed clip, a wrong sign or a wrong exact reject
+    // errs by ≥ 1e-2 on many of the ~300k lanes.
     eprintln!("worst vs f64: packet {worst_packet:e}, scalar {worst_scalar:e}; packet vs scalar {worst:e}");
     assert!(nonzero > 20_000, "{nonzero} of {cases} lanes with partial coverage");
     assert!(worst_packet <= 1.25 * worst_scalar + 1e-7, "worst |packet - f64| = {worst_packet:e}, scalar {worst_scalar:e}");
-    assert!(worst < 5e-5, "worst |packet - scalar| = {worst:e}");
+    assert!(worst_packet < 5e-5, "worst |packet - f64| = {worst_packet:e}");
 }
 
 #[test]
 fn dispatched_simd_build_equals_portable_build_bit_for_bit() {
     let mut r = Rng(0x5eed_0009);
     for _ in 0..5_000 {
-        let (hu, hv, e0, e1, p, s) = random_packet(&mut r);
+        let (hu, hv, e0, e1, p, s, _) = random_packet(&mut r);
         let Some(e) = PacketEdge::new(e0, e1) else { continue };
         let live = [1u32; LANES];
         let a = rect_coverage_row(hu, hv, &e, &p[0], &p[1], &p[2], &s, &live);
@@ -131,4 +143,55 @@ fn packet_pass2_equals_scalar_pass2_on_every_scene() {
         assert!(worst <= 1e-5, "{name}: max |ΔV| = {worst:e}");
         eprintln!("{name}: max |ΔV| packet vs scalar = {worst:e}");
     }
+}
+
+/// The polytope-clipping wedge rectangle equals the plane-triple enumeration (the slow oracle)
+/// on every wedge of the shipped scenes, up to the one-pixel slack either may take at a pixel
+/// centre exactly on the boundary.
+#[test]
+fn clipped_wedge_rect_equals_enumerated_rect() {
+    use penumbra::pass2::{Emitter, LightFrame, build_wedges, wedge_rect, wedge_rect_enumerated};
+    use penumbra::scene::LightShape;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut scenes = vec![penumbra::scene::file::default_scene()];
+    for name in ["fig6_simple", "fig15_sphere_grid", "fig17_box_large_light", "sphere_light"] {
+        scenes.push(penumbra::scene::file::load_scene(&dir.join(format!("{name}.toml"))).unwrap());
+    }
+    let (mut n, mut exact) = (0, 0);
+    for mut sc in scenes {
+        sc.camera.width = 200;
+        sc.camera.height = 150;
+        // Also from a camera inside the scene, where the near plane cuts wedges.
+        for eye in [sc.camera.eye, glam::Vec3::new(0.3, 0.35, 0.2)] {
+            sc.camera.eye = eye;
+            let view = penumbra::raster::View::new(&sc.camera);
+            let (gbuf, _) = penumbra::raster::rasterize(&sc, &view, true);
+            let Some(bounds) = gbuf.receiver_bounds(&view) else { continue };
+            let adj = penumbra::silhouette::adjacency_for(&sc);
+            let l = &sc.lights[0];
+            let sil = penumbra::silhouette::find(&sc, &adj, l.center, view.eye);
+            let quads: Vec<_> = sil.edges.iter().map(|e| penumbra::pass1::ShadowQuad::new(e, l.center)).collect();
+            let emitter = match l.shape {
+                LightShape::Rect { u, v } => Emitter::Rect(LightFrame::rect(l.center, u, v)),
+                LightShape::Sphere { radius } => Emitter::Sphere { c: l.center, r: radius },
+            };
+            for w in build_wedges(&quads, &emitter) {
+                let (a, b) = (wedge_rect(&view, &w, &bounds), wedge_rect_enumerated(&view, &w, &bounds));
+                n += 1;
+                match (a, b) {
+                    (None, None) => exact += 1,
+                    (Some(a), Some(b)) => {
+                        let d =
+                            [a.x0 as i64 - b.x0 as i64, a.y0 as i64 - b.y0 as i64, a.x1 as i64 - b.x1 as i64, a.y1 as i64 - b.y1 as i64];
+                        assert!(d.iter().all(|d| d.abs() <= 1), "{a:?} vs {b:?}");
+                        // Never smaller than the oracle by more than that pixel of slack.
+                        exact += (d == [0; 4]) as usize;
+                    }
+                    (a, b) => panic!("one is empty: {a:?} vs {b:?}"),
+                }
+            }
+        }
+    }
+    assert!(n > 500, "{n} wedges");
+    assert!(exact as f64 >= 0.99 * n as f64, "{exact} of {n} identical");
 }

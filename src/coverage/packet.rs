@@ -246,10 +246,13 @@ pub fn rect_coverage_row_portable(
 /// inside every plane, with the expression of [`crate::pass2::Wedge::contains`], and `s[i] = ±1`,
 /// the side of the point w.r.t. the quad plane `n·(p − lc)` as [`crate::pass1::ShadowQuad::side`]
 /// computes it (so every decision equals the scalar one). Returns the number of lanes inside.
+///
+/// `planes` is the wedge's full plane array: unused slots are zero (`0 ≥ 0` keeps every finite
+/// point), so every call does the same fixed work and the compiler vectorizes across lanes.
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
 #[allow(clippy::too_many_arguments)]
 pub fn classify_row(
-    planes: &[glam::Vec4],
+    planes: &[glam::Vec4; crate::pass2::wedge::MAX_PLANES],
     n: glam::Vec3,
     lc: glam::Vec3,
     x: &[f32; LANES],
@@ -258,14 +261,14 @@ pub fn classify_row(
     inside: &mut [u32; LANES],
     s: &mut [f32; LANES],
 ) -> u32 {
-    for pl in planes {
-        for i in 0..LANES {
-            inside[i] &= (pl.x * x[i] + pl.y * y[i] + pl.z * z[i] + pl.w >= 0.0) as u32;
-        }
-    }
     let mut count = 0;
     for i in 0..LANES {
-        count += inside[i];
+        let mut ok = inside[i];
+        for pl in planes {
+            ok &= (pl.x * x[i] + pl.y * y[i] + pl.z * z[i] + pl.w >= 0.0) as u32;
+        }
+        inside[i] = ok;
+        count += ok;
         let side = n.x * (x[i] - lc.x) + n.y * (y[i] - lc.y) + n.z * (z[i] - lc.z);
         s[i] = if side >= 0.0 { 1.0 } else { -1.0 };
     }

@@ -26,6 +26,15 @@ pub struct BenchArgs {
     /// Fewer and smaller sweep points (a quick look, or a test).
     #[arg(long)]
     pub quick: bool,
+    /// Only these benchmark scenes (comma-separated: default, sphere_grid, mesh70k, bunny).
+    #[arg(long, value_name = "NAMES", value_delimiter = ',')]
+    pub scenes: Vec<String>,
+    /// Only these methods for the scene rows (default: hard,ssv,rt:16).
+    #[arg(long, value_name = "METHODS", value_delimiter = ',', default_value = "hard,ssv,rt:16")]
+    pub methods: Vec<String>,
+    /// Leave out the sweeps (scene rows only).
+    #[arg(long)]
+    pub no_sweeps: bool,
 }
 
 /// One measured configuration.
@@ -127,15 +136,26 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         rows.push(r);
     };
     let frames = args.frames;
-    let scenes = bench::all()?;
+    let methods: Vec<Method> = args.methods.iter().map(|m| Method::parse(m.trim()).map_err(Error::invalid)).collect::<Result<_>>()?;
+    let mut scenes = bench::all()?;
+    if !args.scenes.is_empty() {
+        for n in &args.scenes {
+            bench::named(n)?; // unknown names are errors
+        }
+        scenes.retain(|s| args.scenes.iter().any(|n| n == s.0));
+    }
     for (name, scene) in &scenes {
-        for m in [Method::Hard, Method::Ssv, Method::Rt { samples: 16 }] {
-            push(measure("scene", name, "512".into(), scene, &m, frames, None)?);
+        for m in &methods {
+            push(measure("scene", name, scene.camera.width.to_string(), scene, m, frames, None)?);
         }
     }
+    if args.no_sweeps {
+        return write(args, BenchReport { machine, frames, rows });
+    }
     // The sweeps run on the bunny where present, else on the 70k rock.
+    let all = bench::all()?;
     let (big_name, big) =
-        scenes.iter().find(|s| s.0 == "bunny").or_else(|| scenes.iter().find(|s| s.0 == "mesh70k")).expect("mesh70k is built in");
+        all.iter().find(|s| s.0 == "bunny").or_else(|| all.iter().find(|s| s.0 == "mesh70k")).expect("mesh70k is built in");
     let sides: &[u32] = if args.quick { &[128, 256] } else { &[256, 512, 1024, 2048] };
     for &side in sides {
         let mut s = big.clone();
@@ -154,7 +174,10 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
     for t in [1, 2] {
         push(measure("threads", big_name, t.to_string(), big, &Method::Ssv, frames, Some(t))?);
     }
-    let report = BenchReport { machine, frames, rows };
+    write(args, BenchReport { machine, frames, rows })
+}
+
+fn write(args: &BenchArgs, report: BenchReport) -> Result<()> {
     let json = serde_json::to_string_pretty(&report).map_err(|e| Error::invalid(format!("bench.json: {e}")))?;
     let p = args.out.join("bench.json");
     std::fs::write(&p, json).map_err(|e| Error::io(&p, e))?;
