@@ -19,75 +19,79 @@ use crate::raster::tiles::{Bins, PixelRect, TILE, TileCoord, TiledBuffer};
 use crate::raster::{GBuffer, View, receiver_point};
 use crate::scene::Aabb;
 use glam::{DMat3, DVec3, Vec3};
-pub use wedge::{Emitter, LightFrame, Wedge};
+pub use wedge::{Emitter, LightFrame, MAX_PLANES, Wedge};
 
 /// Screen rectangle of the convex region {wedge planes} ∩ `bounds` ∩ {in front of the eye}: the
-/// receivers' box (padded) is clipped by each half-space as a polytope of convex faces (each
-/// face clipped Sutherland–Hodgman style, the cut closed by a new face of the points on the
-/// plane), then its vertices are projected. About 10× cheaper than enumerating plane triples
-/// (bunny: 3,184 wedges, 101M → 10M instructions), and the same rectangle (tested).
+/// receivers' box (padded) is clipped by each half-space as a vertex set in which every vertex
+/// knows the planes it lies on (a bit mask). Two vertices sharing two planes may span an edge;
+/// clipping cuts each such pair that straddles the plane. Every true edge is among those pairs
+/// (its two faces), and a pair that is not an edge only adds a point inside the polytope, so
+/// the vertex set stays exact for the bounding rectangle. No allocation; 4× fewer instructions
+/// than enumerating plane triples (bunny, 3,184 wedges: 101M → 25M; tested equal to it).
 pub fn wedge_rect(view: &View, w: &Wedge, bounds: &Aabb) -> Option<PixelRect> {
+    const MAX_V: usize = 64;
     let (lo, hi) = (bounds.min.as_dvec3(), bounds.max.as_dvec3());
     let pad = 1e-4 * (hi - lo).length().max(1e-6);
     let (lo, hi) = (lo - DVec3::splat(pad), hi + DVec3::splat(pad));
-    let c = |i: usize| {
-        DVec3::new(if i & 1 == 0 { lo.x } else { hi.x }, if i & 2 == 0 { lo.y } else { hi.y }, if i & 4 == 0 { lo.z } else { hi.z })
-    };
-    // The box's six faces (corner indices; orientation does not matter for clipping).
-    let mut faces: Vec<Vec<DVec3>> = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
-        .iter()
-        .map(|f| f.iter().map(|&i| c(i)).collect())
-        .collect();
+    let mut v = [DVec3::ZERO; MAX_V];
+    let mut m = [0u32; MAX_V];
+    let mut n = 8;
+    for i in 0..8 {
+        let (bx, by, bz) = (i & 1, (i >> 1) & 1, (i >> 2) & 1);
+        v[i] = DVec3::new([lo.x, hi.x][bx], [lo.y, hi.y][by], [lo.z, hi.z][bz]);
+        m[i] = 1 << bx | 1 << (2 + by) | 1 << (4 + bz);
+    }
     let eye = view.eye.as_dvec3();
-    let mut planes: Vec<(DVec3, f64)> = w.planes().iter().map(|p| (DVec3::new(p.x as f64, p.y as f64, p.z as f64), p.w as f64)).collect();
-    planes.push((view.forward, -view.forward.dot(eye) - view.near * 1e-3));
     let scale = 1.0 + (hi - lo).length() + eye.length();
-    for (n, d) in planes {
-        // A vertex within rounding of the plane counts as on it (kept), like the enumeration's
-        // tolerance: the rectangle may only grow.
-        let tol = 1e-9 * scale * n.length();
-        let f = |p: DVec3| n.dot(p) + d;
-        let mut cut: Vec<DVec3> = Vec::new();
-        let mut out: Vec<Vec<DVec3>> = Vec::with_capacity(faces.len() + 1);
-        for face in &faces {
-            let mut g = Vec::with_capacity(face.len() + 2);
-            for i in 0..face.len() {
-                let (a, b) = (face[i], face[(i + 1) % face.len()]);
-                let (fa, fb) = (f(a), f(b));
-                if fa >= -tol {
-                    g.push(a);
-                    if fa <= tol {
-                        cut.push(a);
-                    }
+    let mut planes = [(DVec3::ZERO, 0.0f64); MAX_PLANES + 1];
+    for (k, p) in w.planes().iter().enumerate() {
+        planes[k] = (DVec3::new(p.x as f64, p.y as f64, p.z as f64), p.w as f64);
+    }
+    let np = w.planes().len();
+    planes[np] = (view.forward, -view.forward.dot(eye) - view.near * 1e-3);
+    for (k, &(pn, pd)) in planes[..np + 1].iter().enumerate() {
+        let bit = 1u32 << (6 + k);
+        // A vertex within rounding of the plane counts as on it (kept, and on the plane), like
+        // the enumeration's tolerance: the rectangle may only grow.
+        let tol = 1e-9 * scale * pn.length();
+        let mut f = [0.0f64; MAX_V];
+        for i in 0..n {
+            f[i] = pn.dot(v[i]) + pd;
+        }
+        let (mut nv, mut nm, mut nn) = ([DVec3::ZERO; MAX_V], [0u32; MAX_V], 0usize);
+        for i in 0..n {
+            if f[i] >= -tol {
+                if nn == MAX_V {
+                    return wedge_rect_enumerated(view, w, bounds);
                 }
-                if (fa < -tol && fb > tol) || (fa > tol && fb < -tol) {
-                    let x = a + (b - a) * (fa / (fa - fb));
-                    g.push(x);
-                    cut.push(x);
-                }
-            }
-            if g.len() >= 3 {
-                out.push(g);
+                nv[nn] = v[i];
+                nm[nn] = m[i] | if f[i] <= tol { bit } else { 0 };
+                nn += 1;
             }
         }
-        if out.is_empty() {
+        for i in 0..n {
+            if f[i] <= tol {
+                continue;
+            }
+            for j in 0..n {
+                if f[j] >= -tol || (m[i] & m[j]).count_ones() < 2 {
+                    continue;
+                }
+                if nn == MAX_V {
+                    return wedge_rect_enumerated(view, w, bounds);
+                }
+                nv[nn] = v[i] + (v[j] - v[i]) * (f[i] / (f[i] - f[j]));
+                nm[nn] = (m[i] & m[j]) | bit;
+                nn += 1;
+            }
+        }
+        if nn == 0 {
             return None;
         }
-        if cut.len() >= 3 {
-            // Order the cut's points around their centroid in the plane: the new face.
-            let m = cut.iter().copied().sum::<DVec3>() / cut.len() as f64;
-            let u = n.any_orthonormal_vector();
-            let v = n.normalize().cross(u);
-            cut.sort_by(|a, b| {
-                let (pa, pb) = (*a - m, *b - m);
-                pa.dot(v).atan2(pa.dot(u)).total_cmp(&pb.dot(v).atan2(pb.dot(u)))
-            });
-            out.push(cut);
-        }
-        faces = out;
+        (v, m, n) = (nv, nm, nn);
     }
     let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-    for p in faces.iter().flatten() {
+    for p in &v[..n] {
         let (sx, sy) = view.rays.project(view.to_eye(*p));
         x0 = x0.min(sx);
         x1 = x1.max(sx);
