@@ -13,8 +13,9 @@
 //! the first surface on that segment), and the count at the eye comes from
 //! [`crate::silhouette::Silhouette::eye_count`]. Hence `H(p) = count(eye) + Σ signed crossings`.
 
+use crate::coverage::packet::LANES;
 use crate::raster::edge::EdgeFn;
-use crate::raster::tiles::{Bins, PixelRect, TILE_PIXELS, TiledBuffer};
+use crate::raster::tiles::{Bins, PixelRect, TILE, TileCoord, TiledBuffer};
 use crate::raster::{GBuffer, View, receiver_point};
 use crate::scene::{Aabb, Scene};
 use crate::silhouette::{self, SilhouetteEdge};
@@ -214,53 +215,86 @@ fn quad_may_touch(s: &QuadRaster, q: &ShadowQuad, bounds: &Option<Aabb>, r: &Pix
     pos || neg
 }
 
-/// Side of the square sub-blocks a tile is split into for fine culling.
-pub const BLOCK: usize = 8;
-pub const BLOCKS_PER_SIDE: usize = crate::raster::tiles::TILE / BLOCK;
+/// The receiver points of one tile in structure-of-arrays form, one [`LANES`]-wide row per
+/// tile row: world coordinates (for the plane tests), light-frame coordinates (for the rect
+/// coverage kernels) and which pixels see a surface. Built once per tile, on the stack.
+pub struct TilePoints {
+    pub world: [[[f32; LANES]; TILE]; 3],
+    pub light: [[[f32; LANES]; TILE]; 3],
+    /// 1 where the pixel sees a surface, else 0.
+    pub valid: [[u32; LANES]; TILE],
+}
 
-/// Bounds of the receiver points of each `BLOCK`² sub-block of a tile (`None`: no surface).
-pub fn block_bounds(pts: &[Vec3]) -> [Option<Aabb>; BLOCKS_PER_SIDE * BLOCKS_PER_SIDE] {
-    let mut out = [None; BLOCKS_PER_SIDE * BLOCKS_PER_SIDE];
-    let tile = crate::raster::tiles::TILE;
-    for (bi, slot) in out.iter_mut().enumerate() {
-        let (bx, by) = (bi % BLOCKS_PER_SIDE * BLOCK, bi / BLOCKS_PER_SIDE * BLOCK);
-        let mut b = Aabb::EMPTY;
-        for y in by..by + BLOCK {
-            for &p in &pts[y * tile + bx..y * tile + bx + BLOCK] {
-                if !p.x.is_nan() {
-                    b.min = b.min.min(p);
-                    b.max = b.max.max(p);
+impl TilePoints {
+    pub fn new(view: &View, gbuf: &GBuffer, c: TileCoord, frame: Option<&crate::pass2::LightFrame>) -> TilePoints {
+        let mut tp = TilePoints { world: [[[f32::NAN; LANES]; TILE]; 3], light: [[[f32::NAN; LANES]; TILE]; 3], valid: [[0; LANES]; TILE] };
+        let g = gbuf.pixels.tile(c.index);
+        for y in c.y0..c.y1 {
+            let r = (y - c.y0) as usize;
+            for x in c.x0..c.x1 {
+                let i = (x - c.x0) as usize;
+                let gp = g[c.local(x, y)];
+                if !gp.is_hit() {
+                    continue;
+                }
+                let p = receiver_point(view, x, y, gp.t);
+                tp.valid[r][i] = 1;
+                for k in 0..3 {
+                    tp.world[k][r][i] = p[k];
+                }
+                if let Some(f) = frame {
+                    let q = f.to_light(p);
+                    for k in 0..3 {
+                        tp.light[k][r][i] = q[k];
+                    }
                 }
             }
         }
-        if !b.is_empty() {
-            *slot = Some(b);
-        }
+        tp
     }
-    out
+    #[inline]
+    pub fn point(&self, r: usize, i: usize) -> Vec3 {
+        Vec3::new(self.world[0][r][i], self.world[1][r][i], self.world[2][r][i])
+    }
+    #[inline]
+    pub fn light_point(&self, r: usize, i: usize) -> [f32; 3] {
+        [self.light[0][r][i], self.light[1][r][i], self.light[2][r][i]]
+    }
 }
 
-/// Pixel rectangle of sub-block `bi` of tile `c` (clipped to the image).
-#[inline]
-pub fn block_rect(c: &crate::raster::tiles::TileCoord, bi: usize) -> PixelRect {
-    let x0 = c.x0 + (bi % BLOCKS_PER_SIDE * BLOCK) as u32;
-    let y0 = c.y0 + (bi / BLOCKS_PER_SIDE * BLOCK) as u32;
-    PixelRect { x0, y0, x1: (x0 + BLOCK as u32).min(c.x1), y1: (y0 + BLOCK as u32).min(c.y1) }
-}
-
-/// Receiver points of one tile (NaN where nothing was hit).
-pub fn tile_points(view: &View, gbuf: &GBuffer, c: crate::raster::tiles::TileCoord) -> Vec<Vec3> {
-    let g = gbuf.pixels.tile(c.index);
-    let mut pts = vec![Vec3::NAN; TILE_PIXELS];
-    for y in c.y0..c.y1 {
-        for x in c.x0..c.x1 {
-            let i = c.local(x, y);
-            if g[i].is_hit() {
-                pts[i] = receiver_point(view, x, y, g[i].t);
-            }
+/// One row of a tile against one quad, [`LANES`] pixels at once: where the eye ray crosses the
+/// quad before p (p on the far side of the quad's plane from the eye, [`ShadowQuad::side`], and
+/// inside the footprint, [`line_footprint`] with its exact tie rule), add the quad's delta.
+/// Every lane's decision is the scalar expression, so the result is the per-pixel loop's.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
+#[allow(clippy::too_many_arguments)]
+fn crossings_row(
+    s: &QuadRaster,
+    q: &ShadowQuad,
+    rows: &[f32; 4],
+    xs: &[f32; LANES],
+    px: &[f32; LANES],
+    py: &[f32; LANES],
+    pz: &[f32; LANES],
+    lanes: &[u32; LANES],
+    v: &mut [f32; LANES],
+) {
+    let tie = |f: &EdgeFn| f.a > 0.0 || (f.a == 0.0 && f.b > 0.0);
+    let tie_pos = [tie(&s.edges[0]), tie(&s.edges[1]), tie(&s.edges[2]), tie(&s.edges[3])];
+    let tie_neg = [0, 1, 2, 3].map(|k| tie(&s.edges[k].neg()));
+    let (n, lc) = (q.n, q.lc);
+    for i in 0..LANES {
+        let side = n.x * (px[i] - lc.x) + n.y * (py[i] - lc.y) + n.z * (pz[i] - lc.z);
+        let crossing = (side >= 0.0) != s.eye_positive;
+        let (mut pos, mut neg) = (true, true);
+        for k in 0..4 {
+            let e = s.edges[k].a * xs[i] + rows[k];
+            pos &= e > 0.0 || (e == 0.0 && tie_pos[k]);
+            neg &= -e > 0.0 || (-e == 0.0 && tie_neg[k]);
         }
+        let hit = lanes[i] != 0 && crossing && (pos || neg);
+        v[i] += if hit { s.delta } else { 0.0 };
     }
-    pts
 }
 
 /// Pass 1 over all tiles: `vbuf` must hold `1 − eye_count` on entry. Returns the number of
@@ -285,33 +319,26 @@ pub fn render(
         if list.is_empty() {
             return;
         }
-        let pts = tile_points(view, gbuf, c);
-        let blocks = block_bounds(&pts);
+        let tp = TilePoints::new(view, gbuf, c, None);
+        let mut xs = [0.0f32; LANES];
+        for (i, x) in xs.iter_mut().enumerate() {
+            *x = (c.x0 + i as u32) as f32;
+        }
         let mut n = 0u64;
         for &qi in list {
             let q = &quads[qi as usize];
             let s = setups[qi as usize].as_ref().unwrap();
-            // Fine culling per BLOCK² sub-block, with the same test as the tile binning.
-            for (bi, b) in blocks.iter().enumerate() {
-                let r = s.rect.intersect(&block_rect(&c, bi));
-                if r.is_empty() || !quad_may_touch(s, q, b, &r) {
-                    continue;
-                }
-                for y in r.y0..r.y1 {
-                    let yf = y as f32;
-                    let rows = [s.edges[0].row(yf), s.edges[1].row(yf), s.edges[2].row(yf), s.edges[3].row(yf)];
-                    for x in r.x0..r.x1 {
-                        let i = c.local(x, y);
-                        let p = pts[i];
-                        if p.x.is_nan() {
-                            continue;
-                        }
-                        n += 1;
-                        if (q.side(p) >= 0.0) != s.eye_positive && line_footprint(&s.edges, x as f32, &rows) {
-                            tile[i] += s.delta;
-                        }
-                    }
-                }
+            let r = s.rect.intersect(&PixelRect { x0: c.x0, y0: c.y0, x1: c.x1, y1: c.y1 });
+            let (i0, i1) = ((r.x0 - c.x0) as usize, (r.x1 - c.x0) as usize);
+            for y in r.y0..r.y1 {
+                let row = (y - c.y0) as usize;
+                let mut lanes = [0u32; LANES];
+                lanes[i0..i1].copy_from_slice(&tp.valid[row][i0..i1]);
+                n += lanes.iter().sum::<u32>() as u64;
+                let yf = y as f32;
+                let rows = [s.edges[0].row(yf), s.edges[1].row(yf), s.edges[2].row(yf), s.edges[3].row(yf)];
+                let (p, v) = (&tp.world, &mut tile[row * TILE..(row + 1) * TILE]);
+                crossings_row(s, q, &rows, &xs, &p[0][row], &p[1][row], &p[2][row], &lanes, v.try_into().unwrap());
             }
         }
         tested.fetch_add(n, std::sync::atomic::Ordering::Relaxed);

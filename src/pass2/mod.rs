@@ -15,8 +15,9 @@ pub mod wedge;
 use crate::coverage::packet::{LANES, PacketEdge, classify_row, rect_coverage_row};
 use crate::coverage::{disk_edge_coverage, rect_edge_coverage};
 use crate::pass1::ShadowQuad;
-use crate::raster::tiles::{Bins, PixelRect, TILE, TileCoord, TiledBuffer};
-use crate::raster::{GBuffer, View, receiver_point};
+pub use crate::pass1::TilePoints;
+use crate::raster::tiles::{Bins, PixelRect, TILE, TiledBuffer};
+use crate::raster::{GBuffer, View};
 use crate::scene::Aabb;
 use glam::{DMat3, DVec3, Vec3};
 pub use wedge::{Emitter, LightFrame, MAX_PLANES, Wedge};
@@ -300,53 +301,6 @@ impl Coverage for Textured<'_> {
                 if s > 0.0 { self.tex.lookup(a, b, self.filter) } else { self.tex.lookup(b, a, self.filter) }
             }
         }
-    }
-}
-
-/// The receiver points of one tile in structure-of-arrays form, one [`LANES`]-wide row per
-/// tile row: world coordinates (for the plane tests), light-frame coordinates (for the rect
-/// coverage kernels) and which pixels see a surface. Built once per tile, on the stack.
-pub struct TilePoints {
-    pub world: [[[f32; LANES]; TILE]; 3],
-    pub light: [[[f32; LANES]; TILE]; 3],
-    /// 1 where the pixel sees a surface, else 0.
-    pub valid: [[u32; LANES]; TILE],
-}
-
-impl TilePoints {
-    pub fn new(view: &View, gbuf: &GBuffer, c: TileCoord, frame: Option<&LightFrame>) -> TilePoints {
-        let mut tp = TilePoints { world: [[[f32::NAN; LANES]; TILE]; 3], light: [[[f32::NAN; LANES]; TILE]; 3], valid: [[0; LANES]; TILE] };
-        let g = gbuf.pixels.tile(c.index);
-        for y in c.y0..c.y1 {
-            let r = (y - c.y0) as usize;
-            for x in c.x0..c.x1 {
-                let i = (x - c.x0) as usize;
-                let gp = g[c.local(x, y)];
-                if !gp.is_hit() {
-                    continue;
-                }
-                let p = receiver_point(view, x, y, gp.t);
-                tp.valid[r][i] = 1;
-                for k in 0..3 {
-                    tp.world[k][r][i] = p[k];
-                }
-                if let Some(f) = frame {
-                    let q = f.to_light(p);
-                    for k in 0..3 {
-                        tp.light[k][r][i] = q[k];
-                    }
-                }
-            }
-        }
-        tp
-    }
-    #[inline]
-    pub fn point(&self, r: usize, i: usize) -> Vec3 {
-        Vec3::new(self.world[0][r][i], self.world[1][r][i], self.world[2][r][i])
-    }
-    #[inline]
-    pub fn light_point(&self, r: usize, i: usize) -> [f32; 3] {
-        [self.light[0][r][i], self.light[1][r][i], self.light[2][r][i]]
     }
 }
 

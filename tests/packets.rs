@@ -1,6 +1,8 @@
-//! The SIMD packet kernel of pass 2 against the scalar gold path: lane by lane on random edges
-//! and receiver points (stiff cases and NaN lanes included), the run-time dispatched build
-//! against the portable build (bit for bit), and whole V-buffers of every shipped scene.
+//! The packet (SIMD) paths against their scalar gold versions: pass 2's coverage kernel lane by
+//! lane on random edges and receiver points (stiff cases and NaN lanes included), its run-time
+//! dispatched build against the portable build (bit for bit), whole V-buffers of every shipped
+//! scene, pass 1's packet rows against a per-pixel loop (bit for bit), and the fast wedge
+//! rectangle against the plane-triple enumeration.
 
 mod common;
 use common::Rng;
@@ -194,4 +196,58 @@ fn clipped_wedge_rect_equals_enumerated_rect() {
     }
     assert!(n > 500, "{n} wedges");
     assert!(exact as f64 >= 0.99 * n as f64, "{exact} of {n} identical");
+}
+
+/// Pass 1 in packets equals the per-pixel definition (start at 1 − eye count, add each quad's
+/// delta where the eye ray crosses it before p) bit for bit, on every shipped scene and from a
+/// camera inside the scene.
+#[test]
+fn packet_pass1_equals_per_pixel_pass1() {
+    use penumbra::pass1::{ShadowQuad, line_footprint, render as pass1, setup_quad};
+    use penumbra::raster::tiles::TiledBuffer;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut scenes = vec![penumbra::scene::file::default_scene()];
+    for name in ["fig6_simple", "fig15_sphere_grid", "fig18_overlap", "sphere_light"] {
+        scenes.push(penumbra::scene::file::load_scene(&dir.join(format!("{name}.toml"))).unwrap());
+    }
+    let mut crossed = 0;
+    for mut sc in scenes {
+        sc.camera.width = 97;
+        sc.camera.height = 61;
+        for eye in [sc.camera.eye, glam::Vec3::new(0.3, 0.35, 0.2)] {
+            sc.camera.eye = eye;
+            let view = penumbra::raster::View::new(&sc.camera);
+            let (gbuf, _) = penumbra::raster::rasterize(&sc, &view, true);
+            let tb = gbuf.tile_bounds(&view);
+            let Some(bounds) = penumbra::raster::union_of(&tb) else { continue };
+            let adj = penumbra::silhouette::adjacency_for(&sc);
+            let l = &sc.lights[0];
+            let sil = penumbra::silhouette::find(&sc, &adj, l.center, view.eye);
+            let quads: Vec<ShadowQuad> = sil.edges.iter().map(|e| ShadowQuad::new(e, l.center)).collect();
+            let start = 1.0 - sil.eye_count as f32;
+            let mut v = TiledBuffer::new(view.width, view.height, start);
+            pass1(&quads, &view, &gbuf, &tb, &mut v, false);
+            let setups: Vec<_> = quads.iter().map(|q| setup_quad(&view, q, &bounds)).collect();
+            for y in 0..view.height {
+                for x in 0..view.width {
+                    let Some(p) = gbuf.point(&view, x, y) else { continue };
+                    let mut want = start;
+                    for (q, s) in quads.iter().zip(&setups) {
+                        let Some(s) = s else { continue };
+                        if x < s.rect.x0 || x >= s.rect.x1 || y < s.rect.y0 || y >= s.rect.y1 {
+                            continue;
+                        }
+                        let yf = y as f32;
+                        let rows = [s.edges[0].row(yf), s.edges[1].row(yf), s.edges[2].row(yf), s.edges[3].row(yf)];
+                        if (q.side(p) >= 0.0) != s.eye_positive && line_footprint(&s.edges, x as f32, &rows) {
+                            want += s.delta;
+                            crossed += 1;
+                        }
+                    }
+                    assert_eq!(v.get(x, y).to_bits(), want.to_bits(), "pixel ({x}, {y})");
+                }
+            }
+        }
+    }
+    assert!(crossed > 1000, "{crossed} crossings");
 }
