@@ -57,45 +57,28 @@ impl PacketEdge {
     }
 }
 
-/// Clips the interval `[lo, hi]` of a line parameter t by `g0 + g1·t ≥ 0`.
+/// Clips the interval `[lo, hi]` of a line parameter t by the constraint that is zero at
+/// `t = r` and increasing in t iff `dir > 0` (dir is the reciprocal of the constraint's slope
+/// g1, so a zero slope gives dir = ±∞ with g1's sign, r = ±∞ or NaN): keeps t ≥ r or t ≤ r. For
+/// g1 = ±0 this still decides right: an unsatisfiable constant gives r = +∞ (lo) or −∞ (hi),
+/// a satisfied one r = ∓∞ or NaN, which `max`/`min` ignore.
 #[inline(always)]
-fn clip_interval(lo: f32, hi: f32, g0: f32, g1: f32) -> (f32, f32) {
-    let r = -g0 / g1;
-    let lo2 = if g1 > 0.0 { lo.max(r) } else { lo };
-    let hi2 = if g1 < 0.0 {
-        hi.min(r)
-    } else if g1 == 0.0 && g0 < 0.0 {
-        f32::NEG_INFINITY
-    } else {
-        hi
-    };
-    (lo2, hi2)
+fn clip_root(lo: f32, hi: f32, r: f32, dir: f32) -> (f32, f32) {
+    // Plain comparisons, not `f32::max`: a NaN root is ignored either way, and this is one
+    // max/min instruction instead of three.
+    if dir > 0.0 { (if r > lo { r } else { lo }, hi) } else { (lo, if r < hi { r } else { hi }) }
 }
 
-/// Length of the side `{t ∈ [-h, h]}` of L kept by the three region lines, where line k's value
-/// along the side is `g0[k] + g1[k]·t` and `inv[k] = 1/g1[k]`.
+/// Length of the side `t ∈ [-h, h]` of L kept by the three region lines, line k being zero at
+/// `t = r[k]` with direction `dir[k]` ([`clip_root`]).
 #[inline(always)]
-fn side_length(h: f32, g0: [f32; 3], g1: [f32; 3], inv: [f32; 3]) -> f32 {
+fn side_length(h: f32, r: [f32; 3], dir: [f32; 3]) -> f32 {
     let (mut lo, mut hi) = (-h, h);
     for k in 0..3 {
-        (lo, hi) = clip_interval_inv(lo, hi, g0[k], g1[k], inv[k]);
+        (lo, hi) = clip_root(lo, hi, r[k], dir[k]);
     }
-    (hi - lo).max(0.0)
-}
-
-/// [`clip_interval`] with the reciprocal of `g1` given (shared between constraints).
-#[inline(always)]
-fn clip_interval_inv(lo: f32, hi: f32, g0: f32, g1: f32, inv_g1: f32) -> (f32, f32) {
-    let r = -g0 * inv_g1;
-    let lo2 = if g1 > 0.0 { lo.max(r) } else { lo };
-    let hi2 = if g1 < 0.0 {
-        hi.min(r)
-    } else if g1 == 0.0 && g0 < 0.0 {
-        f32::NEG_INFINITY
-    } else {
-        hi
-    };
-    (lo2, hi2)
+    let len = hi - lo;
+    if len > 0.0 { len } else { 0.0 }
 }
 
 /// Stage 1 of a lane: the projected edge `A → B` clipped to `0 ≤ W` (homogeneous, light plane)
@@ -108,8 +91,8 @@ fn project(hu: f32, hv: f32, e: &PacketEdge, px: f32, py: f32, hp: f32) -> ([f32
     let mut b = [hp * e1[0] - e1[2] * px, hp * e1[1] - e1[2] * py, hp - e1[2]];
     let (wa, wb) = (a[2], b[2]);
     let nothing = (wa < 0.0 && wb < 0.0) || !(hp > 0.0);
-    let ta = wa / (wa - wb);
-    let tb = wb / (wb - wa);
+    let iw = 1.0 / (wa - wb);
+    let (ta, tb) = (wa * iw, -wb * iw);
     let (a0, b0) = (a, b);
     for k in 0..3 {
         a[k] = if wa < 0.0 { a0[k] + (b0[k] - a0[k]) * ta } else { a0[k] };
@@ -121,46 +104,51 @@ fn project(hu: f32, hv: f32, e: &PacketEdge, px: f32, py: f32, hp: f32) -> ([f32
     (a, b, nothing || beyond(0, hu) || beyond(1, hv))
 }
 
-/// Stage 2 of a lane: `|L ∩ H1 ∩ H2 ∩ H3| / |L|` for the projected edge `A → B` and side `s`.
+/// Stage 2 of a lane: `|L ∩ H1 ∩ H2 ∩ H3| / |L|` for the projected edge `A → B` and side `s`
+/// (`inv_area` = 1 / (4·hu·hv)).
 #[inline(always)]
-fn area(hu: f32, hv: f32, a: [f32; 3], b: [f32; 3], s: f32) -> f32 {
-    // Region lines, keep l·(x, y, 1) ≥ 0: the sector sides O→A, O→B and beyond the edge line.
+fn area(hu: f32, hv: f32, inv_area: f32, a: [f32; 3], b: [f32; 3], s: f32) -> f32 {
+    // Region lines, keep l·(x, y, 1) ≥ 0: the sector sides O→A, O→B (through the centre: no
+    // constant term) and beyond the edge line.
+    let l1 = [-a[1] * s, a[0] * s];
+    let l2 = [b[1] * s, -b[0] * s];
     let l3 = [-(a[1] * b[2] - a[2] * b[1]) * s, -(a[2] * b[0] - a[0] * b[2]) * s, -(a[0] * b[1] - a[1] * b[0]) * s];
     // Scale the edge line (any positive factor keeps its half-plane) so that |(a, b)|² is in
     // [1/2, 1]: its products stay far from f32 overflow whatever the scene scale. A line at
     // infinity (a = b = 0) keeps its scale: it has no boundary in the plane and only clips.
     let m = l3[0].abs() + l3[1].abs();
     let k = if m > 0.0 { 1.0 / m } else { 1.0 };
-    let l = [[-a[1] * s, a[0] * s, 0.0], [b[1] * s, -b[0] * s, 0.0], [l3[0] * k, l3[1] * k, l3[2] * k]];
-    let inv_a = l.map(|m| 1.0 / m[0]);
-    let inv_b = l.map(|m| 1.0 / m[1]);
-    // Sides of L, each parametrized by the free coordinate t ∈ [-h, h]:
-    // y = ∓hv (t = x): line value a·t + (c ∓ b·hv); x = ∓hu (t = y): b·t + (c ∓ a·hu).
-    let g1x = l.map(|m| m[0]);
-    let g1y = l.map(|m| m[1]);
-    let bottom = side_length(hu, l.map(|m| m[2] - m[1] * hv), g1x, inv_a);
-    let top = side_length(hu, l.map(|m| m[2] + m[1] * hv), g1x, inv_a);
-    let left = side_length(hv, l.map(|m| m[2] - m[0] * hu), g1y, inv_b);
-    let right = side_length(hv, l.map(|m| m[2] + m[0] * hu), g1y, inv_b);
+    let (la, lb, lc) = (l3[0] * k, l3[1] * k, l3[2] * k);
+    let (i1x, i1y, i2x, i2y, i3x, i3y) = (1.0 / l1[0], 1.0 / l1[1], 1.0 / l2[0], 1.0 / l2[1], 1.0 / la, 1.0 / lb);
+    // Sides of L, each parametrized by its free coordinate t ∈ [-h, h]; line k is zero at t = r:
+    // y = −hv: r = (l_y·hv − l_c)/l_x, y = +hv: r = −(l_y·hv + l_c)/l_x (t = x), and likewise
+    // x = ∓hu with the roles of x and y exchanged.
+    let (u1, u2) = (l1[1] * i1x * hv, l2[1] * i2x * hv);
+    let (w1, w2) = (l1[0] * i1y * hu, l2[0] * i2y * hu);
+    let dx = [i1x, i2x, i3x];
+    let dy = [i1y, i2y, i3y];
+    let bottom = side_length(hu, [u1, u2, (lb * hv - lc) * i3x], dx);
+    let top = side_length(hu, [-u1, -u2, -(lb * hv + lc) * i3x], dx);
+    let left = side_length(hv, [w1, w2, (la * hu - lc) * i3y], dy);
+    let right = side_length(hv, [-w1, -w2, -(la * hu + lc) * i3y], dy);
     // The edge line, P(t) = q + t·d with q = −c·(a, b)/|(a, b)|², d = (b, −a) (counter-clockwise
-    // for the kept side): ½·(P(t0) × P(t1)) = ½·c·(t1 − t0).
-    let [la, lb, lc] = l[2];
+    // for the kept side): ½·(P(t0) × P(t1)) = ½·c·(t1 − t0). Its x = q_x + t·b, y = q_y − t·a.
     let n2 = la * la + lb * lb;
     let inv_n2 = 1.0 / n2;
     let (qx, qy) = (-lc * la * inv_n2, -lc * lb * inv_n2);
     let (mut lo, mut hi) = (f32::NEG_INFINITY, f32::INFINITY);
-    // x ≥ −hu, x ≤ hu (d_x = b), y ≥ −hv, y ≤ hv (d_y = −a).
-    (lo, hi) = clip_interval_inv(lo, hi, qx + hu, lb, inv_b[2]);
-    (lo, hi) = clip_interval_inv(lo, hi, hu - qx, -lb, -inv_b[2]);
-    (lo, hi) = clip_interval_inv(lo, hi, qy + hv, -la, -inv_a[2]);
-    (lo, hi) = clip_interval_inv(lo, hi, hv - qy, la, inv_a[2]);
-    for m in &l[..2] {
-        (lo, hi) = clip_interval(lo, hi, m[0] * qx + m[1] * qy, m[0] * lb - m[1] * la);
+    (lo, hi) = clip_root(lo, hi, -(qx + hu) * i3y, i3y); // x ≥ −hu
+    (lo, hi) = clip_root(lo, hi, (hu - qx) * i3y, -i3y); // x ≤ hu
+    (lo, hi) = clip_root(lo, hi, (qy + hv) * i3x, -i3x); // y ≥ −hv
+    (lo, hi) = clip_root(lo, hi, (qy - hv) * i3x, i3x); // y ≤ hv
+    for l in [l1, l2] {
+        let ig = 1.0 / (l[0] * lb - l[1] * la);
+        (lo, hi) = clip_root(lo, hi, -(l[0] * qx + l[1] * qy) * ig, ig);
     }
-    let edge_len = (hi - lo).max(0.0);
-    let edge_term = if n2 > 0.0 && edge_len < f32::INFINITY { lc * edge_len } else { 0.0 };
+    let edge_len = hi - lo;
+    let edge_term = if n2 > 0.0 && edge_len > 0.0 && edge_len < f32::INFINITY { lc * edge_len } else { 0.0 };
     let area = 0.5 * (hv * (bottom + top) + hu * (left + right) + edge_term);
-    (area / (4.0 * hu * hv)).clamp(0.0, 1.0)
+    (area * inv_area).clamp(0.0, 1.0)
 }
 
 /// One lane of the kernel: coverage of L = `[-hu, hu] × [-hv, hv]` by the edge seen from the
@@ -168,7 +156,7 @@ fn area(hu: f32, hv: f32, a: [f32; 3], b: [f32; 3], s: f32) -> f32 {
 #[inline(always)]
 pub fn lane(hu: f32, hv: f32, e: &PacketEdge, px: f32, py: f32, hp: f32, s: f32) -> f32 {
     let (a, b, rejected) = project(hu, hv, e, px, py, hp);
-    let c = area(hu, hv, a, b, s);
+    let c = area(hu, hv, 1.0 / (4.0 * hu * hv), a, b, s);
     if rejected || !(c > 0.0) { 0.0 } else { c }
 }
 
@@ -202,8 +190,9 @@ fn row_body(
     if keep.iter().fold(0, |a, &k| a | k) == 0 {
         return out;
     }
+    let inv_area = 1.0 / (4.0 * hu * hv);
     for i in 0..LANES {
-        let c = area(hu, hv, [ab[0][i], ab[1][i], ab[2][i]], [ab[3][i], ab[4][i], ab[5][i]], s[i]);
+        let c = area(hu, hv, inv_area, [ab[0][i], ab[1][i], ab[2][i]], [ab[3][i], ab[4][i], ab[5][i]], s[i]);
         out[i] = if keep[i] != 0 && c > 0.0 { c } else { 0.0 };
     }
     out
@@ -279,11 +268,17 @@ pub fn classify_row(
 mod tests {
     use super::*;
 
+    /// `g0 + g1·t ≥ 0` through its root and direction, zero slopes of either sign included.
     #[test]
-    fn clip_interval_cases() {
-        assert_eq!(clip_interval(-1.0, 1.0, 0.5, 1.0), (-0.5, 1.0));
-        assert_eq!(clip_interval(-1.0, 1.0, 0.5, -1.0), (-1.0, 0.5));
-        assert_eq!(clip_interval(-1.0, 1.0, 0.5, 0.0), (-1.0, 1.0));
-        assert_eq!(clip_interval(-1.0, 1.0, -0.5, 0.0).1, f32::NEG_INFINITY);
+    fn clip_root_cases() {
+        let c = |g0: f32, g1: f32| clip_root(-1.0, 1.0, -g0 * (1.0 / g1), 1.0 / g1);
+        assert_eq!(c(0.5, 1.0), (-0.5, 1.0));
+        assert_eq!(c(0.5, -1.0), (-1.0, 0.5));
+        for z in [0.0f32, -0.0] {
+            assert_eq!(c(0.5, z), (-1.0, 1.0), "satisfied constant, slope {z}");
+            assert_eq!(c(0.0, z), (-1.0, 1.0), "zero constant, slope {z}");
+            let (lo, hi) = c(-0.5, z);
+            assert!(!(hi > lo), "unsatisfiable constant, slope {z}: [{lo}, {hi}]");
+        }
     }
 }
