@@ -231,10 +231,11 @@ pub fn rect_coverage_row_portable(
     row_body(hu, hv, e, px, py, hp, s, live)
 }
 
-/// In-wedge and side tests of one packet: `inside[i]` (0 or 1) for the lanes of `valid` (0 or 1)
-/// inside every plane, with the expression of [`crate::pass2::Wedge::contains`], and `s[i] = ±1`,
-/// the side of the point w.r.t. the quad plane `n·(p − lc)` as [`crate::pass1::ShadowQuad::side`]
-/// computes it (so every decision equals the scalar one). Returns the number of lanes inside.
+/// In-wedge and side tests of one packet: of the lanes `i0 ≤ i < i1` with `valid[i]` (0 or 1),
+/// `inside[i]` (0 or 1) marks those inside every plane, with the expression of
+/// [`crate::pass2::Wedge::contains`], and `s[i] = ±1` is the side of the point w.r.t. the quad
+/// plane `n·(p − lc)` as [`crate::pass1::ShadowQuad::side`] computes it (so every decision
+/// equals the scalar one). Returns (lanes tested, lanes inside).
 ///
 /// `planes` is the wedge's full plane array: unused slots are zero (`0 ≥ 0` keeps every finite
 /// point), so every call does the same fixed work and the compiler vectorizes across lanes.
@@ -247,12 +248,16 @@ pub fn classify_row(
     x: &[f32; LANES],
     y: &[f32; LANES],
     z: &[f32; LANES],
+    valid: &[u32; LANES],
+    (i0, i1): (usize, usize),
     inside: &mut [u32; LANES],
     s: &mut [f32; LANES],
-) -> u32 {
-    let mut count = 0;
+) -> (u32, u32) {
+    let (mut tested, mut count) = (0, 0);
     for i in 0..LANES {
-        let mut ok = inside[i];
+        let lane = valid[i] & (i0 <= i && i < i1) as u32;
+        tested += lane;
+        let mut ok = lane;
         for pl in planes {
             ok &= (pl.x * x[i] + pl.y * y[i] + pl.z * z[i] + pl.w >= 0.0) as u32;
         }
@@ -261,7 +266,7 @@ pub fn classify_row(
         let side = n.x * (x[i] - lc.x) + n.y * (y[i] - lc.y) + n.z * (z[i] - lc.z);
         s[i] = if side >= 0.0 { 1.0 } else { -1.0 };
     }
-    count
+    (tested, count)
 }
 
 #[cfg(test)]

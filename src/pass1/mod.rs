@@ -265,7 +265,8 @@ impl TilePoints {
 /// One row of a tile against one quad, [`LANES`] pixels at once: where the eye ray crosses the
 /// quad before p (p on the far side of the quad's plane from the eye, [`ShadowQuad::side`], and
 /// inside the footprint, [`line_footprint`] with its exact tie rule), add the quad's delta.
-/// Every lane's decision is the scalar expression, so the result is the per-pixel loop's.
+/// Every lane's decision is the scalar expression, so the result is the per-pixel loop's. Only
+/// lanes `i0 ≤ i < i1` with `valid[i]` count; returns how many were tested.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
 #[allow(clippy::too_many_arguments)]
 fn crossings_row(
@@ -276,14 +277,17 @@ fn crossings_row(
     px: &[f32; LANES],
     py: &[f32; LANES],
     pz: &[f32; LANES],
-    lanes: &[u32; LANES],
+    (valid, (i0, i1)): (&[u32; LANES], (usize, usize)),
     v: &mut [f32; LANES],
-) {
+) -> u32 {
     let tie = |f: &EdgeFn| f.a > 0.0 || (f.a == 0.0 && f.b > 0.0);
     let tie_pos = [tie(&s.edges[0]), tie(&s.edges[1]), tie(&s.edges[2]), tie(&s.edges[3])];
     let tie_neg = [0, 1, 2, 3].map(|k| tie(&s.edges[k].neg()));
     let (n, lc) = (q.n, q.lc);
+    let mut tested = 0;
     for i in 0..LANES {
+        let lane = valid[i] != 0 && i0 <= i && i < i1;
+        tested += lane as u32;
         let side = n.x * (px[i] - lc.x) + n.y * (py[i] - lc.y) + n.z * (pz[i] - lc.z);
         let crossing = (side >= 0.0) != s.eye_positive;
         let (mut pos, mut neg) = (true, true);
@@ -292,9 +296,10 @@ fn crossings_row(
             pos &= e > 0.0 || (e == 0.0 && tie_pos[k]);
             neg &= -e > 0.0 || (-e == 0.0 && tie_neg[k]);
         }
-        let hit = lanes[i] != 0 && crossing && (pos || neg);
+        let hit = lane && crossing && (pos || neg);
         v[i] += if hit { s.delta } else { 0.0 };
     }
+    tested
 }
 
 /// Pass 1 over all tiles: `vbuf` must hold `1 − eye_count` on entry. Returns the number of
@@ -332,13 +337,11 @@ pub fn render(
             let (i0, i1) = ((r.x0 - c.x0) as usize, (r.x1 - c.x0) as usize);
             for y in r.y0..r.y1 {
                 let row = (y - c.y0) as usize;
-                let mut lanes = [0u32; LANES];
-                lanes[i0..i1].copy_from_slice(&tp.valid[row][i0..i1]);
-                n += lanes.iter().sum::<u32>() as u64;
                 let yf = y as f32;
                 let rows = [s.edges[0].row(yf), s.edges[1].row(yf), s.edges[2].row(yf), s.edges[3].row(yf)];
                 let (p, v) = (&tp.world, &mut tile[row * TILE..(row + 1) * TILE]);
-                crossings_row(s, q, &rows, &xs, &p[0][row], &p[1][row], &p[2][row], &lanes, v.try_into().unwrap());
+                let lanes = (&tp.valid[row], (i0, i1));
+                n += crossings_row(s, q, &rows, &xs, &p[0][row], &p[1][row], &p[2][row], lanes, v.try_into().unwrap()) as u64;
             }
         }
         tested.fetch_add(n, std::sync::atomic::Ordering::Relaxed);

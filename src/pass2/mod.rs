@@ -364,11 +364,11 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
             let (lc, n) = (w.quad.lc, w.quad.n);
             for y in r.y0..r.y1 {
                 let row = (y - c.y0) as usize;
-                let mut inside = [0u32; LANES];
-                inside[i0..i1].copy_from_slice(&tp.valid[row][i0..i1]);
-                nt += inside.iter().sum::<u32>() as u64;
-                let mut s = [0.0f32; LANES];
-                let k = classify_row(&w.planes, n, lc, &tp.world[0][row], &tp.world[1][row], &tp.world[2][row], &mut inside, &mut s);
+                let (mut inside, mut s) = ([0u32; LANES], [0.0f32; LANES]);
+                let p = &tp.world;
+                let (t, k) =
+                    classify_row(&w.planes, n, lc, &p[0][row], &p[1][row], &p[2][row], &tp.valid[row], (i0, i1), &mut inside, &mut s);
+                nt += t as u64;
                 if k == 0 {
                     continue;
                 }
