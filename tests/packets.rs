@@ -90,18 +90,31 @@ fn packet_kernel_matches_scalar_kernel_lane_by_lane() {
                 e1.map(f64::from),
                 s[i] as f64,
             );
-            worst_packet = worst_packet.max((got[i] as f64 - exact).abs());
-            worst_scalar = worst_scalar.max((want as f64 - exact).abs());
+            if (got[i] as f64 - exact).abs() > worst_packet && std::env::var("PACKET_DEBUG").is_ok() {
+                eprintln!(
+                    "hu {hu} hv {hv} e0 {e0:?} e1 {e1:?} p {:?} s {} packet {} scalar {want} f64 {exact}",
+                    [p[0][i], p[1][i], p[2][i]],
+                    s[i],
+                    got[i]
+                );
+            }
+            // The condition of the projection: a receiver at height h_p above the light plane
+            // magnifies input rounding (~6e-8 of the edge's size) by ~1/h_p.
+            let cond = 1.0 + 1.0 / (p[2][i] as f64);
+            worst_packet = worst_packet.max((got[i] as f64 - exact).abs() / cond);
+            worst_scalar = worst_scalar.max((want as f64 - exact).abs() / cond);
             worst = worst.max((got[i] - want).abs());
         }
     }
     // Both are f32 evaluations of the same area by different formulas (polygon clipping vs
-    // Green's theorem), so against the f64 kernel they err by rounding only: ~1e-7 typically,
-    // up to ~2e-5 (packet) and ~2e-4 (scalar) on the stiffest cases here (p within 5e-3 of the
-    // light plane, tiny edges: the f32 inputs themselves are ill-conditioned). The packet kernel
-    // must be no less accurate than the scalar one (25% slack for the different rounding paths)
-    // and within 5e-5 of f64. A wrong side, a missed clip, a wrong sign or a wrong exact reject
-    // errs by ≥ 1e-2 on many of the ~300k lanes.
+    // Green's theorem), so against the f64 kernel they err by rounding only, and by the
+    // conditioning of the projection from p: errors are measured relative to 1 + 1/h_p (a
+    // receiver at height h_p above the light plane magnifies the inputs' rounding by ~1/h_p;
+    // the random cases go down to h_p ~ 1e-4, where both kernels err by ~1e-3 absolute).
+    // Measured: ~1e-5 for both at worst (tiny edges, p level with an endpoint). The packet
+    // kernel must be no less accurate than the scalar one (25% slack for the different
+    // rounding paths) and within 5e-5. A wrong side, a missed clip, a wrong sign or a wrong
+    // exact reject errs by ≥ 1e-2 on many of the ~600k lanes.
     eprintln!("worst vs f64: packet {worst_packet:e}, scalar {worst_scalar:e}; packet vs scalar {worst:e}");
     assert!(nonzero > 20_000, "{nonzero} of {cases} lanes with partial coverage");
     assert!(worst_packet <= 1.25 * worst_scalar + 1e-7, "worst |packet - f64| = {worst_packet:e}, scalar {worst_scalar:e}");

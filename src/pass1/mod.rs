@@ -13,7 +13,6 @@
 //! the first surface on that segment), and the count at the eye comes from
 //! [`crate::silhouette::Silhouette::eye_count`]. Hence `H(p) = count(eye) + Σ signed crossings`.
 
-use crate::coverage::packet::LANES;
 use crate::raster::edge::EdgeFn;
 use crate::raster::tiles::{Bins, PixelRect, TILE, TileCoord, TiledBuffer};
 use crate::raster::{GBuffer, View, receiver_point};
@@ -215,19 +214,19 @@ fn quad_may_touch(s: &QuadRaster, q: &ShadowQuad, bounds: &Option<Aabb>, r: &Pix
     pos || neg
 }
 
-/// The receiver points of one tile in structure-of-arrays form, one [`LANES`]-wide row per
+/// The receiver points of one tile in structure-of-arrays form, one [`TILE`]-wide row per
 /// tile row: world coordinates (for the plane tests), light-frame coordinates (for the rect
 /// coverage kernels) and which pixels see a surface. Built once per tile, on the stack.
 pub struct TilePoints {
-    pub world: [[[f32; LANES]; TILE]; 3],
-    pub light: [[[f32; LANES]; TILE]; 3],
+    pub world: [[[f32; TILE]; TILE]; 3],
+    pub light: [[[f32; TILE]; TILE]; 3],
     /// 1 where the pixel sees a surface, else 0.
-    pub valid: [[u32; LANES]; TILE],
+    pub valid: [[u32; TILE]; TILE],
 }
 
 impl TilePoints {
     pub fn new(view: &View, gbuf: &GBuffer, c: TileCoord, frame: Option<&crate::pass2::LightFrame>) -> TilePoints {
-        let mut tp = TilePoints { world: [[[f32::NAN; LANES]; TILE]; 3], light: [[[f32::NAN; LANES]; TILE]; 3], valid: [[0; LANES]; TILE] };
+        let mut tp = TilePoints { world: [[[f32::NAN; TILE]; TILE]; 3], light: [[[f32::NAN; TILE]; TILE]; 3], valid: [[0; TILE]; TILE] };
         let g = gbuf.pixels.tile(c.index);
         for y in c.y0..c.y1 {
             let r = (y - c.y0) as usize;
@@ -252,6 +251,11 @@ impl TilePoints {
         }
         tp
     }
+    /// Rows `2k` and `2k + 1` of one component as one packet of `2 × TILE` lanes.
+    #[inline]
+    pub fn pair<'a, T>(rows: &'a [[T; TILE]; TILE], k: usize) -> &'a [T; 2 * TILE] {
+        rows[2 * k..2 * k + 2].as_flattened().try_into().expect("two tile rows")
+    }
     #[inline]
     pub fn point(&self, r: usize, i: usize) -> Vec3 {
         Vec3::new(self.world[0][r][i], self.world[1][r][i], self.world[2][r][i])
@@ -262,7 +266,7 @@ impl TilePoints {
     }
 }
 
-/// One row of a tile against one quad, [`LANES`] pixels at once: where the eye ray crosses the
+/// One row of a tile against one quad, [`TILE`] pixels at once: where the eye ray crosses the
 /// quad before p (p on the far side of the quad's plane from the eye, [`ShadowQuad::side`], and
 /// inside the footprint, [`line_footprint`] with its exact tie rule), add the quad's delta.
 /// Every lane's decision is the scalar expression, so the result is the per-pixel loop's. Only
@@ -273,19 +277,19 @@ fn crossings_row(
     s: &QuadRaster,
     q: &ShadowQuad,
     rows: &[f32; 4],
-    xs: &[f32; LANES],
-    px: &[f32; LANES],
-    py: &[f32; LANES],
-    pz: &[f32; LANES],
-    (valid, (i0, i1)): (&[u32; LANES], (usize, usize)),
-    v: &mut [f32; LANES],
+    xs: &[f32; TILE],
+    px: &[f32; TILE],
+    py: &[f32; TILE],
+    pz: &[f32; TILE],
+    (valid, (i0, i1)): (&[u32; TILE], (usize, usize)),
+    v: &mut [f32; TILE],
 ) -> u32 {
     let tie = |f: &EdgeFn| f.a > 0.0 || (f.a == 0.0 && f.b > 0.0);
     let tie_pos = [tie(&s.edges[0]), tie(&s.edges[1]), tie(&s.edges[2]), tie(&s.edges[3])];
     let tie_neg = [0, 1, 2, 3].map(|k| tie(&s.edges[k].neg()));
     let (n, lc) = (q.n, q.lc);
     let mut tested = 0;
-    for i in 0..LANES {
+    for i in 0..TILE {
         let lane = valid[i] != 0 && i0 <= i && i < i1;
         tested += lane as u32;
         let side = n.x * (px[i] - lc.x) + n.y * (py[i] - lc.y) + n.z * (pz[i] - lc.z);
@@ -325,7 +329,7 @@ pub fn render(
             return;
         }
         let tp = TilePoints::new(view, gbuf, c, None);
-        let mut xs = [0.0f32; LANES];
+        let mut xs = [0.0f32; TILE];
         for (i, x) in xs.iter_mut().enumerate() {
             *x = (c.x0 + i as u32) as f32;
         }

@@ -173,8 +173,9 @@ pub trait Coverage: Sync {
     fn eval(&self, w: &Wedge, p: Vec3, pl: [f32; 3], s: f32) -> Self::Out;
     /// "No coverage".
     fn zero(&self) -> Self::Out;
-    /// Coverage of the lanes of tile row `row` that are `inside` the wedge (other lanes of
-    /// `out` are left undefined), with their plane sides `s`. `packet`: the wedge's edge clipped
+    /// Coverage of the lanes of tile rows `2k, 2k + 1` (lane `i`: row `2k + i / TILE`, column
+    /// `i % TILE`) that are `inside` the wedge (other lanes of `out` are left undefined), with
+    /// their plane sides `s`. `packet`: the wedge's edge clipped
     /// for [`crate::coverage::packet`] (`None`: no part of it is on the emitting side). The
     /// default evaluates the scalar kernel lane by lane.
     #[allow(clippy::too_many_arguments)]
@@ -183,7 +184,7 @@ pub trait Coverage: Sync {
         w: &Wedge,
         packet: Option<&PacketEdge>,
         tp: &TilePoints,
-        row: usize,
+        k: usize,
         inside: &[u32; LANES],
         s: &[f32; LANES],
         out: &mut [Self::Out; LANES],
@@ -191,7 +192,8 @@ pub trait Coverage: Sync {
         let _ = packet;
         for i in 0..LANES {
             if inside[i] != 0 {
-                out[i] = self.eval(w, tp.point(row, i), tp.light_point(row, i), s[i]);
+                let (r, c) = (2 * k + i / TILE, i % TILE);
+                out[i] = self.eval(w, tp.point(r, c), tp.light_point(r, c), s[i]);
             }
         }
     }
@@ -210,22 +212,33 @@ impl Coverage for Exact {
         w: &Wedge,
         packet: Option<&PacketEdge>,
         tp: &TilePoints,
-        row: usize,
+        k: usize,
         inside: &[u32; LANES],
         s: &[f32; LANES],
         out: &mut [f32; LANES],
     ) {
         match (&self.0, self.1) {
             (Emitter::Rect(l), Kernel::Packet) => {
+                let p = &tp.light;
                 *out = match packet {
                     None => [0.0; LANES],
-                    Some(e) => rect_coverage_row(l.hu, l.hv, e, &tp.light[0][row], &tp.light[1][row], &tp.light[2][row], s, inside),
+                    Some(e) => rect_coverage_row(
+                        l.hu,
+                        l.hv,
+                        e,
+                        TilePoints::pair(&p[0], k),
+                        TilePoints::pair(&p[1], k),
+                        TilePoints::pair(&p[2], k),
+                        s,
+                        inside,
+                    ),
                 }
             }
             _ => {
                 for i in 0..LANES {
                     if inside[i] != 0 {
-                        out[i] = self.eval(w, tp.point(row, i), tp.light_point(row, i), s[i]);
+                        let (r, c) = (2 * k + i / TILE, i % TILE);
+                        out[i] = self.eval(w, tp.point(r, c), tp.light_point(r, c), s[i]);
                     }
                 }
             }
@@ -362,21 +375,35 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
             let r = wr.intersect(&PixelRect { x0: c.x0, y0: c.y0, x1: c.x1, y1: c.y1 });
             let (i0, i1) = ((r.x0 - c.x0) as usize, (r.x1 - c.x0) as usize);
             let (lc, n) = (w.quad.lc, w.quad.n);
-            for y in r.y0..r.y1 {
-                let row = (y - c.y0) as usize;
+            // Row pairs (2k, 2k + 1) of the tile, each row's lanes limited to the wedge's
+            // rectangle (a row outside it gets an empty range).
+            let (ry0, ry1) = ((r.y0 - c.y0) as usize, (r.y1 - c.y0) as usize);
+            for k in ry0 / 2..ry1.div_ceil(2) {
+                let range = |row: usize| if (ry0..ry1).contains(&row) { (i0 + (row % 2) * TILE, i1 + (row % 2) * TILE) } else { (0, 0) };
                 let (mut inside, mut s) = ([0u32; LANES], [0.0f32; LANES]);
                 let p = &tp.world;
-                let (t, k) =
-                    classify_row(&w.planes, n, lc, &p[0][row], &p[1][row], &p[2][row], &tp.valid[row], (i0, i1), &mut inside, &mut s);
+                let (t, n_in) = classify_row(
+                    &w.planes,
+                    n,
+                    lc,
+                    TilePoints::pair(&p[0], k),
+                    TilePoints::pair(&p[1], k),
+                    TilePoints::pair(&p[2], k),
+                    TilePoints::pair(&tp.valid, k),
+                    [range(2 * k), range(2 * k + 1)],
+                    &mut inside,
+                    &mut s,
+                );
                 nt += t as u64;
-                if k == 0 {
+                if n_in == 0 {
                     continue;
                 }
-                ne += k as u64;
-                coverage.eval_row(w, packets[wi as usize].as_ref(), &tp, row, &inside, &s, &mut out);
-                for i in i0..i1 {
+                ne += n_in as u64;
+                coverage.eval_row(w, packets[wi as usize].as_ref(), &tp, k, &inside, &s, &mut out);
+                let v = &mut tile[2 * k * TILE..(2 * k + 2) * TILE];
+                for i in 0..LANES {
                     if inside[i] != 0 {
-                        apply(&mut tile[row * TILE + i], -weight * s[i], out[i]);
+                        apply(&mut v[i], -weight * s[i], out[i]);
                     }
                 }
             }
