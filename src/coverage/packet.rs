@@ -252,14 +252,15 @@ pub fn classify_row(
     y: &[f32; LANES],
     z: &[f32; LANES],
     valid: &[u32; LANES],
-    ranges: [(usize, usize); 2],
+    (a0, a1): (u32, u32),
+    (b0, b1): (u32, u32),
     inside: &mut [u32; LANES],
     s: &mut [f32; LANES],
 ) -> (u32, u32) {
     let (mut tested, mut count) = (0, 0);
-    let [(a0, a1), (b0, b1)] = ranges;
     for i in 0..LANES {
-        let lane = valid[i] & ((a0 <= i && i < a1) || (b0 <= i && i < b1)) as u32;
+        let j = i as u32;
+        let lane = valid[i] & ((a0 <= j && j < a1) || (b0 <= j && j < b1)) as u32;
         tested += lane;
         let mut ok = lane;
         for pl in planes {

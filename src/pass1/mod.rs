@@ -52,6 +52,10 @@ pub struct QuadRaster {
     /// Added to V where the eye ray crosses the quad before p.
     pub delta: f32,
     pub rect: PixelRect,
+    /// [`EdgeFn::inside`]'s tie decision (a pixel exactly on the edge) of each edge and of its
+    /// negation, precomputed for the packet rows.
+    pub tie_pos: [bool; 4],
+    pub tie_neg: [bool; 4],
 }
 
 /// Footprint test for a polygon given as a LINE test (either orientation), with the exact tie
@@ -174,7 +178,9 @@ pub fn setup_quad(view: &View, q: &ShadowQuad, receivers: &Aabb) -> Option<QuadR
     let edges = std::array::from_fn(|i| EdgeFn::new(&view.rays, vs[i], vs[(i + 1) % 4]));
     let eye_positive = q.side(view.eye) >= 0.0;
     let delta = if eye_positive { -(q.mult as f32) } else { q.mult as f32 };
-    Some(QuadRaster { edges, eye_positive, delta, rect })
+    let tie = |f: &EdgeFn| f.a > 0.0 || (f.a == 0.0 && f.b > 0.0);
+    let (tie_pos, tie_neg) = (edges.map(|e| tie(&e)), edges.map(|e| tie(&e.neg())));
+    Some(QuadRaster { edges, eye_positive, delta, rect, tie_pos, tie_neg })
 }
 
 /// Min and max of an affine function `n·x + d` over a box.
@@ -281,12 +287,12 @@ fn crossings_row(
     px: &[f32; TILE],
     py: &[f32; TILE],
     pz: &[f32; TILE],
-    (valid, (i0, i1)): (&[u32; TILE], (usize, usize)),
+    valid: &[u32; TILE],
+    i0: usize,
+    i1: usize,
     v: &mut [f32; TILE],
 ) -> u32 {
-    let tie = |f: &EdgeFn| f.a > 0.0 || (f.a == 0.0 && f.b > 0.0);
-    let tie_pos = [tie(&s.edges[0]), tie(&s.edges[1]), tie(&s.edges[2]), tie(&s.edges[3])];
-    let tie_neg = [0, 1, 2, 3].map(|k| tie(&s.edges[k].neg()));
+    let (tie_pos, tie_neg) = (s.tie_pos, s.tie_neg);
     let (n, lc) = (q.n, q.lc);
     let mut tested = 0;
     for i in 0..TILE {
@@ -344,8 +350,8 @@ pub fn render(
                 let yf = y as f32;
                 let rows = [s.edges[0].row(yf), s.edges[1].row(yf), s.edges[2].row(yf), s.edges[3].row(yf)];
                 let (p, v) = (&tp.world, &mut tile[row * TILE..(row + 1) * TILE]);
-                let lanes = (&tp.valid[row], (i0, i1));
-                n += crossings_row(s, q, &rows, &xs, &p[0][row], &p[1][row], &p[2][row], lanes, v.try_into().unwrap()) as u64;
+                n += crossings_row(s, q, &rows, &xs, &p[0][row], &p[1][row], &p[2][row], &tp.valid[row], i0, i1, v.try_into().unwrap())
+                    as u64;
             }
         }
         tested.fetch_add(n, std::sync::atomic::Ordering::Relaxed);

@@ -379,7 +379,9 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
             // rectangle (a row outside it gets an empty range).
             let (ry0, ry1) = ((r.y0 - c.y0) as usize, (r.y1 - c.y0) as usize);
             for k in ry0 / 2..ry1.div_ceil(2) {
-                let range = |row: usize| if (ry0..ry1).contains(&row) { (i0 + (row % 2) * TILE, i1 + (row % 2) * TILE) } else { (0, 0) };
+                let range = |row: usize| {
+                    if (ry0..ry1).contains(&row) { ((i0 + (row % 2) * TILE) as u32, (i1 + (row % 2) * TILE) as u32) } else { (0, 0) }
+                };
                 let (mut inside, mut s) = ([0u32; LANES], [0.0f32; LANES]);
                 let p = &tp.world;
                 let (t, n_in) = classify_row(
@@ -390,7 +392,8 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
                     TilePoints::pair(&p[1], k),
                     TilePoints::pair(&p[2], k),
                     TilePoints::pair(&tp.valid, k),
-                    [range(2 * k), range(2 * k + 1)],
+                    range(2 * k),
+                    range(2 * k + 1),
                     &mut inside,
                     &mut s,
                 );
