@@ -230,9 +230,10 @@ fn markdown(r: &BenchReport) -> String {
     );
     let _ = writeln!(s, "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for row in &r.rows {
-        let get = |n: &str| row.pass_ms.iter().filter(|p| p.0 == n).map(|p| p.1).sum::<f64>();
+        let get = |n: &str| row.pass_ms.iter().filter(|p| p.0 == n).map(|p| p.1).fold(0.0, |a, b| a + b);
+        let cell = |n: &str| if row.pass_ms.iter().any(|p| p.0 == n) { format!("{:.2}", get(n)) } else { "–".into() };
         let named = ["depth", "shading", "silhouettes", "pass1", "pass2"];
-        let other: f64 = row.pass_ms.iter().filter(|p| !named.contains(&p.0.as_str())).map(|p| p.1).sum();
+        let other: f64 = row.pass_ms.iter().filter(|p| !named.contains(&p.0.as_str())).map(|p| p.1).fold(0.0, |a, b| a + b);
         let ns = if row.evaluations > 0 {
             format!("{:.1}", get("pass2") * 1e6 * row.threads as f64 / row.evaluations as f64)
         } else {
@@ -240,18 +241,18 @@ fn markdown(r: &BenchReport) -> String {
         };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {:.2} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {} | {} |",
             row.sweep,
             row.scene,
             row.method,
             row.param,
             row.threads,
             row.frame_ms,
-            get("depth"),
-            get("shading"),
-            get("silhouettes"),
-            get("pass1"),
-            get("pass2"),
+            cell("depth"),
+            cell("shading"),
+            cell("silhouettes"),
+            cell("pass1"),
+            cell("pass2"),
             other,
             row.silhouette_edges,
             row.pixels_pass2,
