@@ -146,3 +146,27 @@ fn frames_render_a_video_light_sequence_and_plan_is_printed() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("%04d"), "{}", stderr(&o));
 }
+
+/// `penumbra bench`: the table lists each method's per-pass times and pass-2 work, the JSON
+/// agrees, the plot is written; an unknown scene name is an error.
+#[test]
+fn bench_writes_table_json_and_plot() {
+    let dir = scratch("bench");
+    let out = penumbra(&["bench", "--out", p(&dir), "--frames", "1", "--scenes", "default", "--methods", "hard,ssv", "--no-sweeps"]);
+    assert!(out.status.success(), "stderr: {}", stderr(&out));
+    let md = std::fs::read_to_string(dir.join("bench.md")).unwrap();
+    let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| scene | default")).collect();
+    assert_eq!(rows.len(), 2, "{md}");
+    // ssv runs pass 2 and evaluates coverage; hard does not run pass 2 at all.
+    let cells = |r: &str| r.split('|').map(|c| c.trim().to_string()).collect::<Vec<_>>();
+    let (hard, ssv) = (cells(rows[0]), cells(rows[1]));
+    assert_eq!((hard[3].as_str(), ssv[3].as_str()), ("hard", "ssv"));
+    assert_eq!(hard[11], "–", "{md}");
+    assert!(ssv[11].parse::<f64>().unwrap() > 0.0 && ssv[15].parse::<u64>().unwrap() > 100_000, "{md}");
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("bench.json")).unwrap()).unwrap();
+    assert_eq!(json["rows"][1]["evaluations"].as_u64().unwrap().to_string(), ssv[15]);
+    assert!(std::fs::metadata(dir.join("time_vs_work.png")).unwrap().len() > 1000);
+    let bad = penumbra(&["bench", "--out", p(&dir), "--scenes", "nope", "--no-sweeps"]);
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(stderr(&bad).contains("unknown benchmark scene 'nope'"), "{}", stderr(&bad));
+}
