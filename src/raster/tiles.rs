@@ -138,8 +138,13 @@ impl<T: Clone + Send + Sync> TiledBuffer<T> {
         let (w, h) = (self.grid.width, self.grid.height);
         let mut out = Vec::with_capacity((w * h) as usize);
         for y in 0..h {
-            for x in 0..w {
-                out.push(self.get(x, y).clone());
+            // Each image row is a run of tile rows: copy them whole.
+            let (ty, ry) = (y as usize / TILE, y as usize % TILE);
+            for tx in 0..self.grid.tiles_x as usize {
+                let t = ty * self.grid.tiles_x as usize + tx;
+                let n = (w as usize - tx * TILE).min(TILE);
+                let start = t * TILE_PIXELS + ry * TILE;
+                out.extend_from_slice(&self.data[start..start + n]);
             }
         }
         out
