@@ -339,6 +339,13 @@ fn stats_table(s: &Stats, render_time: Duration) -> String {
     if !s.times.is_empty() {
         t.push_str("time per pass\n");
         for (name, d) in &s.times {
+            // One-off precomputations of a prepared scene, named so they are not read as
+            // per-frame costs.
+            let name = match name.as_str() {
+                "prepare" => "prepare (edge adjacency, once)",
+                "setup" => "setup (BVH or coverage texture, once)",
+                n => n,
+            };
             row(&mut t, name, format!("{:.2} ms", d.as_secs_f64() * 1e3));
         }
     }
