@@ -91,8 +91,14 @@ pub fn wedge_rect(view: &View, w: &Wedge, bounds: &Aabb) -> Option<PixelRect> {
         }
         (v, m, n) = (nv, nm, nn);
     }
+    projected_rect(view, &v[..n])
+}
+
+/// Pixel rectangle of the projections of points in front of the eye (the whole screen if any
+/// projection is not representable, never nothing).
+fn projected_rect(view: &View, pts: &[DVec3]) -> Option<PixelRect> {
     let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-    for p in &v[..n] {
+    for p in pts {
         let (sx, sy) = view.rays.project(view.to_eye(*p));
         x0 = x0.min(sx);
         x1 = x1.max(sx);
@@ -141,18 +147,7 @@ pub fn wedge_rect_enumerated(view: &View, w: &Wedge, bounds: &Aabb) -> Option<Pi
     if pts.is_empty() {
         return None;
     }
-    let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-    for p in pts {
-        let (sx, sy) = view.rays.project(view.to_eye(p));
-        x0 = x0.min(sx);
-        x1 = x1.max(sx);
-        y0 = y0.min(sy);
-        y1 = y1.max(sy);
-    }
-    if [x0, x1, y0, y1].iter().any(|v| v.is_nan()) {
-        return Some(PixelRect { x0: 0, y0: 0, x1: view.width, y1: view.height });
-    }
-    PixelRect::from_screen_bounds(x0, y0, x1, y1, view.width, view.height)
+    projected_rect(view, &pts)
 }
 
 /// Counters of one pass-2 run.
