@@ -3,10 +3,10 @@
 //! term; the V-buffer later modulates the former. No distance falloff: a light delivers
 //! `color × intensity × max(0, n·l)`; receivers behind a rect light's emitting plane get nothing.
 
-use crate::raster::tiles::TiledBuffer;
-use crate::raster::{GBuffer, View, receiver_point};
-use crate::scene::{LightShape, Scene};
-use glam::Vec3;
+use crate::raster::tiles::{TILE, TileCoord, TiledBuffer};
+use crate::raster::{GBuffer, GPixel, View};
+use crate::scene::{LightShape, Material, Scene};
+use glam::{DVec3, Vec3};
 
 /// Shading terms, tile-major like the G-buffer.
 pub struct Shading {
@@ -16,44 +16,430 @@ pub struct Shading {
     pub direct: Vec<TiledBuffer<Vec3>>,
 }
 
+/// The per-triangle part of [`shading_normal`]: everything that does not depend on the point.
+#[derive(Clone, Copy, Debug)]
+struct TriFrame {
+    b: Vec3,
+    c: Vec3,
+    /// `c - b` and `a - c`, the edges the barycentric weights are taken against.
+    cb: Vec3,
+    ac: Vec3,
+    /// Geometric normal `(b - a) × (c - a)` (unnormalized), its squared length, and normalized.
+    ng: Vec3,
+    area2: f32,
+    ng_unit: Vec3,
+    normals: [Vec3; 3],
+}
+
+impl TriFrame {
+    #[inline(always)]
+    fn from_vertices(a: Vec3, b: Vec3, c: Vec3, normals: [Vec3; 3]) -> TriFrame {
+        let ng = (b - a).cross(c - a);
+        TriFrame { b, c, cb: c - b, ac: a - c, ng, area2: ng.length_squared(), ng_unit: ng.normalize_or_zero(), normals }
+    }
+    #[inline]
+    fn new(scene: &Scene, mesh: u32, tri: u32) -> TriFrame {
+        let (p, n) = triangle_vertices(scene, mesh, tri);
+        TriFrame::from_vertices(p[0], p[1], p[2], n)
+    }
+    /// [`shading_normal`] at `p`. Written without branches (selects), so that it vectorizes in
+    /// [`shade_lanes`]; the barycentric weights of a degenerate triangle are computed and
+    /// discarded.
+    #[inline(always)]
+    fn normal(&self, p: Vec3, eye: Vec3) -> Vec3 {
+        let wa = self.cb.cross(p - self.b).dot(self.ng) / self.area2;
+        let wb = self.ac.cross(p - self.c).dot(self.ng) / self.area2;
+        let wc = 1.0 - wa - wb;
+        let m = (self.normals[0] * wa + self.normals[1] * wb + self.normals[2] * wc).normalize_or_zero();
+        let mut n = if self.area2 > 0.0 { m } else { Vec3::ZERO };
+        if n == Vec3::ZERO {
+            n = self.ng_unit;
+        }
+        // Two-sided shading: flip towards the viewer (by the geometric normal, robust at grazing).
+        if self.ng_unit.dot(eye - p) < 0.0 { -n } else { n }
+    }
+}
+
+/// Corner positions and normals of triangle `tri` of `mesh`.
+#[inline]
+fn triangle_vertices(scene: &Scene, mesh: u32, tri: u32) -> ([Vec3; 3], [Vec3; 3]) {
+    let m = &scene.meshes[mesh as usize];
+    let idx = m.indices[tri as usize].map(|i| i as usize);
+    (idx.map(|i| m.positions[i]), idx.map(|i| m.normals[i]))
+}
+
 /// Interpolated shading normal at p on triangle `tri` of `mesh`, facing the eye.
 pub fn shading_normal(scene: &Scene, mesh: u32, tri: u32, p: Vec3, eye: Vec3) -> Vec3 {
-    let m = &scene.meshes[mesh as usize];
-    let [ia, ib, ic] = m.indices[tri as usize];
-    let (a, b, c) = (m.positions[ia as usize], m.positions[ib as usize], m.positions[ic as usize]);
-    let ng = (b - a).cross(c - a);
-    let area2 = ng.length_squared();
-    let mut n = if area2 > 0.0 {
-        let wa = (c - b).cross(p - b).dot(ng) / area2;
-        let wb = (a - c).cross(p - c).dot(ng) / area2;
-        let wc = 1.0 - wa - wb;
-        (m.normals[ia as usize] * wa + m.normals[ib as usize] * wb + m.normals[ic as usize] * wc).normalize_or_zero()
-    } else {
-        Vec3::ZERO
-    };
-    let ng = ng.normalize_or_zero();
-    if n == Vec3::ZERO {
-        n = ng;
+    TriFrame::new(scene, mesh, tri).normal(p, eye)
+}
+
+/// Per tile column, `right · d.x` of [`View::ray_dir`] (the row's `up · d.y` is added per row):
+/// the receiver point `p = eye + t·d(x, y)` with the same f64 operations, fewer of them.
+#[inline]
+fn tile_columns(view: &View, c: &TileCoord) -> [DVec3; TILE] {
+    std::array::from_fn(|i| view.right * view.rays.dir((c.x0 + i as u32) as f64, 0.0).x)
+}
+
+/// Receiver point of the pixel in column `col` (from [`tile_columns`]) and row term `row`
+/// (`up · d.y`): `eye + ((right·d.x + up·d.y) + forward)·t`, as [`crate::raster::receiver_point`].
+#[inline(always)]
+fn point(view: &View, col: DVec3, row: DVec3, t: f32) -> Vec3 {
+    view.eye + (col + row + view.forward).as_vec3() * t
+}
+
+/// What one light needs per pixel, fixed for the frame.
+struct LightTerms {
+    center: Vec3,
+    /// A rect light's emitting normal: receivers behind its plane get nothing.
+    emit_n: Option<Vec3>,
+    e: Vec3,
+}
+
+/// Lanes of the shading kernel (one tile row).
+const W: usize = TILE;
+
+/// Runs of at least this many pixels of one triangle in a tile row are shaded with the
+/// triangle's frame shared by all lanes; other pixels are batched with a frame per lane.
+const MIN_RUN: usize = 4;
+
+/// Three `f32` per lane.
+#[derive(Clone, Copy)]
+struct V3 {
+    x: [f32; W],
+    y: [f32; W],
+    z: [f32; W],
+}
+
+impl V3 {
+    const ZERO: V3 = V3 { x: [0.0; W], y: [0.0; W], z: [0.0; W] };
+    #[inline(always)]
+    fn get(&self, i: usize) -> Vec3 {
+        Vec3::new(self.x[i], self.y[i], self.z[i])
     }
-    // Two-sided shading: flip towards the viewer (by the geometric normal, robust at grazing).
-    if ng.dot(eye - p) < 0.0 { -n } else { n }
+    #[inline(always)]
+    fn set(&mut self, i: usize, v: Vec3) {
+        self.x[i] = v.x;
+        self.y[i] = v.y;
+        self.z[i] = v.z;
+    }
+}
+
+/// A [`TriFrame`] and material per lane.
+struct Lanes {
+    b: V3,
+    c: V3,
+    cb: V3,
+    ac: V3,
+    ng: V3,
+    area2: [f32; W],
+    ng_unit: V3,
+    normals: [V3; 3],
+    base_color: V3,
+    specular: [f32; W],
+    shininess: [f32; W],
+}
+
+impl Lanes {
+    /// A triangle per lane from its gathered corners `a`, `b`, `c`: [`TriFrame::from_vertices`]
+    /// in every lane (glam's `cross`, `length_squared`, `normalize_or_zero` written out).
+    #[inline]
+    fn frames_from_corners(&mut self, a: &V3) {
+        for i in 0..W {
+            let (bx, by, bz) = (self.b.x[i] - a.x[i], self.b.y[i] - a.y[i], self.b.z[i] - a.z[i]);
+            let (cx, cy, cz) = (self.c.x[i] - a.x[i], self.c.y[i] - a.y[i], self.c.z[i] - a.z[i]);
+            let (nx, ny, nz) = (by * cz - cy * bz, bz * cx - cz * bx, bx * cy - cx * by);
+            self.ng.x[i] = nx;
+            self.ng.y[i] = ny;
+            self.ng.z[i] = nz;
+            let l2 = (nx * nx) + (ny * ny) + (nz * nz);
+            self.area2[i] = l2;
+            let rcp = 1.0 / l2.sqrt();
+            let ok = rcp.is_finite() && rcp > 0.0;
+            self.ng_unit.x[i] = if ok { nx * rcp } else { 0.0 };
+            self.ng_unit.y[i] = if ok { ny * rcp } else { 0.0 };
+            self.ng_unit.z[i] = if ok { nz * rcp } else { 0.0 };
+            self.cb.x[i] = self.c.x[i] - self.b.x[i];
+            self.cb.y[i] = self.c.y[i] - self.b.y[i];
+            self.cb.z[i] = self.c.z[i] - self.b.z[i];
+            self.ac.x[i] = a.x[i] - self.c.x[i];
+            self.ac.y[i] = a.y[i] - self.c.y[i];
+            self.ac.z[i] = a.z[i] - self.c.z[i];
+        }
+    }
+}
+
+/// Per-lane access to the triangle frame and material in [`shade_lanes`]: one for all lanes
+/// ([`Shared`], a run on one triangle) or one per lane ([`Lanes`], a batch).
+trait FrameLanes {
+    fn b(&self, i: usize) -> Vec3;
+    fn c(&self, i: usize) -> Vec3;
+    fn cb(&self, i: usize) -> Vec3;
+    fn ac(&self, i: usize) -> Vec3;
+    fn ng(&self, i: usize) -> Vec3;
+    fn area2(&self, i: usize) -> f32;
+    fn ng_unit(&self, i: usize) -> Vec3;
+    fn normal(&self, k: usize, i: usize) -> Vec3;
+    fn base_color(&self, i: usize) -> Vec3;
+    fn specular(&self, i: usize) -> f32;
+    fn shininess(&self, i: usize) -> f32;
+}
+
+/// One triangle and material for every lane.
+struct Shared<'a> {
+    f: TriFrame,
+    mat: &'a Material,
+}
+
+impl FrameLanes for Shared<'_> {
+    #[inline(always)]
+    fn b(&self, _: usize) -> Vec3 {
+        self.f.b
+    }
+    #[inline(always)]
+    fn c(&self, _: usize) -> Vec3 {
+        self.f.c
+    }
+    #[inline(always)]
+    fn cb(&self, _: usize) -> Vec3 {
+        self.f.cb
+    }
+    #[inline(always)]
+    fn ac(&self, _: usize) -> Vec3 {
+        self.f.ac
+    }
+    #[inline(always)]
+    fn ng(&self, _: usize) -> Vec3 {
+        self.f.ng
+    }
+    #[inline(always)]
+    fn area2(&self, _: usize) -> f32 {
+        self.f.area2
+    }
+    #[inline(always)]
+    fn ng_unit(&self, _: usize) -> Vec3 {
+        self.f.ng_unit
+    }
+    #[inline(always)]
+    fn normal(&self, k: usize, _: usize) -> Vec3 {
+        self.f.normals[k]
+    }
+    #[inline(always)]
+    fn base_color(&self, _: usize) -> Vec3 {
+        self.mat.base_color
+    }
+    #[inline(always)]
+    fn specular(&self, _: usize) -> f32 {
+        self.mat.specular
+    }
+    #[inline(always)]
+    fn shininess(&self, _: usize) -> f32 {
+        self.mat.shininess
+    }
+}
+
+impl FrameLanes for Lanes {
+    #[inline(always)]
+    fn b(&self, i: usize) -> Vec3 {
+        self.b.get(i)
+    }
+    #[inline(always)]
+    fn c(&self, i: usize) -> Vec3 {
+        self.c.get(i)
+    }
+    #[inline(always)]
+    fn cb(&self, i: usize) -> Vec3 {
+        self.cb.get(i)
+    }
+    #[inline(always)]
+    fn ac(&self, i: usize) -> Vec3 {
+        self.ac.get(i)
+    }
+    #[inline(always)]
+    fn ng(&self, i: usize) -> Vec3 {
+        self.ng.get(i)
+    }
+    #[inline(always)]
+    fn area2(&self, i: usize) -> f32 {
+        self.area2[i]
+    }
+    #[inline(always)]
+    fn ng_unit(&self, i: usize) -> Vec3 {
+        self.ng_unit.get(i)
+    }
+    #[inline(always)]
+    fn normal(&self, k: usize, i: usize) -> Vec3 {
+        self.normals[k].get(i)
+    }
+    #[inline(always)]
+    fn base_color(&self, i: usize) -> Vec3 {
+        self.base_color.get(i)
+    }
+    #[inline(always)]
+    fn specular(&self, i: usize) -> f32 {
+        self.specular[i]
+    }
+    #[inline(always)]
+    fn shininess(&self, i: usize) -> f32 {
+        self.shininess[i]
+    }
+}
+
+/// The direct term of `W` pixels at the receiver points `p`: per lane exactly the operations of
+/// the per-pixel definition (emitting side, [`TriFrame::normal`], `l`, `n·l`, Blinn-Phong, in
+/// glam's operation order), with branches as masks, in fixed-width loops that compile to SIMD.
+/// `active` comes in as "hit" and goes out as "gets light"; `out` holds the value there.
+#[inline(always)]
+fn shade_lanes(view: &View, light: &LightTerms, f: &impl FrameLanes, p: &V3, active: &mut [bool; W], out: &mut V3) {
+    let eye = view.eye;
+    if let Some(en) = light.emit_n {
+        let c = light.center;
+        for i in 0..W {
+            let d = (en.x * (p.x[i] - c.x)) + (en.y * (p.y[i] - c.y)) + (en.z * (p.z[i] - c.z));
+            active[i] &= !(d <= 0.0);
+        }
+    }
+    // Shading normal (`TriFrame::normal`).
+    let mut n = V3::ZERO;
+    for i in 0..W {
+        let (px, py, pz) = (p.x[i], p.y[i], p.z[i]);
+        let (fcb, fac, fng, a2) = (f.cb(i), f.ac(i), f.ng(i), f.area2(i));
+        let (cb, ac, ng) = ((fcb.x, fcb.y, fcb.z), (fac.x, fac.y, fac.z), (fng.x, fng.y, fng.z));
+        let (fb, fc) = (f.b(i), f.c(i));
+        let (bx, by, bz) = (px - fb.x, py - fb.y, pz - fb.z);
+        let (cx, cy, cz) = (cb.1 * bz - by * cb.2, cb.2 * bx - bz * cb.0, cb.0 * by - bx * cb.1);
+        let wa = ((cx * ng.0) + (cy * ng.1) + (cz * ng.2)) / a2;
+        let (qx, qy, qz) = (px - fc.x, py - fc.y, pz - fc.z);
+        let (dx, dy, dz) = (ac.1 * qz - qy * ac.2, ac.2 * qx - qz * ac.0, ac.0 * qy - qx * ac.1);
+        let wb = ((dx * ng.0) + (dy * ng.1) + (dz * ng.2)) / a2;
+        let wc = 1.0 - wa - wb;
+        let (n0, n1, n2) = (f.normal(0, i), f.normal(1, i), f.normal(2, i));
+        let mx = n0.x * wa + n1.x * wb + n2.x * wc;
+        let my = n0.y * wa + n1.y * wb + n2.y * wc;
+        let mz = n0.z * wa + n1.z * wb + n2.z * wc;
+        let rcp = 1.0 / ((mx * mx) + (my * my) + (mz * mz)).sqrt();
+        let ok = a2 > 0.0 && rcp.is_finite() && rcp > 0.0;
+        let (mx, my, mz) = if ok { (mx * rcp, my * rcp, mz * rcp) } else { (0.0, 0.0, 0.0) };
+        let g = f.ng_unit(i);
+        let g = (g.x, g.y, g.z);
+        let zero = mx == 0.0 && my == 0.0 && mz == 0.0;
+        let (mx, my, mz) = if zero { g } else { (mx, my, mz) };
+        let flip = (g.0 * (eye.x - px)) + (g.1 * (eye.y - py)) + (g.2 * (eye.z - pz)) < 0.0;
+        n.x[i] = if flip { -mx } else { mx };
+        n.y[i] = if flip { -my } else { my };
+        n.z[i] = if flip { -mz } else { mz };
+    }
+    // l = normalize_or_zero(centre - p); n·l; diffuse.
+    let c = light.center;
+    let mut l = V3::ZERO;
+    for i in 0..W {
+        let (lx, ly, lz) = (c.x - p.x[i], c.y - p.y[i], c.z - p.z[i]);
+        let rcp = 1.0 / ((lx * lx) + (ly * ly) + (lz * lz)).sqrt();
+        let ok = rcp.is_finite() && rcp > 0.0;
+        let (lx, ly, lz) = if ok { (lx * rcp, ly * rcp, lz * rcp) } else { (0.0, 0.0, 0.0) };
+        l.x[i] = lx;
+        l.y[i] = ly;
+        l.z[i] = lz;
+        let ndl = (n.x[i] * lx) + (n.y[i] * ly) + (n.z[i] * lz);
+        active[i] &= !(ndl <= 0.0);
+        let bc = f.base_color(i);
+        out.x[i] = bc.x * ndl;
+        out.y[i] = bc.y * ndl;
+        out.z[i] = bc.z * ndl;
+    }
+    if (0..W).any(|i| active[i] && f.specular(i) > 0.0) {
+        // A material option, rare: per lane with glam and powf.
+        for i in 0..W {
+            if active[i] && f.specular(i) > 0.0 {
+                let h = (l.get(i) + (eye - p.get(i)).normalize_or_zero()).normalize_or_zero();
+                out.set(i, out.get(i) + Vec3::splat(f.specular(i) * n.get(i).dot(h).max(0.0).powf(f.shininess(i))));
+            }
+        }
+    }
+    for i in 0..W {
+        out.x[i] *= light.e.x;
+        out.y[i] *= light.e.y;
+        out.z[i] *= light.e.z;
+    }
+}
+
+/// Pixels of a tile waiting to be shaded together, each on its own triangle: tile index,
+/// receiver point, corners and material.
+struct Batch {
+    len: usize,
+    at: [usize; W],
+    p: V3,
+    a: V3,
+    lanes: Lanes,
+}
+
+impl Batch {
+    fn new() -> Batch {
+        let z = V3::ZERO;
+        let lanes = Lanes {
+            b: z,
+            c: z,
+            cb: z,
+            ac: z,
+            ng: z,
+            area2: [0.0; W],
+            ng_unit: z,
+            normals: [z; 3],
+            base_color: z,
+            specular: [0.0; W],
+            shininess: [1.0; W],
+        };
+        Batch { len: 0, at: [0; W], p: z, a: z, lanes }
+    }
+    #[inline]
+    fn push(&mut self, at: usize, p: Vec3, (corners, normals): ([Vec3; 3], [Vec3; 3]), mat: &Material) {
+        let i = self.len;
+        self.at[i] = at;
+        self.p.set(i, p);
+        self.a.set(i, corners[0]);
+        self.lanes.b.set(i, corners[1]);
+        self.lanes.c.set(i, corners[2]);
+        for (k, n) in normals.iter().enumerate() {
+            self.lanes.normals[k].set(i, *n);
+        }
+        self.lanes.base_color.set(i, mat.base_color);
+        self.lanes.specular[i] = mat.specular;
+        self.lanes.shininess[i] = mat.shininess;
+        self.len += 1;
+    }
+    fn flush(&mut self, view: &View, light: &LightTerms, tile: &mut [Vec3]) {
+        if self.len == 0 {
+            return;
+        }
+        self.lanes.frames_from_corners(&self.a);
+        let mut active: [bool; W] = std::array::from_fn(|i| i < self.len);
+        let mut out = V3::ZERO;
+        shade_lanes(view, light, &self.lanes, &self.p, &mut active, &mut out);
+        for i in 0..self.len {
+            if active[i] {
+                tile[self.at[i]] = out.get(i);
+            }
+        }
+        self.len = 0;
+    }
 }
 
 /// `emission[i]`: the radiance scale of light i this frame (colour × intensity, times the mean
 /// texel radiance for a textured light: the V-buffer then holds the covered fraction per channel).
 pub fn shade(scene: &Scene, view: &View, gbuf: &GBuffer, emission: &[Vec3], sequential: bool) -> Shading {
     let mut ambient = TiledBuffer::new(view.width, view.height, scene.background);
+    let ambient_of: Vec<Vec3> = scene.meshes.iter().map(|m| scene.ambient * m.material.base_color).collect();
     ambient.for_each_tile(sequential, |c, tile| {
         let g = gbuf.pixels.tile(c.index);
         for y in c.y0..c.y1 {
             for x in c.x0..c.x1 {
                 let i = c.local(x, y);
                 if g[i].is_hit() {
-                    tile[i] = scene.ambient * scene.meshes[g[i].mesh as usize].material.base_color;
+                    tile[i] = ambient_of[g[i].mesh as usize];
                 }
             }
         }
     });
+    let materials: Vec<&Material> = scene.meshes.iter().map(|m| &m.material).collect();
     let direct = scene
         .lights
         .iter()
@@ -64,39 +450,213 @@ pub fn shade(scene: &Scene, view: &View, gbuf: &GBuffer, emission: &[Vec3], sequ
                 LightShape::Rect { u, v } => Some(u.cross(v).normalize()),
                 LightShape::Sphere { .. } => None,
             };
-            buf.for_each_tile(sequential, |c, tile| {
-                let g = gbuf.pixels.tile(c.index);
-                for y in c.y0..c.y1 {
-                    for x in c.x0..c.x1 {
-                        let i = c.local(x, y);
-                        let gp = g[i];
-                        if !gp.is_hit() {
-                            continue;
-                        }
-                        let p = receiver_point(view, x, y, gp.t);
-                        if let Some(en) = emit_n
-                            && en.dot(p - light.center) <= 0.0
-                        {
-                            continue;
-                        }
-                        let n = shading_normal(scene, gp.mesh, gp.tri, p, view.eye);
-                        let l = (light.center - p).normalize_or_zero();
-                        let ndl = n.dot(l);
-                        if ndl <= 0.0 {
-                            continue;
-                        }
-                        let mat = &scene.meshes[gp.mesh as usize].material;
-                        let mut col = mat.base_color * ndl;
-                        if mat.specular > 0.0 {
-                            let h = (l + (view.eye - p).normalize_or_zero()).normalize_or_zero();
-                            col += Vec3::splat(mat.specular * n.dot(h).max(0.0).powf(mat.shininess));
-                        }
-                        tile[i] = col * e;
-                    }
-                }
-            });
+            let lt = LightTerms { center: light.center, emit_n, e };
+            buf.for_each_tile(sequential, |c, tile| shade_tile(scene, view, &lt, &materials, gbuf.pixels.tile(c.index), &c, tile));
             buf
         })
         .collect();
     Shading { ambient, direct }
+}
+
+/// The direct term of one light over one tile.
+fn shade_tile(scene: &Scene, view: &View, light: &LightTerms, materials: &[&Material], g: &[GPixel], c: &TileCoord, tile: &mut [Vec3]) {
+    let cols = tile_columns(view, c);
+    let width = (c.x1 - c.x0) as usize;
+    let mut batch = Batch::new();
+    let mut last: Option<((u32, u32), TriFrame)> = None;
+    for y in c.y0..c.y1 {
+        let row = view.up * view.rays.dir(0.0, y as f64).y;
+        let base = c.local(c.x0, y);
+        let grow = &g[base..base + W];
+        let mut i = 0;
+        while i < width {
+            let gp = grow[i];
+            if !gp.is_hit() {
+                i += 1;
+                continue;
+            }
+            let mut j = i + 1;
+            while j < width && grow[j].mesh == gp.mesh && grow[j].tri == gp.tri {
+                j += 1;
+            }
+            let mat = materials[gp.mesh as usize];
+            if j - i >= MIN_RUN {
+                // A run on one triangle (the frame is usually the previous run's: a large
+                // triangle spans whole rows).
+                let key = (gp.mesh, gp.tri);
+                let frame = match last {
+                    Some((k, f)) if k == key => f,
+                    _ => TriFrame::new(scene, gp.mesh, gp.tri),
+                };
+                last = Some((key, frame));
+                let mut p = V3::ZERO;
+                for k in 0..W {
+                    p.set(k, point(view, cols[k], row, grow[k].t));
+                }
+                let mut active: [bool; W] = std::array::from_fn(|k| k >= i && k < j);
+                let mut out = V3::ZERO;
+                shade_lanes(view, light, &Shared { f: frame, mat }, &p, &mut active, &mut out);
+                for k in i..j {
+                    if active[k] {
+                        tile[base + k] = out.get(k);
+                    }
+                }
+            } else {
+                for k in i..j {
+                    let corners = triangle_vertices(scene, gp.mesh, gp.tri);
+                    batch.push(base + k, point(view, cols[k], row, grow[k].t), corners, mat);
+                    if batch.len == W {
+                        batch.flush(view, light, tile);
+                    }
+                }
+            }
+            i = j;
+        }
+    }
+    batch.flush(view, light, tile);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::raster::receiver_point;
+
+    /// The shading normal as it was first written (per pixel, from the mesh): the oracle the
+    /// per-triangle [`TriFrame`] must match bit for bit.
+    fn shading_normal_reference(scene: &Scene, mesh: u32, tri: u32, p: Vec3, eye: Vec3) -> Vec3 {
+        let m = &scene.meshes[mesh as usize];
+        let [ia, ib, ic] = m.indices[tri as usize];
+        let (a, b, c) = (m.positions[ia as usize], m.positions[ib as usize], m.positions[ic as usize]);
+        let ng = (b - a).cross(c - a);
+        let area2 = ng.length_squared();
+        let mut n = if area2 > 0.0 {
+            let wa = (c - b).cross(p - b).dot(ng) / area2;
+            let wb = (a - c).cross(p - c).dot(ng) / area2;
+            let wc = 1.0 - wa - wb;
+            (m.normals[ia as usize] * wa + m.normals[ib as usize] * wb + m.normals[ic as usize] * wc).normalize_or_zero()
+        } else {
+            Vec3::ZERO
+        };
+        let ng = ng.normalize_or_zero();
+        if n == Vec3::ZERO {
+            n = ng;
+        }
+        if ng.dot(eye - p) < 0.0 { -n } else { n }
+    }
+
+    /// The shading pass as first written (per pixel, no batching): the oracle for `shade`.
+    fn shade_reference(scene: &Scene, view: &View, gbuf: &GBuffer, emission: &[Vec3]) -> Shading {
+        let mut ambient = TiledBuffer::new(view.width, view.height, scene.background);
+        let mut direct: Vec<TiledBuffer<Vec3>> = scene.lights.iter().map(|_| TiledBuffer::new(view.width, view.height, Vec3::ZERO)).collect();
+        for y in 0..view.height {
+            for x in 0..view.width {
+                let Some(h) = gbuf.hit(x, y) else { continue };
+                let i = ambient.index(x, y);
+                ambient.data[i] = scene.ambient * scene.meshes[h.mesh as usize].material.base_color;
+                let p = receiver_point(view, x, y, h.t);
+                for ((light, &e), buf) in scene.lights.iter().zip(emission).zip(&mut direct) {
+                    let emit_n = match light.shape {
+                        LightShape::Rect { u, v } => Some(u.cross(v).normalize()),
+                        LightShape::Sphere { .. } => None,
+                    };
+                    if let Some(en) = emit_n
+                        && en.dot(p - light.center) <= 0.0
+                    {
+                        continue;
+                    }
+                    let n = shading_normal_reference(scene, h.mesh, h.tri, p, view.eye);
+                    let l = (light.center - p).normalize_or_zero();
+                    let ndl = n.dot(l);
+                    if ndl <= 0.0 {
+                        continue;
+                    }
+                    let mat = &scene.meshes[h.mesh as usize].material;
+                    let mut col = mat.base_color * ndl;
+                    if mat.specular > 0.0 {
+                        let hv = (l + (view.eye - p).normalize_or_zero()).normalize_or_zero();
+                        col += Vec3::splat(mat.specular * n.dot(hv).max(0.0).powf(mat.shininess));
+                    }
+                    buf.data[i] = col * e;
+                }
+            }
+        }
+        Shading { ambient, direct }
+    }
+
+    fn bits(b: &TiledBuffer<Vec3>) -> Vec<[u32; 3]> {
+        b.data.iter().map(|v| v.to_array().map(f32::to_bits)).collect()
+    }
+
+    #[test]
+    fn shade_matches_the_per_pixel_reference_bit_for_bit() {
+        use crate::scene::{Light, Mesh, primitives};
+        let mut scenes = vec![crate::scene::file::default_scene()];
+        // A dense sphere (1–3 pixel triangles: the batched path) beside large triangles (runs),
+        // specular and diffuse materials, rect, sphere and back-facing lights.
+        let mut s = crate::scene::file::default_scene();
+        let (sp, sn, si) = primitives::sphere(0.6, 300, 150);
+        let mut mat = s.meshes[0].material.clone();
+        mat.specular = 0.7;
+        mat.shininess = 20.0;
+        s.meshes.push(Mesh::new("dense", sp, Some(sn), si, glam::Mat4::from_translation(Vec3::new(-0.4, 0.7, 0.3)), mat).unwrap());
+        for (i, m) in s.meshes.iter_mut().enumerate() {
+            if i % 2 == 0 {
+                m.material.specular = 0.4;
+            }
+        }
+        let c = s.lights[0].center;
+        s.lights.push(Light::sphere(c + Vec3::new(-1.0, 0.3, 1.2), 0.2));
+        s.lights.push(Light::rect(c + Vec3::new(0.5, -0.4, -1.0), Vec3::Z, Vec3::X));
+        s.camera.width = 203;
+        s.camera.height = 157;
+        scenes.push(s);
+        for scene in &scenes {
+            let view = View::new(&scene.camera);
+            let (g, _) = crate::raster::rasterize(scene, &view, true);
+            let emission: Vec<Vec3> = scene.lights.iter().enumerate().map(|(i, l)| l.emission() * (1.0 + i as f32)).collect();
+            let gold = shade_reference(scene, &view, &g, &emission);
+            for seq in [true, false] {
+                let got = shade(scene, &view, &g, &emission, seq);
+                assert!(bits(&got.ambient) == bits(&gold.ambient), "ambient");
+                for (a, b) in got.direct.iter().zip(&gold.direct) {
+                    for (i, (p, q)) in bits(a).iter().zip(bits(b)).enumerate() {
+                        assert_eq!(*p, q, "direct, tiled index {i}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn receiver_points_and_normals_match_the_per_pixel_definitions() {
+        // (Also a degenerate triangle: `TriFrame::normal` computes its weights and drops them.)
+        let z = Vec3::ZERO;
+        let f = TriFrame::from_vertices(Vec3::X, Vec3::X * 2.0, Vec3::X * 3.0, [Vec3::Y, Vec3::Z, Vec3::X]);
+        assert_eq!(f.area2, 0.0);
+        assert_eq!(f.normal(Vec3::ONE, z), z);
+        let scene = crate::scene::file::default_scene();
+        let view = View::new(&scene.camera);
+        let (g, _) = crate::raster::rasterize(&scene, &view, true);
+        let mut n = 0;
+        for ti in 0..g.pixels.grid.tile_count() {
+            let c = g.pixels.grid.coord(ti);
+            let cols = tile_columns(&view, &c);
+            for y in c.y0..c.y1 {
+                let row = view.up * view.rays.dir(0.0, y as f64).y;
+                for x in c.x0..c.x1 {
+                    let gp = *g.pixels.get(x, y);
+                    let t = if gp.is_hit() { gp.t } else { 1.0 + x as f32 * 0.01 };
+                    let p = point(&view, cols[(x - c.x0) as usize], row, t);
+                    assert_eq!(p.to_array().map(f32::to_bits), receiver_point(&view, x, y, t).to_array().map(f32::to_bits), "({x},{y})");
+                    if gp.is_hit() {
+                        let a = shading_normal(&scene, gp.mesh, gp.tri, p, view.eye);
+                        let b = shading_normal_reference(&scene, gp.mesh, gp.tri, p, view.eye);
+                        assert_eq!(a.to_array().map(f32::to_bits), b.to_array().map(f32::to_bits), "({x},{y})");
+                        n += 1;
+                    }
+                }
+            }
+        }
+        assert!(n > 10000);
+    }
 }
