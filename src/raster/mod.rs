@@ -7,6 +7,7 @@
 
 mod depth;
 pub mod edge;
+pub mod rows;
 pub mod tiles;
 
 #[cfg(test)]
@@ -116,7 +117,7 @@ impl GBuffer {
     }
     /// Row-major receiver mask.
     pub fn receiver_mask(&self) -> Vec<bool> {
-        self.pixels.to_row_major().iter().map(|g| g.is_hit()).collect()
+        rows::map_row_major(&self.pixels, |g| g.is_hit())
     }
     /// Bounds of all receiver points in view (`None` if nothing is hit).
     pub fn receiver_bounds(&self, view: &View) -> Option<crate::scene::Aabb> {
