@@ -102,6 +102,12 @@ const W: usize = TILE;
 /// triangle's frame shared by all lanes; other pixels are batched with a frame per lane.
 const MIN_RUN: usize = 4;
 
+/// A lane mask: all ones for `true`.
+#[inline(always)]
+fn mask(b: bool) -> u32 {
+    (b as u32).wrapping_neg()
+}
+
 /// Three `f32` per lane.
 #[derive(Clone, Copy)]
 struct V3 {
@@ -154,7 +160,7 @@ impl Lanes {
             let l2 = (nx * nx) + (ny * ny) + (nz * nz);
             self.area2[i] = l2;
             let rcp = 1.0 / l2.sqrt();
-            let ok = rcp.is_finite() && rcp > 0.0;
+            let ok = rcp > 0.0 && rcp < f32::INFINITY; // = is_finite() && > 0
             self.ng_unit.x[i] = if ok { nx * rcp } else { 0.0 };
             self.ng_unit.y[i] = if ok { ny * rcp } else { 0.0 };
             self.ng_unit.z[i] = if ok { nz * rcp } else { 0.0 };
@@ -287,43 +293,56 @@ impl FrameLanes for Lanes {
 /// The direct term of `W` pixels at the receiver points `p`: per lane exactly the operations of
 /// the per-pixel definition (emitting side, [`TriFrame::normal`], `l`, `n·l`, Blinn-Phong, in
 /// glam's operation order), with branches as masks, in fixed-width loops that compile to SIMD.
-/// `active` comes in as "hit" and goes out as "gets light"; `out` holds the value there.
+/// `active` (0 or all ones per lane: 32-bit masks vectorize without packing) comes in as "hit"
+/// and goes out as "gets light"; `out` holds the value there.
 #[inline(always)]
-fn shade_lanes(view: &View, light: &LightTerms, f: &impl FrameLanes, p: &V3, active: &mut [bool; W], out: &mut V3) {
+fn shade_lanes(view: &View, light: &LightTerms, f: &impl FrameLanes, p: &V3, active: &mut [u32; W], out: &mut V3) {
     let eye = view.eye;
     if let Some(en) = light.emit_n {
         let c = light.center;
         for i in 0..W {
             let d = (en.x * (p.x[i] - c.x)) + (en.y * (p.y[i] - c.y)) + (en.z * (p.z[i] - c.z));
-            active[i] &= !(d <= 0.0);
+            active[i] &= mask(!(d <= 0.0));
         }
     }
-    // Shading normal (`TriFrame::normal`).
-    let mut n = V3::ZERO;
+    // Shading normal (`TriFrame::normal`), in three loops of few live values each (the lane
+    // loops are unrolled across the whole row: fewer spills).
+    let (mut wa, mut wb) = ([0f32; W], [0f32; W]);
     for i in 0..W {
         let (px, py, pz) = (p.x[i], p.y[i], p.z[i]);
-        let (fcb, fac, fng, a2) = (f.cb(i), f.ac(i), f.ng(i), f.area2(i));
-        let (cb, ac, ng) = ((fcb.x, fcb.y, fcb.z), (fac.x, fac.y, fac.z), (fng.x, fng.y, fng.z));
-        let (fb, fc) = (f.b(i), f.c(i));
-        let (bx, by, bz) = (px - fb.x, py - fb.y, pz - fb.z);
-        let (cx, cy, cz) = (cb.1 * bz - by * cb.2, cb.2 * bx - bz * cb.0, cb.0 * by - bx * cb.1);
-        let wa = ((cx * ng.0) + (cy * ng.1) + (cz * ng.2)) / a2;
-        let (qx, qy, qz) = (px - fc.x, py - fc.y, pz - fc.z);
-        let (dx, dy, dz) = (ac.1 * qz - qy * ac.2, ac.2 * qx - qz * ac.0, ac.0 * qy - qx * ac.1);
-        let wb = ((dx * ng.0) + (dy * ng.1) + (dz * ng.2)) / a2;
+        let (cb, ng, b) = (f.cb(i), f.ng(i), f.b(i));
+        let (bx, by, bz) = (px - b.x, py - b.y, pz - b.z);
+        let (cx, cy, cz) = (cb.y * bz - by * cb.z, cb.z * bx - bz * cb.x, cb.x * by - bx * cb.y);
+        wa[i] = ((cx * ng.x) + (cy * ng.y) + (cz * ng.z)) / f.area2(i);
+    }
+    for i in 0..W {
+        let (px, py, pz) = (p.x[i], p.y[i], p.z[i]);
+        let (ac, ng, c) = (f.ac(i), f.ng(i), f.c(i));
+        let (qx, qy, qz) = (px - c.x, py - c.y, pz - c.z);
+        let (dx, dy, dz) = (ac.y * qz - qy * ac.z, ac.z * qx - qz * ac.x, ac.x * qy - qx * ac.y);
+        wb[i] = ((dx * ng.x) + (dy * ng.y) + (dz * ng.z)) / f.area2(i);
+    }
+    let mut n = V3::ZERO;
+    for i in 0..W {
+        let (wa, wb) = (wa[i], wb[i]);
         let wc = 1.0 - wa - wb;
         let (n0, n1, n2) = (f.normal(0, i), f.normal(1, i), f.normal(2, i));
         let mx = n0.x * wa + n1.x * wb + n2.x * wc;
         let my = n0.y * wa + n1.y * wb + n2.y * wc;
         let mz = n0.z * wa + n1.z * wb + n2.z * wc;
         let rcp = 1.0 / ((mx * mx) + (my * my) + (mz * mz)).sqrt();
-        let ok = a2 > 0.0 && rcp.is_finite() && rcp > 0.0;
-        let (mx, my, mz) = if ok { (mx * rcp, my * rcp, mz * rcp) } else { (0.0, 0.0, 0.0) };
+        let ok = f.area2(i) > 0.0 && rcp > 0.0 && rcp < f32::INFINITY;
+        n.x[i] = if ok { mx * rcp } else { 0.0 };
+        n.y[i] = if ok { my * rcp } else { 0.0 };
+        n.z[i] = if ok { mz * rcp } else { 0.0 };
+    }
+    for i in 0..W {
+        let (px, py, pz) = (p.x[i], p.y[i], p.z[i]);
+        let (mx, my, mz) = (n.x[i], n.y[i], n.z[i]);
         let g = f.ng_unit(i);
-        let g = (g.x, g.y, g.z);
         let zero = mx == 0.0 && my == 0.0 && mz == 0.0;
-        let (mx, my, mz) = if zero { g } else { (mx, my, mz) };
-        let flip = (g.0 * (eye.x - px)) + (g.1 * (eye.y - py)) + (g.2 * (eye.z - pz)) < 0.0;
+        let (mx, my, mz) = if zero { (g.x, g.y, g.z) } else { (mx, my, mz) };
+        let flip = (g.x * (eye.x - px)) + (g.y * (eye.y - py)) + (g.z * (eye.z - pz)) < 0.0;
         n.x[i] = if flip { -mx } else { mx };
         n.y[i] = if flip { -my } else { my };
         n.z[i] = if flip { -mz } else { mz };
@@ -334,22 +353,22 @@ fn shade_lanes(view: &View, light: &LightTerms, f: &impl FrameLanes, p: &V3, act
     for i in 0..W {
         let (lx, ly, lz) = (c.x - p.x[i], c.y - p.y[i], c.z - p.z[i]);
         let rcp = 1.0 / ((lx * lx) + (ly * ly) + (lz * lz)).sqrt();
-        let ok = rcp.is_finite() && rcp > 0.0;
+        let ok = rcp > 0.0 && rcp < f32::INFINITY;
         let (lx, ly, lz) = if ok { (lx * rcp, ly * rcp, lz * rcp) } else { (0.0, 0.0, 0.0) };
         l.x[i] = lx;
         l.y[i] = ly;
         l.z[i] = lz;
         let ndl = (n.x[i] * lx) + (n.y[i] * ly) + (n.z[i] * lz);
-        active[i] &= !(ndl <= 0.0);
+        active[i] &= mask(!(ndl <= 0.0));
         let bc = f.base_color(i);
         out.x[i] = bc.x * ndl;
         out.y[i] = bc.y * ndl;
         out.z[i] = bc.z * ndl;
     }
-    if (0..W).any(|i| active[i] && f.specular(i) > 0.0) {
+    if (0..W).any(|i| active[i] != 0 && f.specular(i) > 0.0) {
         // A material option, rare: per lane with glam and powf.
         for i in 0..W {
-            if active[i] && f.specular(i) > 0.0 {
+            if active[i] != 0 && f.specular(i) > 0.0 {
                 let h = (l.get(i) + (eye - p.get(i)).normalize_or_zero()).normalize_or_zero();
                 out.set(i, out.get(i) + Vec3::splat(f.specular(i) * n.get(i).dot(h).max(0.0).powf(f.shininess(i))));
             }
@@ -363,11 +382,12 @@ fn shade_lanes(view: &View, light: &LightTerms, f: &impl FrameLanes, p: &V3, act
 }
 
 /// Pixels of a tile waiting to be shaded together, each on its own triangle: tile index,
-/// receiver point, corners and material.
+/// receiver point, triangle.
 struct Batch {
     len: usize,
     at: [usize; W],
     p: V3,
+    tri: [(u32, u32); W],
     a: V3,
     lanes: Lanes,
 }
@@ -388,34 +408,48 @@ impl Batch {
             specular: [0.0; W],
             shininess: [1.0; W],
         };
-        Batch { len: 0, at: [0; W], p: z, a: z, lanes }
+        Batch { len: 0, at: [0; W], p: z, tri: [(0, 0); W], a: z, lanes }
     }
     #[inline]
-    fn push(&mut self, at: usize, p: Vec3, (corners, normals): ([Vec3; 3], [Vec3; 3]), mat: &Material) {
+    fn push(&mut self, at: usize, p: Vec3, g: &GPixel) {
         let i = self.len;
         self.at[i] = at;
         self.p.set(i, p);
-        self.a.set(i, corners[0]);
-        self.lanes.b.set(i, corners[1]);
-        self.lanes.c.set(i, corners[2]);
-        for (k, n) in normals.iter().enumerate() {
-            self.lanes.normals[k].set(i, *n);
-        }
-        self.lanes.base_color.set(i, mat.base_color);
-        self.lanes.specular[i] = mat.specular;
-        self.lanes.shininess[i] = mat.shininess;
+        self.tri[i] = (g.mesh, g.tri);
         self.len += 1;
     }
-    fn flush(&mut self, view: &View, light: &LightTerms, tile: &mut [Vec3]) {
-        if self.len == 0 {
+    fn flush(&mut self, scene: &Scene, view: &View, light: &LightTerms, tile: &mut [Vec3]) {
+        let n = self.len;
+        if n == 0 {
             return;
         }
+        // Gather in stages, all lanes' loads of one stage independent of each other (the corner
+        // indices, then the corners: cache misses on a large mesh, overlapped this way).
+        let mut idx = [[0usize; 3]; W];
+        for i in 0..n {
+            let (mesh, tri) = self.tri[i];
+            idx[i] = scene.meshes[mesh as usize].indices[tri as usize].map(|v| v as usize);
+        }
+        for i in 0..n {
+            let m = &scene.meshes[self.tri[i].0 as usize];
+            let [ia, ib, ic] = idx[i];
+            self.a.set(i, m.positions[ia]);
+            self.lanes.b.set(i, m.positions[ib]);
+            self.lanes.c.set(i, m.positions[ic]);
+            for (k, &v) in idx[i].iter().enumerate() {
+                self.lanes.normals[k].set(i, m.normals[v]);
+            }
+            let mat = &m.material;
+            self.lanes.base_color.set(i, mat.base_color);
+            self.lanes.specular[i] = mat.specular;
+            self.lanes.shininess[i] = mat.shininess;
+        }
         self.lanes.frames_from_corners(&self.a);
-        let mut active: [bool; W] = std::array::from_fn(|i| i < self.len);
+        let mut active: [u32; W] = std::array::from_fn(|i| mask(i < n));
         let mut out = V3::ZERO;
         shade_lanes(view, light, &self.lanes, &self.p, &mut active, &mut out);
-        for i in 0..self.len {
-            if active[i] {
+        for i in 0..n {
+            if active[i] != 0 {
                 tile[self.at[i]] = out.get(i);
             }
         }
@@ -493,27 +527,26 @@ fn shade_tile(scene: &Scene, view: &View, light: &LightTerms, materials: &[&Mate
                 for k in 0..W {
                     p.set(k, point(view, cols[k], row, grow[k].t));
                 }
-                let mut active: [bool; W] = std::array::from_fn(|k| k >= i && k < j);
+                let mut active: [u32; W] = std::array::from_fn(|k| mask(k >= i && k < j));
                 let mut out = V3::ZERO;
                 shade_lanes(view, light, &Shared { f: frame, mat }, &p, &mut active, &mut out);
                 for k in i..j {
-                    if active[k] {
+                    if active[k] != 0 {
                         tile[base + k] = out.get(k);
                     }
                 }
             } else {
                 for k in i..j {
-                    let corners = triangle_vertices(scene, gp.mesh, gp.tri);
-                    batch.push(base + k, point(view, cols[k], row, grow[k].t), corners, mat);
+                    batch.push(base + k, point(view, cols[k], row, grow[k].t), &gp);
                     if batch.len == W {
-                        batch.flush(view, light, tile);
+                        batch.flush(scene, view, light, tile);
                     }
                 }
             }
             i = j;
         }
     }
-    batch.flush(view, light, tile);
+    batch.flush(scene, view, light, tile);
 }
 
 #[cfg(test)]
