@@ -451,7 +451,8 @@ fn setup_chunks(scene: &Scene, view: &View, sequential: bool, fragments: bool) -
         let verts: Vec<SetupVertex> =
             if sequential { mesh.positions.iter().map(vert).collect() } else { mesh.positions.par_iter().map(vert).collect() };
         let chunk = |(ci, idx): (usize, &[[u32; 3]])| {
-            let mut out = SetupOut::default();
+            // Room for about two fragments per triangle: growing the vector would copy it.
+            let mut out = SetupOut { frags: Vec::with_capacity(idx.len() * 2), ..SetupOut::default() };
             for (k, tri) in idx.iter().enumerate() {
                 let ti = (ci * CHUNK + k) as u32;
                 let Some(t) = setup_triangle(view, tri.map(|i| &verts[i as usize])) else { continue };
