@@ -5,7 +5,9 @@
 //! - group `frame`: the built-in default scene with `hard` and `ssv`;
 //! - group `mesh70k`: a procedural bumpy 70k-triangle "rock" (a displaced sphere: many
 //!   silhouette edges, like a scanned mesh) on a plane, `hard` and `ssv`, plus `depth` alone;
-//! - group `bunny`: the Stanford bunny (69,451 triangles) from ../shared/assets when present.
+//! - group `bunny`: the Stanford bunny (69,451 triangles) from ../shared/assets when present;
+//! - group `stages`: the fixed per-frame stages alone (depth, shading, resolve) on
+//!   `scenes/bunny.toml` (the `render --stats` benchmark scene; skipped without the assets).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::{Mat4, Vec3};
@@ -98,5 +100,22 @@ fn frame(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, frame);
+/// Depth pass, shading and resolve alone, as `render` runs them (2 rayon threads here).
+fn stages(c: &mut Criterion) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/bunny.toml");
+    let Ok(scene) = penumbra::scene::file::load_scene(&path) else { return };
+    let view = penumbra::raster::View::new(&scene.camera);
+    let (gbuf, _) = penumbra::raster::rasterize(&scene, &view, false);
+    let emission: Vec<Vec3> = scene.lights.iter().map(|l| l.emission()).collect();
+    let shading = penumbra::shading::shade(&scene, &view, &gbuf, &emission, false);
+    let vbuffers: Vec<Vec<Vec3>> = scene.lights.iter().map(|_| vec![Vec3::splat(0.5); (view.width * view.height) as usize]).collect();
+    let mut g = c.benchmark_group("stages");
+    configure(&mut g);
+    g.bench_function("depth", |b| b.iter(|| penumbra::raster::rasterize(black_box(&scene), &view, false)));
+    g.bench_function("shading", |b| b.iter(|| penumbra::shading::shade(black_box(&scene), &view, &gbuf, &emission, false)));
+    g.bench_function("resolve", |b| b.iter(|| penumbra::resolve::resolve(black_box(&shading), &vbuffers)));
+    g.finish();
+}
+
+criterion_group!(benches, frame, stages);
 criterion_main!(benches);
