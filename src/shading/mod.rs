@@ -331,21 +331,19 @@ fn shade_lanes(view: &View, light: &LightTerms, f: &impl FrameLanes, p: &V3, act
         let my = n0.y * wa + n1.y * wb + n2.y * wc;
         let mz = n0.z * wa + n1.z * wb + n2.z * wc;
         let rcp = 1.0 / ((mx * mx) + (my * my) + (mz * mz)).sqrt();
+        // `normalize_or_zero` succeeded (and the triangle is not degenerate). Then the result is
+        // a unit vector, never all zeros (its largest component is ≥ 0.4 even for a subnormal
+        // squared length), so "zero → geometric normal" is exactly "not ok → geometric normal".
         let ok = f.area2(i) > 0.0 && rcp > 0.0 && rcp < f32::INFINITY;
-        n.x[i] = if ok { mx * rcp } else { 0.0 };
-        n.y[i] = if ok { my * rcp } else { 0.0 };
-        n.z[i] = if ok { mz * rcp } else { 0.0 };
-    }
-    for i in 0..W {
-        let (px, py, pz) = (p.x[i], p.y[i], p.z[i]);
-        let (mx, my, mz) = (n.x[i], n.y[i], n.z[i]);
         let g = f.ng_unit(i);
-        let zero = mx == 0.0 && my == 0.0 && mz == 0.0;
-        let (mx, my, mz) = if zero { (g.x, g.y, g.z) } else { (mx, my, mz) };
+        let (px, py, pz) = (p.x[i], p.y[i], p.z[i]);
         let flip = (g.x * (eye.x - px)) + (g.y * (eye.y - py)) + (g.z * (eye.z - pz)) < 0.0;
-        n.x[i] = if flip { -mx } else { mx };
-        n.y[i] = if flip { -my } else { my };
-        n.z[i] = if flip { -mz } else { mz };
+        // Negation as a sign-bit flip (what `-x` is).
+        let sign = mask(flip) & 0x8000_0000;
+        let pick = |m: f32, g: f32| f32::from_bits((if ok { m * rcp } else { g }).to_bits() ^ sign);
+        n.x[i] = pick(mx, g.x);
+        n.y[i] = pick(my, g.y);
+        n.z[i] = pick(mz, g.z);
     }
     // l = normalize_or_zero(centre - p); n·l; diffuse.
     let c = light.center;
@@ -656,6 +654,78 @@ mod tests {
                         assert_eq!(*p, q, "direct, tiled index {i}");
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn lane_kernel_matches_the_scalar_definition_on_extreme_frames() {
+        // Vertex normals that make `normalize_or_zero` fail or nearly fail (zero, subnormal,
+        // tiny, huge, infinite, NaN), degenerate triangles, both facings, points on both sides.
+        let specials = [0.0, -0.0, 1e-45, 1e-40, 2.6e-23, 1e-20, 1.0, -1.0, 3e38, f32::INFINITY, f32::NAN];
+        let mut seed = 0x1234_5678_9abc_def0u64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let scene = crate::scene::file::default_scene();
+        let view = View::new(&scene.camera);
+        let mat = Material { specular: 0.5, ..scene.meshes[0].material.clone() };
+        for round in 0..400 {
+            let light = LightTerms {
+                center: Vec3::new(rnd() * 4.0 - 2.0, 2.0 + rnd(), rnd() * 4.0 - 2.0),
+                emit_n: if round % 2 == 0 { Some(Vec3::NEG_Y) } else { None },
+                e: Vec3::new(1.0, 0.5, 2.0),
+            };
+            let mut batch = Batch::new();
+            let mut want = Vec::new();
+            for i in 0..W {
+                let v = |r: &mut dyn FnMut() -> f32| Vec3::new(r() * 2.0 - 1.0, r() * 0.5, r() * 2.0 - 1.0);
+                let a = v(&mut rnd);
+                let b = if i % 5 == 0 { a } else { v(&mut rnd) };
+                let c = v(&mut rnd);
+                let special = |r: &mut dyn FnMut() -> f32| specials[(r() * specials.len() as f32) as usize % specials.len()];
+                let normals = [0, 1, 2].map(|_| {
+                    if rnd() < 0.5 { Vec3::new(special(&mut rnd), special(&mut rnd), special(&mut rnd)) } else { v(&mut rnd) }
+                });
+                let p = a * 0.3 + b * 0.3 + c * 0.4 + Vec3::splat(rnd() * 1e-3);
+                let frame = TriFrame::from_vertices(a, b, c, normals);
+                // The scalar definition (`shade` before the lane kernel).
+                let mut expect = None;
+                if !light.emit_n.is_some_and(|en| en.dot(p - light.center) <= 0.0) {
+                    let n = frame.normal(p, view.eye);
+                    let l = (light.center - p).normalize_or_zero();
+                    let ndl = n.dot(l);
+                    if !(ndl <= 0.0) {
+                        let h = (l + (view.eye - p).normalize_or_zero()).normalize_or_zero();
+                        let col = mat.base_color * ndl + Vec3::splat(mat.specular * n.dot(h).max(0.0).powf(mat.shininess));
+                        expect = Some(col * light.e);
+                    }
+                }
+                want.push(expect);
+                let k = batch.len;
+                batch.at[k] = i;
+                batch.p.set(k, p);
+                batch.a.set(k, a);
+                batch.lanes.b.set(k, b);
+                batch.lanes.c.set(k, c);
+                for (j, nv) in normals.iter().enumerate() {
+                    batch.lanes.normals[j].set(k, *nv);
+                }
+                batch.lanes.base_color.set(k, mat.base_color);
+                batch.lanes.specular[k] = mat.specular;
+                batch.lanes.shininess[k] = mat.shininess;
+                batch.len += 1;
+            }
+            batch.lanes.frames_from_corners(&batch.a);
+            let mut active = [u32::MAX; W];
+            let mut out = V3::ZERO;
+            shade_lanes(&view, &light, &batch.lanes, &batch.p, &mut active, &mut out);
+            for (i, w) in want.iter().enumerate() {
+                let got = (active[i] != 0).then(|| out.get(i));
+                assert_eq!(got.map(|v| v.to_array().map(f32::to_bits)), w.map(|v| v.to_array().map(f32::to_bits)), "round {round} lane {i}");
             }
         }
     }
