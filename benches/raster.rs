@@ -7,8 +7,8 @@
 //! - group `frame`: `<scene>/<method>` for scenes `default`, `sphere_grid`, `mesh70k` and `bunny`
 //!   (the Stanford bunny, when `../shared/assets` is present) and methods `hard`, `ssv`,
 //!   `ssv-scalar` (the scalar gold kernel in pass 2), `rt:16`;
-//! - group `stages`: `<scene>/depth`, `shading`, `silhouettes`, `pass1`, `pass2` (exact, packet
-//!   kernel) on the same scenes.
+//! - group `stages`: `<scene>/depth`, `shading`, `resolve`, `silhouettes`, `pass1`, `pass2`
+//!   (exact, packet kernel) on the same scenes.
 //!
 //! The resolution, light size, edge count and thread sweeps (time against work) are
 //! `cargo run --release --bin bench-sweep -- OUT_DIR`.
@@ -70,6 +70,9 @@ fn stages(c: &mut Criterion) {
         let emission = vec![light.emission(); scene.lights.len()];
         g.bench_function(format!("{name}/depth"), |b| b.iter(|| raster::rasterize(black_box(scene), &view, false)));
         g.bench_function(format!("{name}/shading"), |b| b.iter(|| shading::shade(black_box(scene), &view, &gbuf, &emission, false)));
+        let shade = shading::shade(scene, &view, &gbuf, &emission, false);
+        let vbuffers: Vec<Vec<glam::Vec3>> = scene.lights.iter().map(|_| vec![glam::Vec3::splat(0.5); (view.width * view.height) as usize]).collect();
+        g.bench_function(format!("{name}/resolve"), |b| b.iter(|| penumbra::resolve::resolve(black_box(&shade), &vbuffers)));
         g.bench_function(format!("{name}/silhouettes"), |b| b.iter(|| silhouette::find(black_box(scene), &adj, light.center, view.eye)));
         let sil = silhouette::find(scene, &adj, light.center, view.eye);
         let quads: Vec<pass1::ShadowQuad> = sil.edges.iter().map(|e| pass1::ShadowQuad::new(e, light.center)).collect();

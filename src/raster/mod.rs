@@ -5,14 +5,19 @@
 //! [`tiles::TILE`]² tiles and rasterized tile-parallel with exact top-left-style ties
 //! ([`edge::EdgeFn::inside`]); depth is perspective-correct (`1/t` is affine in screen space).
 
+mod depth;
 pub mod edge;
+pub mod rows;
 pub mod tiles;
 
+#[cfg(test)]
+mod naive;
+
 use crate::scene::{Camera, Scene};
-use edge::{EdgeFn, PixelRays};
+use edge::PixelRays;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
-use tiles::{Bins, PixelRect, TiledBuffer};
+use tiles::TiledBuffer;
 
 /// The camera as the rasterizer uses it: eye-space basis and pixel ray mapping.
 #[derive(Clone, Copy, Debug)]
@@ -112,7 +117,7 @@ impl GBuffer {
     }
     /// Row-major receiver mask.
     pub fn receiver_mask(&self) -> Vec<bool> {
-        self.pixels.to_row_major().iter().map(|g| g.is_hit()).collect()
+        rows::map_row_major(&self.pixels, |g| g.is_hit())
     }
     /// Bounds of all receiver points in view (`None` if nothing is hit).
     pub fn receiver_bounds(&self, view: &View) -> Option<crate::scene::Aabb> {
@@ -155,18 +160,6 @@ pub fn receiver_point(view: &View, x: u32, y: u32, t: f32) -> Vec3 {
     view.eye + view.ray_dir(x, y) * t
 }
 
-/// A triangle after setup: clipped polygon edges (≤ 4), depth plane, screen rectangle.
-#[derive(Clone, Copy, Debug)]
-struct RasterTri {
-    edges: [EdgeFn; 4],
-    n_edges: u8,
-    /// `1/t` as an affine function of the pixel coordinates.
-    inv_t: EdgeFn,
-    rect: PixelRect,
-    mesh: u32,
-    tri: u32,
-}
-
 /// Clips a convex eye-space polygon against `z <= -near`. The new vertex on an edge is always
 /// computed from the inside vertex towards the outside one, so the two triangles sharing an edge
 /// produce bit-identical clip vertices (no cracks).
@@ -195,119 +188,116 @@ pub fn clip_near(poly: &[DVec3; 3], near: f64) -> ([DVec3; 4], usize) {
     (out, m)
 }
 
-fn setup_triangle(view: &View, v: [DVec3; 3], mesh: u32, tri: u32) -> Option<RasterTri> {
-    // Orientation of the triangle seen from the eye: det[v0, v1, v2] (eye at origin).
-    let det = v[0].dot(v[1].cross(v[2]));
-    if det == 0.0 || !det.is_finite() {
-        return None; // seen edge-on (or degenerate): covers no pixel centre
-    }
-    let n = (v[1] - v[0]).cross(v[2] - v[0]);
-    let k = n.dot(v[0]);
-    if k == 0.0 {
-        return None;
-    }
-    let (clipped, m) = clip_near(&v, view.near);
-    if m < 3 {
-        return None;
-    }
-    let scratch = &clipped[..m];
-    let rays = &view.rays;
-    let (mut min_x, mut min_y, mut max_x, mut max_y) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-    for &p in scratch.iter() {
-        let (sx, sy) = rays.project(p);
-        min_x = min_x.min(sx);
-        max_x = max_x.max(sx);
-        min_y = min_y.min(sy);
-        max_y = max_y.max(sy);
-    }
-    let rect = PixelRect::from_screen_bounds(min_x, min_y, max_x, max_y, view.width, view.height)?;
-    let mut edges = [EdgeFn::default(); 4];
-
-    for i in 0..m {
-        let e = EdgeFn::new(rays, scratch[i], scratch[(i + 1) % m]);
-        edges[i] = if det > 0.0 { e } else { e.neg() };
-    }
-    // 1/t = (n·d)/k with d the pixel ray (d.z = -1, so t is the view depth).
-    let inv_t = rays.affine(n / k);
-    Some(RasterTri { edges, n_edges: m as u8, inv_t, rect, mesh, tri })
-}
-
-/// Calls `f(x, y, 1/t)` for every pixel of `r` whose centre the triangle covers (edge tests
-/// with the exact tie rule): the one coverage decision of the depth pass.
-#[inline]
-fn for_each_covered(t: &RasterTri, r: &PixelRect, mut f: impl FnMut(u32, u32, f32)) {
-    let edges = &t.edges[..t.n_edges as usize];
-    for y in r.y0..r.y1 {
-        let yf = y as f32;
-        let mut rows = [0f32; 4];
-        for (k, e) in edges.iter().enumerate() {
-            rows[k] = e.row(yf);
-        }
-        let zrow = t.inv_t.row(yf);
-        for x in r.x0..r.x1 {
-            let xf = x as f32;
-            if edges.iter().enumerate().all(|(k, e)| e.inside(e.a * xf + rows[k])) {
-                f(x, y, t.inv_t.a * xf + zrow);
-            }
-        }
-    }
-}
-
-fn setup_all(scene: &Scene, view: &View, sequential: bool) -> Vec<RasterTri> {
-    // Triangle setup, in parallel; `collect` keeps submission order, so bins (and the depth
-    // test's tie-breaking) are the same as sequentially.
-    let mut tris: Vec<RasterTri> = Vec::with_capacity(scene.triangle_count());
-    for (mi, mesh) in scene.meshes.iter().enumerate() {
-        let eye_pos: Vec<DVec3> = mesh.positions.par_iter().map(|p| view.to_eye(p.as_dvec3())).collect();
-        let setup = |(ti, idx): (usize, &[u32; 3])| setup_triangle(view, idx.map(|i| eye_pos[i as usize]), mi as u32, ti as u32);
-        if sequential {
-            tris.extend(mesh.indices.iter().enumerate().filter_map(setup));
-        } else {
-            let v: Vec<RasterTri> = mesh.indices.par_iter().enumerate().filter_map(setup).collect();
-            tris.extend(v);
-        }
-    }
-    tris
-}
-
 /// How many triangles cover each pixel centre (row-major), with the depth pass's exact edge
 /// tests and no depth test: the fill-rule oracle's counterpart (each pixel inside a watertight
 /// planar mesh must be covered exactly once).
 pub fn coverage_count(scene: &Scene, view: &View) -> Vec<u32> {
-    let mut n = vec![0u32; (view.width * view.height) as usize];
-    for t in setup_all(scene, view, true) {
-        for_each_covered(&t, &t.rect, |x, y, _| n[(y * view.width + x) as usize] += 1);
-    }
-    n
+    depth::coverage_count(scene, view)
 }
 
 /// Depth pass: rasterizes every triangle of the scene into a [`GBuffer`].
 /// Returns the buffer and the number of pixels that passed the edge tests (for `--stats`).
 pub fn rasterize(scene: &Scene, view: &View, sequential: bool) -> (GBuffer, u64) {
-    let tris = setup_all(scene, view, sequential);
-    let mut pixels = TiledBuffer::new(view.width, view.height, GPixel::EMPTY);
-    let rects: Vec<Option<PixelRect>> = tris.iter().map(|t| Some(t.rect)).collect();
-    let bins = Bins::build(&pixels.grid, &rects);
-    let counts: Vec<std::sync::atomic::AtomicU64> = (0..pixels.grid.tile_count()).map(|_| Default::default()).collect();
-    pixels.for_each_tile(sequential, |c, tile| {
-        let mut covered = 0u64;
-        let tile_rect = PixelRect { x0: c.x0, y0: c.y0, x1: c.x1, y1: c.y1 };
-        for &ti in &bins.lists[c.index] {
-            let t = &tris[ti as usize];
-            for_each_covered(t, &t.rect.intersect(&tile_rect), |x, y, inv| {
-                covered += 1;
-                if !(inv > 0.0) {
-                    return;
-                }
-                let depth = 1.0 / inv;
-                let px = &mut tile[c.local(x, y)];
-                if depth < px.t {
-                    *px = GPixel { t: depth, mesh: t.mesh, tri: t.tri };
-                }
-            });
-        }
-        counts[c.index].store(covered, std::sync::atomic::Ordering::Relaxed);
-    });
-    let covered = counts.iter().map(|c| c.load(std::sync::atomic::Ordering::Relaxed)).sum();
+    let (pixels, covered) = depth::rasterize(scene, view, sequential);
     (GBuffer { width: view.width, height: view.height, pixels }, covered)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use depth::{RECT_MARGIN, rect_hi, rect_lo};
+    use crate::scene::{Material, Mesh, primitives};
+    use glam::Mat4;
+
+    /// xorshift64*: deterministic test randomness.
+    struct Rng(u64);
+    impl Rng {
+        fn f(&mut self) -> f32 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 40) as f32 / (1u64 << 24) as f32
+        }
+        fn r(&mut self, a: f32, b: f32) -> f32 {
+            a + (b - a) * self.f()
+        }
+        fn v(&mut self, s: f32) -> Vec3 {
+            Vec3::new(self.r(-s, s), self.r(-s, s), self.r(-s, s))
+        }
+    }
+
+    /// A triangle soup around the camera's view: sizes from sub-pixel to screen-filling, some
+    /// crossing the near plane or behind the eye, exact duplicates (depth ties), degenerate and
+    /// edge-on triangles; plus a closed sphere and a ground plane.
+    fn soup(seed: u64, w: u32, h: u32) -> Scene {
+        let mut r = Rng(seed);
+        let (mut p, mut idx) = (Vec::new(), Vec::new());
+        for i in 0..4000u32 {
+            let c = Vec3::new(r.r(-3.0, 3.0), r.r(-3.0, 3.0), r.r(-6.0, 3.5));
+            let s = 10f32.powf(r.r(-3.5, 0.7));
+            let a = c + r.v(s);
+            let (b, cc) = match i % 17 {
+                0 => (a, c + r.v(s)),                 // degenerate
+                1 => (a + Vec3::X * s, a + Vec3::X * 2.0 * s), // collinear
+                _ => (c + r.v(s), c + r.v(s)),
+            };
+            let base = p.len() as u32;
+            p.extend([a, b, cc]);
+            idx.push([base, base + 1, base + 2]);
+            if i % 11 == 0 {
+                idx.push([base, base + 1, base + 2]); // exact duplicate: same depth, later loses
+                idx.push([base + 1, base + 2, base]); // same triangle, rotated corners
+            }
+            if i % 13 == 0 {
+                idx.push([base, base + 2, base + 1]); // opposite winding
+            }
+        }
+        let soup = Mesh::new("soup", p, None, idx, Mat4::IDENTITY, Material::default()).unwrap();
+        let (sp, sn, si) = primitives::sphere(1.0, 96, 48);
+        let sphere = Mesh::new("sphere", sp, Some(sn), si, Mat4::from_translation(Vec3::new(0.4, 0.2, -1.5)), Material::default()).unwrap();
+        let (gp, gn, gi) = primitives::plane(30.0, 30.0);
+        let ground = Mesh::new("ground", gp, Some(gn), gi, Mat4::from_translation(Vec3::Y * -1.0), Material::default()).unwrap();
+        let camera = Camera { eye: Vec3::new(0.0, 0.3, 3.0), target: Vec3::new(0.0, 0.0, -1.0), up: Vec3::Y, fov_y: 60.0, width: w, height: h, near: 0.05 };
+        Scene { meshes: vec![soup, sphere, ground].into(), camera, lights: vec![], ambient: Vec3::ZERO, background: Vec3::ZERO }
+    }
+
+    fn assert_same(a: &(GBuffer, u64), b: &(GBuffer, u64), what: &str) {
+        assert_eq!(a.1, b.1, "{what}: covered-pixel count");
+        assert_eq!(a.0.pixels.data.len(), b.0.pixels.data.len());
+        for (i, (p, q)) in a.0.pixels.data.iter().zip(&b.0.pixels.data).enumerate() {
+            assert!(p.t.to_bits() == q.t.to_bits() && p.mesh == q.mesh && p.tri == q.tri, "{what}: pixel {i}: {p:?} vs {q:?}");
+        }
+    }
+
+    #[test]
+    fn fast_depth_pass_matches_the_in_order_reference_bit_for_bit() {
+        for (seed, w, h) in [(1u64, 160, 120), (2, 97, 71), (3, 333, 217), (4, 16, 16), (5, 1, 1), (6, 512, 384)] {
+            let sc = soup(seed, w, h);
+            let view = View::new(&sc.camera);
+            let gold = naive::rasterize(&sc, &view, true);
+            assert!(gold.0.pixels.data.iter().any(|p| p.mesh == 0) || w * h < 300, "seed {seed}: the soup is in view");
+            assert_same(&rasterize(&sc, &view, true), &gold, &format!("seed {seed}, sequential"));
+            assert_same(&rasterize(&sc, &view, false), &gold, &format!("seed {seed}, parallel"));
+        }
+    }
+
+    #[test]
+    fn per_vertex_rect_bounds_match_from_screen_bounds() {
+        let n = 37u32;
+        let lo_ref = |v: f64| (v - 0.5 - RECT_MARGIN).ceil().clamp(0.0, n as f64) as u32;
+        let hi_ref = |v: f64| ((v - 0.5 + RECT_MARGIN).floor() + 1.0).clamp(0.0, n as f64) as u32;
+        let mut r = Rng(7);
+        let mut vals = vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, -0.0, 1e300, -1e300, 4e9, -4e9];
+        for k in -3..=(n as i32 + 3) {
+            for d in [0.0, 0.5, 0.5 + RECT_MARGIN, 0.5 - RECT_MARGIN, 1e-12, -1e-12] {
+                let v = k as f64 + d;
+                vals.extend([v, v.next_up(), v.next_down()]);
+            }
+        }
+        vals.extend((0..10000).map(|_| r.r(-50.0, 90.0) as f64));
+        for v in vals {
+            assert_eq!(rect_lo(v, n), lo_ref(v), "lo({v})");
+            assert_eq!(rect_hi(v, n), hi_ref(v), "hi({v})");
+        }
+    }
 }
