@@ -71,7 +71,8 @@ fn stages(c: &mut Criterion) {
         g.bench_function(format!("{name}/depth"), |b| b.iter(|| raster::rasterize(black_box(scene), &view, false)));
         g.bench_function(format!("{name}/shading"), |b| b.iter(|| shading::shade(black_box(scene), &view, &gbuf, &emission, false)));
         let shade = shading::shade(scene, &view, &gbuf, &emission, false);
-        let vbuffers: Vec<Vec<glam::Vec3>> = scene.lights.iter().map(|_| vec![glam::Vec3::splat(0.5); (view.width * view.height) as usize]).collect();
+        let vbuffers: Vec<Vec<glam::Vec3>> =
+            scene.lights.iter().map(|_| vec![glam::Vec3::splat(0.5); (view.width * view.height) as usize]).collect();
         g.bench_function(format!("{name}/resolve"), |b| b.iter(|| penumbra::resolve::resolve(black_box(&shade), &vbuffers)));
         g.bench_function(format!("{name}/silhouettes"), |b| b.iter(|| silhouette::find(black_box(scene), &adj, light.center, view.eye)));
         let sil = silhouette::find(scene, &adj, light.center, view.eye);

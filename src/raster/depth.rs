@@ -582,7 +582,7 @@ pub(super) fn rasterize(scene: &Scene, view: &View, sequential: bool) -> (TiledB
         }
         counts[c.index].store(covered, std::sync::atomic::Ordering::Relaxed);
     });
-    let covered = counts.iter().map(|c| c.load(std::sync::atomic::Ordering::Relaxed)).sum::<u64>()
-        + outs.iter().map(|o| o.covered).sum::<u64>();
+    let covered =
+        counts.iter().map(|c| c.load(std::sync::atomic::Ordering::Relaxed)).sum::<u64>() + outs.iter().map(|o| o.covered).sum::<u64>();
     (pixels, covered)
 }
