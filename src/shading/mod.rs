@@ -80,11 +80,20 @@ fn tile_columns(view: &View, c: &TileCoord) -> [DVec3; TILE] {
     std::array::from_fn(|i| view.right * view.rays.dir((c.x0 + i as u32) as f64, 0.0).x)
 }
 
-/// Receiver point of the pixel in column `col` (from [`tile_columns`]) and row term `row`
-/// (`up · d.y`): `eye + ((right·d.x + up·d.y) + forward)·t`, as [`crate::raster::receiver_point`].
-#[inline(always)]
-fn point(view: &View, col: DVec3, row: DVec3, t: f32) -> Vec3 {
-    view.eye + (col + row + view.forward).as_vec3() * t
+/// The ray directions `(right·d.x + up·d.y) + forward` of a tile row (`cols` from
+/// [`tile_columns`], `row` = `up · d.y`), as `f32`, lane by lane (SoA, so the f64 sums
+/// vectorize): `p = eye + dir·t` is then [`crate::raster::receiver_point`] exactly (the same f64
+/// sums in the same order, the same f32 operations after).
+#[inline]
+fn row_dirs(view: &View, cols: &[DVec3; TILE], row: DVec3) -> V3 {
+    let (cx, cy, cz): ([f64; TILE], [f64; TILE], [f64; TILE]) =
+        (std::array::from_fn(|k| cols[k].x), std::array::from_fn(|k| cols[k].y), std::array::from_fn(|k| cols[k].z));
+    let f = view.forward;
+    V3 {
+        x: std::array::from_fn(|k| ((cx[k] + row.x) + f.x) as f32),
+        y: std::array::from_fn(|k| ((cy[k] + row.y) + f.y) as f32),
+        z: std::array::from_fn(|k| ((cz[k] + row.z) + f.z) as f32),
+    }
 }
 
 /// What one light needs per pixel, fixed for the frame.
@@ -500,6 +509,7 @@ fn shade_tile(scene: &Scene, view: &View, light: &LightTerms, materials: &[&Mate
         let row = view.up * view.rays.dir(0.0, y as f64).y;
         let base = c.local(c.x0, y);
         let grow = &g[base..base + W];
+        let dirs = row_dirs(view, &cols, row);
         let mut i = 0;
         while i < width {
             let gp = grow[i];
@@ -523,7 +533,10 @@ fn shade_tile(scene: &Scene, view: &View, light: &LightTerms, materials: &[&Mate
                 last = Some((key, frame));
                 let mut p = V3::ZERO;
                 for k in 0..W {
-                    p.set(k, point(view, cols[k], row, grow[k].t));
+                    let t = grow[k].t;
+                    p.x[k] = view.eye.x + dirs.x[k] * t;
+                    p.y[k] = view.eye.y + dirs.y[k] * t;
+                    p.z[k] = view.eye.z + dirs.z[k] * t;
                 }
                 let mut active: [u32; W] = std::array::from_fn(|k| mask(k >= i && k < j));
                 let mut out = V3::ZERO;
@@ -535,7 +548,7 @@ fn shade_tile(scene: &Scene, view: &View, light: &LightTerms, materials: &[&Mate
                 }
             } else {
                 for k in i..j {
-                    batch.push(base + k, point(view, cols[k], row, grow[k].t), &gp);
+                    batch.push(base + k, view.eye + dirs.get(k) * grow[k].t, &gp);
                     if batch.len == W {
                         batch.flush(scene, view, light, tile);
                     }
@@ -746,10 +759,11 @@ mod tests {
             let cols = tile_columns(&view, &c);
             for y in c.y0..c.y1 {
                 let row = view.up * view.rays.dir(0.0, y as f64).y;
+                let dirs = row_dirs(&view, &cols, row);
                 for x in c.x0..c.x1 {
                     let gp = *g.pixels.get(x, y);
                     let t = if gp.is_hit() { gp.t } else { 1.0 + x as f32 * 0.01 };
-                    let p = point(&view, cols[(x - c.x0) as usize], row, t);
+                    let p = view.eye + dirs.get((x - c.x0) as usize) * t;
                     assert_eq!(p.to_array().map(f32::to_bits), receiver_point(&view, x, y, t).to_array().map(f32::to_bits), "({x},{y})");
                     if gp.is_hit() {
                         let a = shading_normal(&scene, gp.mesh, gp.tri, p, view.eye);
