@@ -66,8 +66,18 @@ impl View {
     /// component along the view direction is 1: `p = eye + t·ray_dir` with `t` = view depth.
     #[inline]
     pub fn ray_dir(&self, x: u32, y: u32) -> Vec3 {
-        let d = self.rays.dir(x as f64, y as f64);
-        (self.right * d.x + self.up * d.y + self.forward).as_vec3()
+        (self.ray_col(x) + self.ray_row(y) + self.forward).as_vec3()
+    }
+    /// `right · d.x`: the column term of [`View::ray_dir`] (`right·d.x + up·d.y + forward`, in
+    /// that order), for loops that hoist it out of a row.
+    #[inline]
+    pub fn ray_col(&self, x: u32) -> DVec3 {
+        self.right * self.rays.dir(x as f64, 0.0).x
+    }
+    /// `up · d.y`: the row term of [`View::ray_dir`].
+    #[inline]
+    pub fn ray_row(&self, y: u32) -> DVec3 {
+        self.up * self.rays.dir(0.0, y as f64).y
     }
 }
 
@@ -133,11 +143,16 @@ impl GBuffer {
                 let c = grid.coord(i);
                 let tile = self.pixels.tile(i);
                 let mut b = crate::scene::Aabb::EMPTY;
+                // `receiver_point` with the ray's column terms hoisted (same operations), the
+                // union in the same order (glam's min / max keep the later of equal values).
+                let cols: [DVec3; tiles::TILE] = std::array::from_fn(|k| view.ray_col(c.x0 + k as u32));
                 for y in c.y0..c.y1 {
+                    let row = view.ray_row(y);
                     for x in c.x0..c.x1 {
                         let g = tile[c.local(x, y)];
                         if g.is_hit() {
-                            let p = receiver_point(view, x, y, g.t);
+                            let d = (cols[(x - c.x0) as usize] + row + view.forward).as_vec3();
+                            let p = view.eye + d * g.t;
                             b = b.union(crate::scene::Aabb { min: p, max: p });
                         }
                     }

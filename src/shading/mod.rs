@@ -77,7 +77,7 @@ pub fn shading_normal(scene: &Scene, mesh: u32, tri: u32, p: Vec3, eye: Vec3) ->
 /// the receiver point `p = eye + t·d(x, y)` with the same f64 operations, fewer of them.
 #[inline]
 fn tile_columns(view: &View, c: &TileCoord) -> [DVec3; TILE] {
-    std::array::from_fn(|i| view.right * view.rays.dir((c.x0 + i as u32) as f64, 0.0).x)
+    std::array::from_fn(|i| view.ray_col(c.x0 + i as u32))
 }
 
 /// The ray directions `(right·d.x + up·d.y) + forward` of a tile row (`cols` from
@@ -506,7 +506,7 @@ fn shade_tile(scene: &Scene, view: &View, light: &LightTerms, materials: &[&Mate
     let mut batch = Batch::new();
     let mut last: Option<((u32, u32), TriFrame)> = None;
     for y in c.y0..c.y1 {
-        let row = view.up * view.rays.dir(0.0, y as f64).y;
+        let row = view.ray_row(y);
         let base = c.local(c.x0, y);
         let grow = &g[base..base + W];
         let dirs = row_dirs(view, &cols, row);
@@ -758,7 +758,7 @@ mod tests {
             let c = g.pixels.grid.coord(ti);
             let cols = tile_columns(&view, &c);
             for y in c.y0..c.y1 {
-                let row = view.up * view.rays.dir(0.0, y as f64).y;
+                let row = view.ray_row(y);
                 let dirs = row_dirs(&view, &cols, row);
                 for x in c.x0..c.x1 {
                     let gp = *g.pixels.get(x, y);
