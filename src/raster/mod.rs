@@ -4,6 +4,9 @@
 //! is the Z-buffer value"). Triangles are clipped against the near plane, binned into
 //! [`tiles::TILE`]² tiles and rasterized tile-parallel with exact top-left-style ties
 //! ([`edge::EdgeFn::inside`]); depth is perspective-correct (`1/t` is affine in screen space).
+//! The pass itself lives in `depth` (small triangles resolved into fragments at setup, SIMD
+//! edge rows, exact rectangle tests); a test-only copy of the plain per-pixel pass (`naive`) is
+//! the oracle it matches bit for bit.
 
 mod depth;
 pub mod edge;
