@@ -39,11 +39,11 @@ impl RasterTri {
 #[derive(Clone, Copy, Debug)]
 struct SetupVertex {
     p: DVec3,
-    /// `[lo(sx), hi(sx), lo(sy), hi(sy)]` as in [`PixelRect::from_screen_bounds`]; meaningful
-    /// only when `front`.
-    bounds: [u32; 4],
-    /// In front of the near plane (a vertex `clip_near` keeps) with a finite projection.
-    front: bool,
+    /// `[lo(sx), hi(sx), lo(sy), hi(sy)]` as in [`PixelRect::from_screen_bounds`] (image sides
+    /// are at most 16384: `u16` keeps the vertex at 32 bytes); [`SetupVertex::BEHIND`] for a
+    /// vertex that is not in front of the near plane (one `clip_near` drops) or does not project
+    /// to finite coordinates.
+    bounds: [u16; 4],
 }
 
 /// [`PixelRect::from_screen_bounds`]'s rounding margin (the two must agree; debug builds check
@@ -71,18 +71,29 @@ pub(super) fn rect_hi(v: f64, n: u32) -> u32 {
 }
 
 impl SetupVertex {
+    const BEHIND: [u16; 4] = [u16::MAX; 4];
     #[inline]
     fn new(view: &View, p: DVec3) -> SetupVertex {
-        let mut v = SetupVertex { p, bounds: [0; 4], front: -p.z - view.near >= 0.0 };
-        if v.front {
+        let mut v = SetupVertex { p, bounds: SetupVertex::BEHIND };
+        // The test of `clip_near` (a vertex it keeps). (An image too wide for `u16` bounds —
+        // `Scene::validate` allows 16384 — takes the general path for every triangle.)
+        let fits = view.width < u16::MAX as u32 && view.height < u16::MAX as u32;
+        if fits && -p.z - view.near >= 0.0 {
             let (sx, sy) = view.rays.project(p);
-            v.front = sx.is_finite() && sy.is_finite();
-            // `from_screen_bounds` maps the min / max of the corners' screen coordinates through
-            // monotone steps (subtract, ceil / floor, clamp, cast): so lo(min of the corners) is
-            // the min of the corners' lo, and hi(max) the max of their hi.
-            v.bounds = [rect_lo(sx, view.width), rect_hi(sx, view.width), rect_lo(sy, view.height), rect_hi(sy, view.height)];
+            if sx.is_finite() && sy.is_finite() {
+                // `from_screen_bounds` maps the min / max of the corners' screen coordinates
+                // through monotone steps (subtract, ceil / floor, clamp, cast): so lo(min of the
+                // corners) is the min of the corners' lo, and hi(max) the max of their hi.
+                let (w, h) = (view.width, view.height);
+                v.bounds = [rect_lo(sx, w), rect_hi(sx, w), rect_lo(sy, h), rect_hi(sy, h)].map(|b| b as u16);
+            }
         }
         v
+    }
+    /// Kept whole by `clip_near`, with a finite projection.
+    #[inline]
+    fn front(&self) -> bool {
+        self.bounds[0] != u16::MAX
     }
 }
 
@@ -114,12 +125,12 @@ impl TriEdges {
 /// for certain (edge-on, degenerate, behind the near plane, or no pixel centre in its bounds).
 #[inline]
 fn setup_triangle(view: &View, v: [&SetupVertex; 3]) -> Option<TriEdges> {
-    if !(v[0].front && v[1].front && v[2].front) {
+    if !(v[0].front() && v[1].front() && v[2].front()) {
         return setup_triangle_clipped(view, v.map(|v| v.p));
     }
     // Unclipped (the common case): the rectangle first, from the per-vertex bounds, as it is
     // the cheapest rejection.
-    let b = |k: usize| (v[0].bounds[k], v[1].bounds[k], v[2].bounds[k]);
+    let b = |k: usize| (v[0].bounds[k] as u32, v[1].bounds[k] as u32, v[2].bounds[k] as u32);
     let (x0, x1, y0, y1) = (b(0), b(1), b(2), b(3));
     let rect = PixelRect {
         x0: x0.0.min(x0.1).min(x0.2),
@@ -332,12 +343,12 @@ fn depth_test(px: &mut GPixel, depth: f32, mesh: u32, tri: u32) {
     }
 }
 
-/// A covered pixel centre of a small triangle, found at setup: `index` into the tiled buffer.
+/// A covered pixel centre of a small triangle, found at setup: `index` into the tiled buffer
+/// (the mesh is the chunk's).
 #[derive(Clone, Copy, Debug, Default)]
 struct Fragment {
     index: u32,
     t: f32,
-    mesh: u32,
     tri: u32,
 }
 
@@ -349,9 +360,10 @@ const SMALL: u32 = 8;
 /// Triangles set up per parallel task.
 const CHUNK: usize = 2048;
 
-/// What the setup of a run of triangles produced.
+/// What the setup of a run of triangles (of one mesh) produced.
 #[derive(Default)]
 struct SetupOut {
+    mesh: u32,
     /// Triangles to bin (rectangle larger than [`SMALL`]²), in submission order.
     tris: Vec<RasterTri>,
     /// The small triangles' covered pixels with a depth in front of the eye, by tile: tile `i`
@@ -378,7 +390,7 @@ fn tiled_index(grid: &TileGrid, x: u32, y: u32) -> u32 {
 
 /// Resolves a small triangle (three edges, rectangle within `W` × [`SMALL`]) into fragments.
 #[inline]
-fn small_fragments<const W: usize>(view: &View, grid: &TileGrid, t: &TriEdges, mesh: u32, tri: u32, out: &mut SetupOut) {
+fn small_fragments<const W: usize>(view: &View, grid: &TileGrid, t: &TriEdges, tri: u32, out: &mut SetupOut) {
     let r = t.rect;
     let xs = lane_xs::<W>(r.x0);
     let lanes = Lanes::<W>::new(&t.edges, &xs, r.x1 - r.x0);
@@ -409,7 +421,7 @@ fn small_fragments<const W: usize>(view: &View, grid: &TileGrid, t: &TriEdges, m
             if inv > 0.0 {
                 let depth = 1.0 / inv;
                 if depth < f32::INFINITY {
-                    out.frags.push(Fragment { index: tiled_index(grid, r.x0 + i as u32, y), t: depth, mesh, tri });
+                    out.frags.push(Fragment { index: tiled_index(grid, r.x0 + i as u32, y), t: depth, tri });
                 }
             }
         }
@@ -452,16 +464,16 @@ fn setup_chunks(scene: &Scene, view: &View, sequential: bool, fragments: bool) -
             if sequential { mesh.positions.iter().map(vert).collect() } else { mesh.positions.par_iter().map(vert).collect() };
         let chunk = |(ci, idx): (usize, &[[u32; 3]])| {
             // Room for about two fragments per triangle: growing the vector would copy it.
-            let mut out = SetupOut { frags: Vec::with_capacity(idx.len() * 2), ..SetupOut::default() };
+            let mut out = SetupOut { mesh: mi, frags: Vec::with_capacity(idx.len() * 2), ..SetupOut::default() };
             for (k, tri) in idx.iter().enumerate() {
                 let ti = (ci * CHUNK + k) as u32;
                 let Some(t) = setup_triangle(view, tri.map(|i| &verts[i as usize])) else { continue };
                 let r = t.rect;
                 if fragments && t.n_edges == 3 && r.x1 - r.x0 <= SMALL && r.y1 - r.y0 <= SMALL {
                     if r.x1 - r.x0 <= 4 {
-                        small_fragments::<4>(view, &grid, &t, mi, ti, &mut out);
+                        small_fragments::<4>(view, &grid, &t, ti, &mut out);
                     } else {
-                        small_fragments::<{ SMALL as usize }>(view, &grid, &t, mi, ti, &mut out);
+                        small_fragments::<{ SMALL as usize }>(view, &grid, &t, ti, &mut out);
                     }
                 } else {
                     out.tris.push(t.finish(view, mi, ti));
@@ -577,7 +589,7 @@ pub(super) fn rasterize(scene: &Scene, view: &View, sequential: bool) -> (TiledB
         }
         for out in &outs {
             for f in out.tile_frags(c.index) {
-                depth_test(&mut tile[f.index as usize % TILE_PIXELS], f.t, f.mesh, f.tri);
+                depth_test(&mut tile[f.index as usize % TILE_PIXELS], f.t, out.mesh, f.tri);
             }
         }
         counts[c.index].store(covered, std::sync::atomic::Ordering::Relaxed);
