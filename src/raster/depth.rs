@@ -459,6 +459,8 @@ fn setup_chunks(scene: &Scene, view: &View, sequential: bool, fragments: bool) -
     let mut outs = Vec::new();
     for (mi, mesh) in scene.meshes.iter().enumerate() {
         let mi = mi as u32;
+        // A mesh of one chunk (a ground quad) is not worth a parallel region.
+        let sequential = sequential || mesh.indices.len() <= CHUNK;
         let vert = |p: &Vec3| SetupVertex::new(view, view.to_eye(p.as_dvec3()));
         let verts: Vec<SetupVertex> =
             if sequential { mesh.positions.iter().map(vert).collect() } else { mesh.positions.par_iter().map(vert).collect() };
