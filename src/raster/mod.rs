@@ -172,6 +172,19 @@ pub fn union_of(tile_bounds: &[Option<crate::scene::Aabb>]) -> Option<crate::sce
     (!b.is_empty()).then_some(b)
 }
 
+/// `TiledBuffer::new(width, height, fill)`. Unless `sequential`, the fill is spread over rayon's
+/// threads: it is the first touch of a fresh multi-megabyte allocation (page faults cost about
+/// as much as the writes), and on the calling thread alone it is the serial part of a pass
+/// (measured: bunny shading with two 3 MB buffers, 2.4-2.6 ms -> 2.1 ms on 2 threads). The
+/// contents are the same constant either way.
+pub fn filled_tiled_buffer<T: Clone + Send + Sync>(width: u32, height: u32, fill: T, sequential: bool) -> TiledBuffer<T> {
+    if sequential {
+        return TiledBuffer::new(width, height, fill);
+    }
+    let grid = tiles::TileGrid::new(width, height);
+    TiledBuffer { grid, data: rayon::iter::repeat_n(fill, grid.tile_count() * tiles::TILE_PIXELS).collect() }
+}
+
 /// `p = eye + t·d(x, y)`, the one definition of the receiver point.
 #[inline]
 pub fn receiver_point(view: &View, x: u32, y: u32, t: f32) -> Vec3 {

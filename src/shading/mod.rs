@@ -4,7 +4,7 @@
 //! `color × intensity × max(0, n·l)`; receivers behind a rect light's emitting plane get nothing.
 
 use crate::raster::tiles::{TILE, TileCoord, TiledBuffer};
-use crate::raster::{GBuffer, GPixel, View};
+use crate::raster::{GBuffer, GPixel, View, filled_tiled_buffer};
 use crate::scene::{LightShape, Material, Scene};
 use glam::{DVec3, Vec3};
 
@@ -467,7 +467,7 @@ impl Batch {
 /// `emission[i]`: the radiance scale of light i this frame (colour × intensity, times the mean
 /// texel radiance for a textured light: the V-buffer then holds the covered fraction per channel).
 pub fn shade(scene: &Scene, view: &View, gbuf: &GBuffer, emission: &[Vec3], sequential: bool) -> Shading {
-    let mut ambient = TiledBuffer::new(view.width, view.height, scene.background);
+    let mut ambient = filled_tiled_buffer(view.width, view.height, scene.background, sequential);
     let ambient_of: Vec<Vec3> = scene.meshes.iter().map(|m| scene.ambient * m.material.base_color).collect();
     ambient.for_each_tile(sequential, |c, tile| {
         let g = gbuf.pixels.tile(c.index);
@@ -486,7 +486,7 @@ pub fn shade(scene: &Scene, view: &View, gbuf: &GBuffer, emission: &[Vec3], sequ
         .iter()
         .zip(emission)
         .map(|(light, &e)| {
-            let mut buf = TiledBuffer::new(view.width, view.height, Vec3::ZERO);
+            let mut buf = filled_tiled_buffer(view.width, view.height, Vec3::ZERO, sequential);
             let emit_n = match light.shape {
                 LightShape::Rect { u, v } => Some(u.cross(v).normalize()),
                 LightShape::Sphere { .. } => None,
