@@ -560,7 +560,7 @@ pub(super) fn coverage_count(scene: &Scene, view: &View) -> Vec<u32> {
 /// See [`super::rasterize`]: the tiled G-buffer and the covered-pixel count.
 pub(super) fn rasterize(scene: &Scene, view: &View, sequential: bool) -> (TiledBuffer<GPixel>, u64) {
     let outs = setup_chunks(scene, view, sequential, true);
-    let mut pixels = TiledBuffer::new(view.width, view.height, GPixel::EMPTY);
+    let mut pixels = super::filled_tiled_buffer(view.width, view.height, GPixel::EMPTY, sequential);
     let grid = pixels.grid;
     let tiles = grid.tile_count();
     // Binned triangles by the tiles their rectangle overlaps (a counting sort; each tile's list
