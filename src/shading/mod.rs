@@ -7,6 +7,7 @@ use crate::raster::tiles::{TILE, TileCoord, TiledBuffer};
 use crate::raster::{GBuffer, GPixel, View, filled_tiled_buffer};
 use crate::scene::{LightShape, Material, Scene};
 use glam::{DVec3, Vec3};
+use rayon::prelude::*;
 
 /// Shading terms, tile-major like the G-buffer.
 pub struct Shading {
@@ -467,19 +468,14 @@ impl Batch {
 /// `emission[i]`: the radiance scale of light i this frame (colour × intensity, times the mean
 /// texel radiance for a textured light: the V-buffer then holds the covered fraction per channel).
 pub fn shade(scene: &Scene, view: &View, gbuf: &GBuffer, emission: &[Vec3], sequential: bool) -> Shading {
-    let mut ambient = filled_tiled_buffer(view.width, view.height, scene.background, sequential);
+    // Ambient: an element-wise map of the G-buffer straight into a buffer of the same grid (one
+    // pass instead of a fill and a tile pass over it; padding pixels are not hit and get the
+    // background, as `TiledBuffer::new` gives them). Element-wise, so how rayon splits the map
+    // cannot change a value; the sequential path maps on the calling thread.
     let ambient_of: Vec<Vec3> = scene.meshes.iter().map(|m| scene.ambient * m.material.base_color).collect();
-    ambient.for_each_tile(sequential, |c, tile| {
-        let g = gbuf.pixels.tile(c.index);
-        for y in c.y0..c.y1 {
-            for x in c.x0..c.x1 {
-                let i = c.local(x, y);
-                if g[i].is_hit() {
-                    tile[i] = ambient_of[g[i].mesh as usize];
-                }
-            }
-        }
-    });
+    let amb = |g: &GPixel| if g.is_hit() { ambient_of[g.mesh as usize] } else { scene.background };
+    let data = if sequential { gbuf.pixels.data.iter().map(amb).collect() } else { gbuf.pixels.data.par_iter().map(amb).collect() };
+    let ambient = TiledBuffer { grid: gbuf.pixels.grid, data };
     let materials: Vec<&Material> = scene.meshes.iter().map(|m| &m.material).collect();
     let direct = scene
         .lights
