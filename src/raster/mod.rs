@@ -4,6 +4,9 @@
 //! is the Z-buffer value"). Triangles are clipped against the near plane, binned into
 //! [`tiles::TILE`]² tiles and rasterized tile-parallel with exact top-left-style ties
 //! ([`edge::EdgeFn::inside`]); depth is perspective-correct (`1/t` is affine in screen space).
+//! The pass itself lives in `depth` (small triangles resolved into fragments at setup, SIMD
+//! edge rows, exact rectangle tests); a test-only copy of the plain per-pixel pass (`naive`) is
+//! the oracle it matches bit for bit.
 
 mod depth;
 pub mod edge;
@@ -66,8 +69,18 @@ impl View {
     /// component along the view direction is 1: `p = eye + t·ray_dir` with `t` = view depth.
     #[inline]
     pub fn ray_dir(&self, x: u32, y: u32) -> Vec3 {
-        let d = self.rays.dir(x as f64, y as f64);
-        (self.right * d.x + self.up * d.y + self.forward).as_vec3()
+        (self.ray_col(x) + self.ray_row(y) + self.forward).as_vec3()
+    }
+    /// `right · d.x`: the column term of [`View::ray_dir`] (`right·d.x + up·d.y + forward`, in
+    /// that order), for loops that hoist it out of a row.
+    #[inline]
+    pub fn ray_col(&self, x: u32) -> DVec3 {
+        self.right * self.rays.dir(x as f64, 0.0).x
+    }
+    /// `up · d.y`: the row term of [`View::ray_dir`].
+    #[inline]
+    pub fn ray_row(&self, y: u32) -> DVec3 {
+        self.up * self.rays.dir(0.0, y as f64).y
     }
 }
 
@@ -133,11 +146,16 @@ impl GBuffer {
                 let c = grid.coord(i);
                 let tile = self.pixels.tile(i);
                 let mut b = crate::scene::Aabb::EMPTY;
+                // `receiver_point` with the ray's column terms hoisted (same operations), the
+                // union in the same order (glam's min / max keep the later of equal values).
+                let cols: [DVec3; tiles::TILE] = std::array::from_fn(|k| view.ray_col(c.x0 + k as u32));
                 for y in c.y0..c.y1 {
+                    let row = view.ray_row(y);
                     for x in c.x0..c.x1 {
                         let g = tile[c.local(x, y)];
                         if g.is_hit() {
-                            let p = receiver_point(view, x, y, g.t);
+                            let d = (cols[(x - c.x0) as usize] + row + view.forward).as_vec3();
+                            let p = view.eye + d * g.t;
                             b = b.union(crate::scene::Aabb { min: p, max: p });
                         }
                     }
@@ -152,6 +170,19 @@ impl GBuffer {
 pub fn union_of(tile_bounds: &[Option<crate::scene::Aabb>]) -> Option<crate::scene::Aabb> {
     let b = tile_bounds.iter().flatten().fold(crate::scene::Aabb::EMPTY, |a, b| a.union(*b));
     (!b.is_empty()).then_some(b)
+}
+
+/// `TiledBuffer::new(width, height, fill)`. Unless `sequential`, the fill is spread over rayon's
+/// threads: it is the first touch of a fresh multi-megabyte allocation (page faults cost about
+/// as much as the writes), and on the calling thread alone it is the serial part of a pass
+/// (measured: bunny shading with two 3 MB buffers, 2.4-2.6 ms -> 2.1 ms on 2 threads). The
+/// contents are the same constant either way.
+pub fn filled_tiled_buffer<T: Clone + Send + Sync>(width: u32, height: u32, fill: T, sequential: bool) -> TiledBuffer<T> {
+    if sequential {
+        return TiledBuffer::new(width, height, fill);
+    }
+    let grid = tiles::TileGrid::new(width, height);
+    TiledBuffer { grid, data: rayon::iter::repeat_n(fill, grid.tile_count() * tiles::TILE_PIXELS).collect() }
 }
 
 /// `p = eye + t·d(x, y)`, the one definition of the receiver point.

@@ -4,9 +4,10 @@
 //! `color × intensity × max(0, n·l)`; receivers behind a rect light's emitting plane get nothing.
 
 use crate::raster::tiles::{TILE, TileCoord, TiledBuffer};
-use crate::raster::{GBuffer, GPixel, View};
+use crate::raster::{GBuffer, GPixel, View, filled_tiled_buffer};
 use crate::scene::{LightShape, Material, Scene};
 use glam::{DVec3, Vec3};
+use rayon::prelude::*;
 
 /// Shading terms, tile-major like the G-buffer.
 pub struct Shading {
@@ -77,14 +78,23 @@ pub fn shading_normal(scene: &Scene, mesh: u32, tri: u32, p: Vec3, eye: Vec3) ->
 /// the receiver point `p = eye + t·d(x, y)` with the same f64 operations, fewer of them.
 #[inline]
 fn tile_columns(view: &View, c: &TileCoord) -> [DVec3; TILE] {
-    std::array::from_fn(|i| view.right * view.rays.dir((c.x0 + i as u32) as f64, 0.0).x)
+    std::array::from_fn(|i| view.ray_col(c.x0 + i as u32))
 }
 
-/// Receiver point of the pixel in column `col` (from [`tile_columns`]) and row term `row`
-/// (`up · d.y`): `eye + ((right·d.x + up·d.y) + forward)·t`, as [`crate::raster::receiver_point`].
-#[inline(always)]
-fn point(view: &View, col: DVec3, row: DVec3, t: f32) -> Vec3 {
-    view.eye + (col + row + view.forward).as_vec3() * t
+/// The ray directions `(right·d.x + up·d.y) + forward` of a tile row (`cols` from
+/// [`tile_columns`], `row` = `up · d.y`), as `f32`, lane by lane (SoA, so the f64 sums
+/// vectorize): `p = eye + dir·t` is then [`crate::raster::receiver_point`] exactly (the same f64
+/// sums in the same order, the same f32 operations after).
+#[inline]
+fn row_dirs(view: &View, cols: &[DVec3; TILE], row: DVec3) -> V3 {
+    let (cx, cy, cz): ([f64; TILE], [f64; TILE], [f64; TILE]) =
+        (std::array::from_fn(|k| cols[k].x), std::array::from_fn(|k| cols[k].y), std::array::from_fn(|k| cols[k].z));
+    let f = view.forward;
+    V3 {
+        x: std::array::from_fn(|k| ((cx[k] + row.x) + f.x) as f32),
+        y: std::array::from_fn(|k| ((cy[k] + row.y) + f.y) as f32),
+        z: std::array::from_fn(|k| ((cz[k] + row.z) + f.z) as f32),
+    }
 }
 
 /// What one light needs per pixel, fixed for the frame.
@@ -458,26 +468,21 @@ impl Batch {
 /// `emission[i]`: the radiance scale of light i this frame (colour × intensity, times the mean
 /// texel radiance for a textured light: the V-buffer then holds the covered fraction per channel).
 pub fn shade(scene: &Scene, view: &View, gbuf: &GBuffer, emission: &[Vec3], sequential: bool) -> Shading {
-    let mut ambient = TiledBuffer::new(view.width, view.height, scene.background);
+    // Ambient: an element-wise map of the G-buffer straight into a buffer of the same grid (one
+    // pass instead of a fill and a tile pass over it; padding pixels are not hit and get the
+    // background, as `TiledBuffer::new` gives them). Element-wise, so how rayon splits the map
+    // cannot change a value; the sequential path maps on the calling thread.
     let ambient_of: Vec<Vec3> = scene.meshes.iter().map(|m| scene.ambient * m.material.base_color).collect();
-    ambient.for_each_tile(sequential, |c, tile| {
-        let g = gbuf.pixels.tile(c.index);
-        for y in c.y0..c.y1 {
-            for x in c.x0..c.x1 {
-                let i = c.local(x, y);
-                if g[i].is_hit() {
-                    tile[i] = ambient_of[g[i].mesh as usize];
-                }
-            }
-        }
-    });
+    let amb = |g: &GPixel| if g.is_hit() { ambient_of[g.mesh as usize] } else { scene.background };
+    let data = if sequential { gbuf.pixels.data.iter().map(amb).collect() } else { gbuf.pixels.data.par_iter().map(amb).collect() };
+    let ambient = TiledBuffer { grid: gbuf.pixels.grid, data };
     let materials: Vec<&Material> = scene.meshes.iter().map(|m| &m.material).collect();
     let direct = scene
         .lights
         .iter()
         .zip(emission)
         .map(|(light, &e)| {
-            let mut buf = TiledBuffer::new(view.width, view.height, Vec3::ZERO);
+            let mut buf = filled_tiled_buffer(view.width, view.height, Vec3::ZERO, sequential);
             let emit_n = match light.shape {
                 LightShape::Rect { u, v } => Some(u.cross(v).normalize()),
                 LightShape::Sphere { .. } => None,
@@ -497,9 +502,10 @@ fn shade_tile(scene: &Scene, view: &View, light: &LightTerms, materials: &[&Mate
     let mut batch = Batch::new();
     let mut last: Option<((u32, u32), TriFrame)> = None;
     for y in c.y0..c.y1 {
-        let row = view.up * view.rays.dir(0.0, y as f64).y;
+        let row = view.ray_row(y);
         let base = c.local(c.x0, y);
         let grow = &g[base..base + W];
+        let dirs = row_dirs(view, &cols, row);
         let mut i = 0;
         while i < width {
             let gp = grow[i];
@@ -523,7 +529,10 @@ fn shade_tile(scene: &Scene, view: &View, light: &LightTerms, materials: &[&Mate
                 last = Some((key, frame));
                 let mut p = V3::ZERO;
                 for k in 0..W {
-                    p.set(k, point(view, cols[k], row, grow[k].t));
+                    let t = grow[k].t;
+                    p.x[k] = view.eye.x + dirs.x[k] * t;
+                    p.y[k] = view.eye.y + dirs.y[k] * t;
+                    p.z[k] = view.eye.z + dirs.z[k] * t;
                 }
                 let mut active: [u32; W] = std::array::from_fn(|k| mask(k >= i && k < j));
                 let mut out = V3::ZERO;
@@ -535,7 +544,7 @@ fn shade_tile(scene: &Scene, view: &View, light: &LightTerms, materials: &[&Mate
                 }
             } else {
                 for k in i..j {
-                    batch.push(base + k, point(view, cols[k], row, grow[k].t), &gp);
+                    batch.push(base + k, view.eye + dirs.get(k) * grow[k].t, &gp);
                     if batch.len == W {
                         batch.flush(scene, view, light, tile);
                     }
@@ -750,11 +759,12 @@ mod tests {
             let c = g.pixels.grid.coord(ti);
             let cols = tile_columns(&view, &c);
             for y in c.y0..c.y1 {
-                let row = view.up * view.rays.dir(0.0, y as f64).y;
+                let row = view.ray_row(y);
+                let dirs = row_dirs(&view, &cols, row);
                 for x in c.x0..c.x1 {
                     let gp = *g.pixels.get(x, y);
                     let t = if gp.is_hit() { gp.t } else { 1.0 + x as f32 * 0.01 };
-                    let p = point(&view, cols[(x - c.x0) as usize], row, t);
+                    let p = view.eye + dirs.get((x - c.x0) as usize) * t;
                     assert_eq!(p.to_array().map(f32::to_bits), receiver_point(&view, x, y, t).to_array().map(f32::to_bits), "({x},{y})");
                     if gp.is_hit() {
                         let a = shading_normal(&scene, gp.mesh, gp.tri, p, view.eye);
