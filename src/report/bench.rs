@@ -188,7 +188,7 @@ fn write(args: &BenchArgs, report: BenchReport) -> Result<()> {
         .iter()
         .filter(|r| r.method.starts_with("ssv") && r.evaluations > 0)
         .map(|r| chart::ChartPoint {
-            label: format!("{}:{}", short(&r.sweep), r.param),
+            label: if r.sweep == "scene" { r.scene.clone() } else { format!("{}:{}", short(&r.sweep), r.param) },
             x: r.evaluations as f64,
             y: r.pass_ms.iter().find(|p| p.0 == "pass2").map_or(0.0, |p| p.1).max(1e-3),
         })
