@@ -7,6 +7,9 @@
 //! ([`for_each_covered`]), and the depth test is order-independent ([`depth_test`]), so the
 //! G-buffer is bit-identical to it for any thread count.
 
+// Lane loops index several fixed-size arrays by the lane: the form LLVM vectorizes.
+#![allow(clippy::needless_range_loop)]
+
 use super::edge::EdgeFn;
 use super::tiles::{PixelRect, TILE, TILE_PIXELS, TileCoord, TileGrid, TiledBuffer};
 use super::{GPixel, View, clip_near};
@@ -596,7 +599,7 @@ pub(super) fn rasterize(scene: &Scene, view: &View, sequential: bool) -> (TiledB
         }
         counts[c.index].store(covered, std::sync::atomic::Ordering::Relaxed);
     });
-    let covered = counts.iter().map(|c| c.load(std::sync::atomic::Ordering::Relaxed)).sum::<u64>()
-        + outs.iter().map(|o| o.covered).sum::<u64>();
+    let covered =
+        counts.iter().map(|c| c.load(std::sync::atomic::Ordering::Relaxed)).sum::<u64>() + outs.iter().map(|o| o.covered).sum::<u64>();
     (pixels, covered)
 }

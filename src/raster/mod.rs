@@ -236,8 +236,8 @@ pub fn rasterize(scene: &Scene, view: &View, sequential: bool) -> (GBuffer, u64)
 #[cfg(test)]
 mod tests {
     use super::*;
-    use depth::{RECT_MARGIN, rect_hi, rect_lo};
     use crate::scene::{Material, Mesh, primitives};
+    use depth::{RECT_MARGIN, rect_hi, rect_lo};
     use glam::Mat4;
 
     /// xorshift64*: deterministic test randomness.
@@ -268,7 +268,7 @@ mod tests {
             let s = 10f32.powf(r.r(-3.5, 0.7));
             let a = c + r.v(s);
             let (b, cc) = match i % 17 {
-                0 => (a, c + r.v(s)),                 // degenerate
+                0 => (a, c + r.v(s)),                          // degenerate
                 1 => (a + Vec3::X * s, a + Vec3::X * 2.0 * s), // collinear
                 _ => (c + r.v(s), c + r.v(s)),
             };
@@ -288,7 +288,15 @@ mod tests {
         let sphere = Mesh::new("sphere", sp, Some(sn), si, Mat4::from_translation(Vec3::new(0.4, 0.2, -1.5)), Material::default()).unwrap();
         let (gp, gn, gi) = primitives::plane(30.0, 30.0);
         let ground = Mesh::new("ground", gp, Some(gn), gi, Mat4::from_translation(Vec3::Y * -1.0), Material::default()).unwrap();
-        let camera = Camera { eye: Vec3::new(0.0, 0.3, 3.0), target: Vec3::new(0.0, 0.0, -1.0), up: Vec3::Y, fov_y: 60.0, width: w, height: h, near: 0.05 };
+        let camera = Camera {
+            eye: Vec3::new(0.0, 0.3, 3.0),
+            target: Vec3::new(0.0, 0.0, -1.0),
+            up: Vec3::Y,
+            fov_y: 60.0,
+            width: w,
+            height: h,
+            near: 0.05,
+        };
         Scene { meshes: vec![soup, sphere, ground], camera, lights: vec![], ambient: Vec3::ZERO, background: Vec3::ZERO }
     }
 

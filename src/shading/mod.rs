@@ -3,6 +3,9 @@
 //! term; the V-buffer later modulates the former. No distance falloff: a light delivers
 //! `color × intensity × max(0, n·l)`; receivers behind a rect light's emitting plane get nothing.
 
+// Lane loops index several fixed-size arrays by the lane: the form LLVM vectorizes.
+#![allow(clippy::needless_range_loop)]
+
 use crate::raster::tiles::{TILE, TileCoord, TiledBuffer};
 use crate::raster::{GBuffer, GPixel, View, filled_tiled_buffer};
 use crate::scene::{LightShape, Material, Scene};
@@ -587,7 +590,8 @@ mod tests {
     /// The shading pass as first written (per pixel, no batching): the oracle for `shade`.
     fn shade_reference(scene: &Scene, view: &View, gbuf: &GBuffer, emission: &[Vec3]) -> Shading {
         let mut ambient = TiledBuffer::new(view.width, view.height, scene.background);
-        let mut direct: Vec<TiledBuffer<Vec3>> = scene.lights.iter().map(|_| TiledBuffer::new(view.width, view.height, Vec3::ZERO)).collect();
+        let mut direct: Vec<TiledBuffer<Vec3>> =
+            scene.lights.iter().map(|_| TiledBuffer::new(view.width, view.height, Vec3::ZERO)).collect();
         for y in 0..view.height {
             for x in 0..view.width {
                 let Some(h) = gbuf.hit(x, y) else { continue };
@@ -696,9 +700,8 @@ mod tests {
                 let b = if i % 5 == 0 { a } else { v(&mut rnd) };
                 let c = v(&mut rnd);
                 let special = |r: &mut dyn FnMut() -> f32| specials[(r() * specials.len() as f32) as usize % specials.len()];
-                let normals = [0, 1, 2].map(|_| {
-                    if rnd() < 0.5 { Vec3::new(special(&mut rnd), special(&mut rnd), special(&mut rnd)) } else { v(&mut rnd) }
-                });
+                let normals = [0, 1, 2]
+                    .map(|_| if rnd() < 0.5 { Vec3::new(special(&mut rnd), special(&mut rnd), special(&mut rnd)) } else { v(&mut rnd) });
                 let p = a * 0.3 + b * 0.3 + c * 0.4 + Vec3::splat(rnd() * 1e-3);
                 let frame = TriFrame::from_vertices(a, b, c, normals);
                 // The scalar definition (`shade` before the lane kernel).
@@ -734,7 +737,11 @@ mod tests {
             shade_lanes(&view, &light, &batch.lanes, &batch.p, &mut active, &mut out);
             for (i, w) in want.iter().enumerate() {
                 let got = (active[i] != 0).then(|| out.get(i));
-                assert_eq!(got.map(|v| v.to_array().map(f32::to_bits)), w.map(|v| v.to_array().map(f32::to_bits)), "round {round} lane {i}");
+                assert_eq!(
+                    got.map(|v| v.to_array().map(f32::to_bits)),
+                    w.map(|v| v.to_array().map(f32::to_bits)),
+                    "round {round} lane {i}"
+                );
             }
         }
     }
