@@ -108,7 +108,8 @@ struct LightTerms {
     e: Vec3,
 }
 
-/// Lanes of the shading kernel (one tile row).
+/// Lanes of the shading kernel: one tile row (measured against 4 and 8 lanes per call on the
+/// SSE2 baseline: 16 was the fastest; the loops unroll into four vectors per value).
 const W: usize = TILE;
 
 /// Runs of at least this many pixels of one triangle in a tile row are shaded with the
