@@ -7,6 +7,9 @@
 //! ([`for_each_covered`]), and the depth test is order-independent ([`depth_test`]), so the
 //! G-buffer is bit-identical to it for any thread count.
 
+// Lane loops index several fixed-size arrays by the lane: the form LLVM vectorizes.
+#![allow(clippy::needless_range_loop)]
+
 use super::edge::EdgeFn;
 use super::tiles::{PixelRect, TILE, TILE_PIXELS, TileCoord, TileGrid, TiledBuffer};
 use super::{GPixel, View, clip_near};

@@ -3,6 +3,9 @@
 //! term; the V-buffer later modulates the former. No distance falloff: a light delivers
 //! `color × intensity × max(0, n·l)`; receivers behind a rect light's emitting plane get nothing.
 
+// Lane loops index several fixed-size arrays by the lane: the form LLVM vectorizes.
+#![allow(clippy::needless_range_loop)]
+
 use crate::raster::tiles::{TILE, TileCoord, TiledBuffer};
 use crate::raster::{GBuffer, GPixel, View, filled_tiled_buffer};
 use crate::scene::{LightShape, Material, Scene};
@@ -105,7 +108,8 @@ struct LightTerms {
     e: Vec3,
 }
 
-/// Lanes of the shading kernel (one tile row).
+/// Lanes of the shading kernel: one tile row (measured against 4 and 8 lanes per call on the
+/// SSE2 baseline: 16 was the fastest; the loops unroll into four vectors per value).
 const W: usize = TILE;
 
 /// Runs of at least this many pixels of one triangle in a tile row are shaded with the
