@@ -221,7 +221,6 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         progress,
         vbuffer_bits: args.vbuffer_bits,
         kernel: args.kernel,
-        ..RenderOptions::default()
     };
     if args.plan {
         print!("{}", penumbra::plan(&scene, &opts));

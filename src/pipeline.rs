@@ -177,6 +177,9 @@ pub fn padded_pixels(camera: &Camera) -> u64 {
     (TileGrid::new(camera.width, camera.height).tile_count() * TILE_PIXELS) as u64
 }
 
+/// A created method with the options it was created for: (method, V-buffer bits, kernel).
+type MethodEntry = (Method, u8, Kernel, Arc<dyn Visibility>);
+
 /// What changes between frames of a prepared scene: the camera, the lights, the time (a video
 /// light's frame). Geometry does not.
 #[derive(Clone, Debug)]
@@ -194,7 +197,7 @@ pub struct FrameParams {
 pub struct Renderer {
     scene: Scene,
     adjacency: OnceLock<(Vec<Option<Adjacency>>, Duration)>,
-    methods: Mutex<Vec<(Method, u8, Kernel, Arc<dyn Visibility>)>>,
+    methods: Mutex<Vec<MethodEntry>>,
     bvh: Arc<OnceLock<ShadowBvh>>,
 }
 

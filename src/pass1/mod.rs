@@ -248,9 +248,8 @@ impl TilePoints {
                     tp.world[k][r][i] = p[k];
                 }
                 if let Some(f) = frame {
-                    let q = f.to_light(p);
-                    for k in 0..3 {
-                        tp.light[k][r][i] = q[k];
+                    for (k, q) in f.to_light(p).into_iter().enumerate() {
+                        tp.light[k][r][i] = q;
                     }
                 }
             }
@@ -259,7 +258,7 @@ impl TilePoints {
     }
     /// Rows `2k` and `2k + 1` of one component as one packet of `2 × TILE` lanes.
     #[inline]
-    pub fn pair<'a, T>(rows: &'a [[T; TILE]; TILE], k: usize) -> &'a [T; 2 * TILE] {
+    pub fn pair<T>(rows: &[[T; TILE]; TILE], k: usize) -> &[T; 2 * TILE] {
         rows[2 * k..2 * k + 2].as_flattened().try_into().expect("two tile rows")
     }
     #[inline]

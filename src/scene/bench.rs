@@ -106,7 +106,7 @@ pub fn all() -> Result<Vec<(&'static str, Scene)>> {
 /// on the light (silhouettes, both passes) while the work stays the same.
 pub fn jittered(scene: &Scene, i: u64) -> crate::pipeline::FrameParams {
     let mut lights = scene.lights.clone();
-    let d = if i % 2 == 0 { 1e-4 } else { -1e-4 };
+    let d = if i.is_multiple_of(2) { 1e-4 } else { -1e-4 };
     for l in &mut lights {
         l.center += Vec3::new(d, 0.0, d);
     }
