@@ -185,11 +185,24 @@ pub trait Coverage: Sync {
         out: &mut [Self::Out; LANES],
     ) {
         let _ = packet;
-        for i in 0..LANES {
-            if inside[i] != 0 {
-                let (r, c) = (2 * k + i / TILE, i % TILE);
-                out[i] = self.eval(w, tp.point(r, c), tp.light_point(r, c), s[i]);
-            }
+        eval_lanes(self, w, tp, k, inside, s, out);
+    }
+}
+
+/// The scalar kernel lane by lane (the default [`Coverage::eval_row`]).
+fn eval_lanes<C: Coverage + ?Sized>(
+    c: &C,
+    w: &Wedge,
+    tp: &TilePoints,
+    k: usize,
+    inside: &[u32; LANES],
+    s: &[f32; LANES],
+    out: &mut [C::Out; LANES],
+) {
+    for i in 0..LANES {
+        if inside[i] != 0 {
+            let (r, col) = (2 * k + i / TILE, i % TILE);
+            out[i] = c.eval(w, tp.point(r, col), tp.light_point(r, col), s[i]);
         }
     }
 }
@@ -229,14 +242,7 @@ impl Coverage for Exact {
                     ),
                 }
             }
-            _ => {
-                for i in 0..LANES {
-                    if inside[i] != 0 {
-                        let (r, c) = (2 * k + i / TILE, i % TILE);
-                        out[i] = self.eval(w, tp.point(r, c), tp.light_point(r, c), s[i]);
-                    }
-                }
-            }
+            _ => eval_lanes(self, w, tp, k, inside, s, out),
         }
     }
     fn frame(&self) -> Option<&LightFrame> {
