@@ -170,3 +170,22 @@ fn bench_writes_table_json_and_plot() {
     assert_eq!(bad.status.code(), Some(1));
     assert!(stderr(&bad).contains("unknown benchmark scene 'nope'"), "{}", stderr(&bad));
 }
+
+/// `--kernel scalar` (the gold path) and the default packet kernel give the same image to
+/// within one 8-bit level (they differ by rounding only, ≤ 1e-5 in V); a bad value is a usage
+/// error naming the choices.
+#[test]
+fn kernel_option_selects_gold_or_packet_path() {
+    let dir = scratch("kernel");
+    let (a, b) = (dir.join("packet.png"), dir.join("scalar.png"));
+    for (path, k) in [(&a, "packet"), (&b, "scalar")] {
+        let out = penumbra(&["render", "--width", "96", "--height", "64", "--kernel", k, "-q", "-o", p(path)]);
+        assert!(out.status.success(), "stderr: {}", stderr(&out));
+    }
+    let (ia, ib) = (image::open(&a).unwrap().to_rgb8(), image::open(&b).unwrap().to_rgb8());
+    let worst = ia.as_raw().iter().zip(ib.as_raw()).map(|(x, y)| (*x as i32 - *y as i32).abs()).max().unwrap();
+    assert!(worst <= 1, "max difference {worst} levels");
+    let bad = penumbra(&["render", "--kernel", "simd", "-q", "-o", p(&dir.join("x.png"))]);
+    assert!(!bad.status.success());
+    assert!(stderr(&bad).contains("expected packet or scalar"), "{}", stderr(&bad));
+}
