@@ -196,7 +196,7 @@ pub struct FrameParams {
 /// any number of frames with other cameras, lights or times; only what changed is recomputed.
 pub struct Renderer {
     scene: Scene,
-    adjacency: OnceLock<(Vec<Option<Adjacency>>, Duration)>,
+    adjacency: OnceLock<Vec<Option<Adjacency>>>,
     methods: Mutex<Vec<MethodEntry>>,
     bvh: Arc<OnceLock<ShadowBvh>>,
 }
@@ -230,14 +230,12 @@ impl Renderer {
     /// this call built it.
     fn adjacency(&self) -> (&[Option<Adjacency>], Option<Duration>) {
         let mut built = None;
-        let (a, d) = self.adjacency.get_or_init(|| {
+        let a = self.adjacency.get_or_init(|| {
             let t = Instant::now();
             let a = crate::silhouette::adjacency_for(&self.scene);
-            let d = t.elapsed();
-            built = Some(d);
-            (a, d)
+            built = Some(t.elapsed());
+            a
         });
-        let _ = d;
         (a, built)
     }
     /// This frame's scene: shared geometry, the frame's camera and lights; each light's texture
@@ -270,7 +268,6 @@ impl Renderer {
 
 /// The frame, stage by stage (see the module doc).
 fn render_with(r: &Renderer, scene: &Scene, method: &dyn Visibility, opts: &RenderOptions, time: f64) -> Result<Frame> {
-    use crate::scene::LightShape;
     use crate::{raster, resolve, shading};
     let seq = opts.sequential;
     let mut stats = Stats { triangles: scene.triangle_count(), ..Stats::default() };
@@ -320,13 +317,10 @@ fn render_with(r: &Renderer, scene: &Scene, method: &dyn Visibility, opts: &Rend
             continue;
         }
         // A rect light that emits away from every receiver in view lights nothing: no passes.
-        if let (LightShape::Rect { u, v }, Some(b)) = (&light.shape, &bounds) {
-            let n = u.cross(*v).normalize();
-            if crate::pass1::plane_range(n, -n.dot(light.center), b).1 <= 0.0 {
-                stats.lights_skipped += 1;
-                vbuffers.push(all_lit());
-                continue;
-            }
+        if bounds.as_ref().is_some_and(|b| emits_away(light, b)) {
+            stats.lights_skipped += 1;
+            vbuffers.push(all_lit());
+            continue;
         }
         vbuffers.push(method.light(&ctx, li, &mut stats)?);
     }
@@ -336,18 +330,26 @@ fn render_with(r: &Renderer, scene: &Scene, method: &dyn Visibility, opts: &Rend
     Ok(Frame { width: view.width, height: view.height, color, vbuffers, receiver, stats })
 }
 
+/// Does a rect light emit away from everything in `bounds` (so it lights none of it)?
+fn emits_away(light: &Light, bounds: &crate::scene::Aabb) -> bool {
+    match &light.shape {
+        crate::scene::LightShape::Rect { u, v } => {
+            let n = u.cross(*v).normalize();
+            crate::pass1::plane_range(n, -n.dot(light.center), bounds).1 <= 0.0
+        }
+        crate::scene::LightShape::Sphere { .. } => false,
+    }
+}
+
 /// The plan `render` follows for `scene` and `opts` (cheap: no rendering).
 pub fn plan(scene: &Scene, opts: &RenderOptions) -> Plan {
     plan_with(scene, &*opts.method.instantiate(opts.vbuffer_bits, opts.kernel, None))
 }
 
 fn plan_with(scene: &Scene, method: &dyn Visibility) -> Plan {
-    use crate::raster::tiles::TileGrid;
-    use crate::scene::LightShape;
     let mut p = Plan::default();
     let (w, h) = (scene.camera.width, scene.camera.height);
     let px = padded_pixels(&scene.camera);
-    let _ = TileGrid::new(w, h);
     let casters: Vec<&crate::scene::Mesh> = scene.meshes.iter().filter(|m| m.material.casts_shadow).collect();
     p.stages.push(("depth".into(), format!("{} triangles, {}x{} in {}px tiles", scene.triangle_count(), w, h, crate::raster::tiles::TILE)));
     p.buffers.push(("G-buffer (depth f32 + mesh/triangle ids)".into(), px * 12));
@@ -376,12 +378,9 @@ fn plan_with(scene: &Scene, method: &dyn Visibility) -> Plan {
         if casters.is_empty() {
             break;
         }
-        if let LightShape::Rect { u, v } = &l.shape {
-            let n = u.cross(*v).normalize();
-            if !bounds.is_empty() && crate::pass1::plane_range(n, -n.dot(l.center), &bounds).1 <= 0.0 {
-                p.left_out.push(format!("light {i}: all shadow passes (it emits away from all geometry)"));
-                continue;
-            }
+        if !bounds.is_empty() && emits_away(l, &bounds) {
+            p.left_out.push(format!("light {i}: all shadow passes (it emits away from all geometry)"));
+            continue;
         }
         method.plan_light(scene, i, &mut p);
     }
@@ -391,5 +390,6 @@ fn plan_with(scene: &Scene, method: &dyn Visibility) -> Plan {
 
 /// Render `scene` with `opts` (prepares it first: for many frames keep a [`Renderer`]).
 pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<Frame> {
-    Renderer::new(scene)?.render(&FrameParams { camera: scene.camera.clone(), lights: scene.lights.clone(), time: 0.0 }, opts)
+    let r = Renderer::new(scene)?;
+    r.render(&r.params(), opts)
 }

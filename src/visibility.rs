@@ -46,10 +46,6 @@ impl Stats {
     pub fn time(&mut self, name: &str, d: Duration) {
         self.times.push((name.to_string(), d));
     }
-    /// Total time of the stages called `name`.
-    pub fn total(&self, name: &str) -> Duration {
-        self.times.iter().filter(|(n, _)| n == name).map(|(_, d)| *d).sum()
-    }
 }
 
 /// What a render will do: the stages it runs and the buffers and precomputations it allocates,
@@ -111,8 +107,6 @@ pub struct FrameContext<'a> {
 
 /// A visibility method: fills one light's V-buffer for a frame.
 pub trait Visibility: Send + Sync {
-    /// The method's name as the CLI and the report write it (`ssv`, `rt:64`, `ssv+8bit`, ...).
-    fn label(&self) -> String;
     /// Whether it needs the casters' edge adjacency (the shadow volume methods).
     fn needs_adjacency(&self) -> bool {
         false

@@ -90,14 +90,6 @@ fn packet_kernel_matches_scalar_kernel_lane_by_lane() {
                 e1.map(f64::from),
                 s[i] as f64,
             );
-            if (got[i] as f64 - exact).abs() > worst_packet && std::env::var("PACKET_DEBUG").is_ok() {
-                eprintln!(
-                    "hu {hu} hv {hv} e0 {e0:?} e1 {e1:?} p {:?} s {} packet {} scalar {want} f64 {exact}",
-                    [p[0][i], p[1][i], p[2][i]],
-                    s[i],
-                    got[i]
-                );
-            }
             // The condition of the projection: a receiver at height h_p above the light plane
             // magnifies input rounding (~6e-8 of the edge's size) by ~1/h_p.
             let cond = 1.0 + 1.0 / (p[2][i] as f64);

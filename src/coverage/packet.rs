@@ -20,7 +20,8 @@
 //! * the edge line H3 contributes `½·c₃·ℓ₃` (c₃ ≤ 0: the covered region lies beyond the edge).
 //!
 //! Everything is IEEE `+ − × ÷ √ min max` with no fused operations, so every target computes the
-//! same bits (tested: dispatched vs portable build, and against the scalar kernel within 2e-6).
+//! same bits (tested: dispatched vs portable build bit for bit, and against the scalar and f64
+//! kernels, see `tests/packets.rs`).
 
 use multiversion::multiversion;
 
@@ -151,15 +152,6 @@ fn area(hu: f32, hv: f32, inv_area: f32, a: [f32; 3], b: [f32; 3], s: f32) -> f3
     let edge_term = if n2 > 0.0 && edge_len > 0.0 && edge_len < f32::INFINITY { lc * edge_len } else { 0.0 };
     let area = 0.5 * (hv * (bottom + top) + hu * (left + right) + edge_term);
     (area * inv_area).clamp(0.0, 1.0)
-}
-
-/// One lane of the kernel: coverage of L = `[-hu, hu] × [-hv, hv]` by the edge seen from the
-/// light-frame point `(px, py, hp)` with plane side `s` (see [`super::rect_edge_coverage`]).
-#[inline(always)]
-pub fn lane(hu: f32, hv: f32, e: &PacketEdge, px: f32, py: f32, hp: f32, s: f32) -> f32 {
-    let (a, b, rejected) = project(hu, hv, e, px, py, hp);
-    let c = area(hu, hv, 1.0 / (4.0 * hu * hv), a, b, s);
-    if rejected || !(c > 0.0) { 0.0 } else { c }
 }
 
 /// The packet kernel over [`LANES`] points (`px, py, hp`: light frame; `s`: plane sides ±1) for

@@ -43,25 +43,13 @@ pub fn visibility(
     progress: bool,
     sequential: bool,
 ) -> Vec<Vec3> {
-    visibility_counted(scene, view, gbuf, light_index, samples, progress, sequential).0
-}
-
-/// [`visibility`] and the depth + V-buffer bytes its hard shadow passes moved (§5.2).
-pub fn visibility_counted(
-    scene: &Scene,
-    view: &View,
-    gbuf: &GBuffer,
-    light_index: usize,
-    samples: u32,
-    progress: bool,
-    sequential: bool,
-) -> (Vec<Vec3>, u64) {
     let adjacency = crate::silhouette::adjacency_for(scene);
     let bounds = gbuf.tile_bounds(view);
-    visibility_with(scene, &adjacency, &bounds, view, gbuf, light_index, samples, progress, sequential)
+    visibility_with(scene, &adjacency, &bounds, view, gbuf, light_index, samples, progress, sequential).0
 }
 
-/// [`visibility_counted`] with the prepared adjacency and this frame's tile bounds given.
+/// [`visibility`] with the prepared adjacency and this frame's tile bounds given; also returns
+/// the depth + V-buffer bytes its hard shadow passes moved (§5.2).
 #[allow(clippy::too_many_arguments)]
 pub fn visibility_with(
     scene: &Scene,

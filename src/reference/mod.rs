@@ -36,9 +36,6 @@ impl RayTraced {
 }
 
 impl Visibility for RayTraced {
-    fn label(&self) -> String {
-        format!("rt:{}", self.samples)
-    }
     fn plan_light(&self, scene: &Scene, i: usize, p: &mut Plan) {
         let samples = self.samples;
         p.stages.push((format!("light {i}: ray-traced reference"), format!("{samples} shadow rays per pixel, obvhs CWBVH over casters")));
@@ -70,9 +67,6 @@ pub struct Accumulated {
 }
 
 impl Visibility for Accumulated {
-    fn label(&self) -> String {
-        format!("accum:{}", self.samples)
-    }
     fn needs_adjacency(&self) -> bool {
         true
     }

@@ -46,10 +46,6 @@ impl SoftShadowVolumes {
     pub fn new(coverage: CoverageMode, vbuffer_bits: u8, kernel: Kernel) -> Self {
         SoftShadowVolumes { coverage, vbuffer_bits, kernel, textures: Mutex::new(TextureCache::default()) }
     }
-    /// Coverage textures built so far (a test of the cache).
-    pub fn texture_builds(&self) -> usize {
-        self.textures.lock().map_or(0, |c| c.builds)
-    }
     /// The texture size and filter used for a light, if any.
     fn texture_mode(&self, textured: bool) -> Option<(u32, Filter)> {
         match self.coverage {
@@ -116,9 +112,6 @@ fn all_lit(ctx: &FrameContext) -> Vec<Vec3> {
 }
 
 impl Visibility for HardShadows {
-    fn label(&self) -> String {
-        "hard".into()
-    }
     fn needs_adjacency(&self) -> bool {
         true
     }
@@ -160,20 +153,6 @@ fn count_pass2(stats: &mut Stats, c: pass2::Pass2Counts, v_bytes: u64) {
 }
 
 impl Visibility for SoftShadowVolumes {
-    fn label(&self) -> String {
-        let base = match self.coverage {
-            CoverageMode::Exact => "ssv".to_string(),
-            CoverageMode::Texture { n, filter } => format!(
-                "ssv-tex:{n}:{}",
-                match filter {
-                    Filter::Nearest => "nearest",
-                    Filter::Bilinear => "bilinear",
-                    Filter::Quadrilinear => "quad",
-                }
-            ),
-        };
-        if self.vbuffer_bits == 8 { format!("{base}+8bit") } else { base }
-    }
     fn needs_adjacency(&self) -> bool {
         true
     }
