@@ -11,6 +11,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod coverage;
+pub mod dc;
 pub mod error;
 pub mod metrics;
 pub mod output;

@@ -16,6 +16,10 @@ use glam::Vec3;
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
+/// Most samples per pixel of `ssv-dc` (its counters are kept per pixel: 4 bytes + 12 of sample
+/// coordinates and weights each).
+pub const MAX_DC_SAMPLES: u32 = 65536;
+
 /// Which visibility method fills the V-buffer.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Method {
@@ -30,6 +34,10 @@ pub enum Method {
     Rt { samples: u32 },
     /// Average of `samples` hard shadow images from points on the light (§5.1).
     Accum { samples: u32 },
+    /// Depth complexity sampling ([`crate::dc`]): pass 1's count at the light centre, then per
+    /// receiver the exact visibility of `rt:N`'s `samples` light samples from the wedges of the
+    /// potential silhouette edges.
+    SsvDc { samples: u32 },
 }
 
 impl Method {
@@ -71,7 +79,11 @@ impl Method {
             }
             "rt" => Ok(Method::Rt { samples: samples(256)? }),
             "accum" => Ok(Method::Accum { samples: samples(256)? }),
-            _ => Err(format!("unknown method '{s}': expected hard, ssv, ssv-tex[:N[:FILTER]], rt[:N] or accum[:N]")),
+            "ssv-dc" => match samples(256)? {
+                n if n <= MAX_DC_SAMPLES => Ok(Method::SsvDc { samples: n }),
+                _ => Err(format!("'{s}': ssv-dc takes at most {MAX_DC_SAMPLES} samples per pixel")),
+            },
+            _ => Err(format!("unknown method '{s}': expected hard, ssv, ssv-tex[:N[:FILTER]], ssv-dc[:N], rt[:N] or accum[:N]")),
         }
     }
     /// The method's [`Visibility`] implementation for these V-buffer bits and kernel.
@@ -87,6 +99,7 @@ impl Method {
                 None => Arc::new(crate::reference::RayTraced::new(samples)),
             },
             Method::Accum { samples } => Arc::new(crate::reference::Accumulated { samples }),
+            Method::SsvDc { samples } => Arc::new(crate::dc::DepthComplexity { samples }),
         }
     }
     pub fn label(&self) -> String {
@@ -103,6 +116,7 @@ impl Method {
             ),
             Method::Rt { samples } => format!("rt:{samples}"),
             Method::Accum { samples } => format!("accum:{samples}"),
+            Method::SsvDc { samples } => format!("ssv-dc:{samples}"),
         }
     }
 }

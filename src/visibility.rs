@@ -30,6 +30,10 @@ pub struct Stats {
     pub pixels_pass2: u64,
     /// Receiver points tested against a wedge that were inside it (coverage evaluations).
     pub pixel_wedge_evaluations: u64,
+    /// Depth complexity sampling (`ssv-dc`): wedges of the light's potential silhouette edges.
+    pub potential_silhouette_wedges: usize,
+    /// Depth complexity sampling: per-sample counter updates (edge updates × samples).
+    pub sample_updates: u64,
     /// Bytes of depth and V-buffer read and written by the shadow passes (paper §5.2).
     pub shadow_bandwidth_bytes: u64,
     /// Lights whose shadow passes were left out (they emit away from every receiver in view).

@@ -86,7 +86,7 @@ impl TextureCache {
 
 /// Silhouettes and pass 1 of light `li`: the V-buffer holding `1 − H`, the quads, the light;
 /// `None` when the light's silhouette is empty and the eye is in no volume (all lit).
-fn hard_pass(ctx: &FrameContext, li: usize, stats: &mut Stats) -> Option<(TiledBuffer<f32>, Vec<pass1::ShadowQuad>)> {
+pub(crate) fn hard_pass(ctx: &FrameContext, li: usize, stats: &mut Stats) -> Option<(TiledBuffer<f32>, Vec<pass1::ShadowQuad>)> {
     let light = &ctx.scene.lights[li];
     let t = Instant::now();
     let sil = silhouette::find(ctx.scene, ctx.adjacency, light.center, ctx.view.eye);
@@ -129,7 +129,7 @@ impl Visibility for HardShadows {
     }
 }
 
-fn plan_volumes(p: &mut Plan, scene: &Scene, i: usize) {
+pub(crate) fn plan_volumes(p: &mut Plan, scene: &Scene, i: usize) {
     let shape = match scene.lights[i].shape {
         LightShape::Rect { .. } => "rect",
         LightShape::Sphere { .. } => "sphere",

@@ -1,0 +1,545 @@
+//! Depth complexity sampling (beyond the paper; Laine et al., "Soft Shadow Volumes for Ray
+//! Tracing", SIGGRAPH 2005; Forest, Barthe & Paulin, "Accurate Shadows by Depth Complexity
+//! Sampling", EG 2008): takes pass 1's integer count at the light centre, the light's potential
+//! silhouette edges and their wedges (§3.1's construction), produces per receiver point the
+//! exact visible fraction of the *same* `N` light samples `rt:N` shoots — without a ray.
+//!
+//! Removes the two approximations of the paper's §5.3 (one silhouette from the light centre;
+//! overlapping occluders' coverage added): instead of a coverage, every sample keeps its own
+//! depth complexity `d_j`, the number of occluding layers the segment `p → s_j` crosses.
+//!
+//! * **Layers.** For a light point `l`, `l`'s cap is the set of triangles facing `l` (two-sided
+//!   ones always, flipped), the rule [`crate::silhouette`] uses from the centre; `d(l)` counts the
+//!   cap triangles the segment `l → p` crosses. For closed meshes and two-sided sheets `d(l) = 0`
+//!   exactly when the segment hits no caster: the ray tracer's visibility.
+//! * **Anchor.** `d(c)` at the light centre is pass 1's count `H(p)` (its V-buffer holds `1 − H`).
+//! * **Changes.** Moving `l` from `c` to `s_j` on the light, `d` changes only where `p → l`
+//!   sweeps over an edge `e = (a, b)`: a triangle of `e` enters or leaves the crossed set there.
+//!   At that moment `p`, the edge point and `l` are collinear, so a triangle of `e` faces `l` iff
+//!   it faces away from `p`: the change is `m_p(e) = Σ dir(T, e)` over the triangles of `e` that
+//!   face away from `p` (two-sided ones facing `p` count with `−dir`), for a crossing from the
+//!   negative to the positive side of the plane `(p, a, b)`, normal `(a − p) × (b − p)` (derived:
+//!   a triangle `(a, b, w)` facing away from `p` has `w` on that positive side).
+//! * **Crossing test, without projecting.** With the part of `e` between `p` and the light plane
+//!   (`a'`, `b'`) and samples `s_j = c + σ_j u + τ_j v`, the segment `c → s_j` crosses the edge's
+//!   projection iff `c`, `s_j` straddle the plane `(p, a, b)` — `E(σ, τ) = n_e·(c − p) + σ n_e·u +
+//!   τ n_e·v` changes sign — and `a'`, `b'` straddle the plane `(p, c, s_j)` — the signs of
+//!   `A = σ ((c−p)×u)·(a'−p) + τ ((c−p)×v)·(a'−p)` and the same `B` for `b'` differ. Three affine
+//!   functions of the sample, no division: endpoints at infinity (an edge reaching `p`'s
+//!   plane) need no special case, and the sample loop is branch-free SIMD.
+//! * **Candidates.** Only edges whose multiplicity from some light point is nonzero can change
+//!   `d`: per light, an edge is kept if one of its triangles' planes cuts the light, or its
+//!   (then constant) multiplicity over the light is nonzero. Each gets the paper's wedge, which
+//!   contains every `p` from which the edge overlaps the light, and goes through pass 2's tile
+//!   binning.
+//! * **Ties.** `p`'s own triangle is left out of `m_p` (the segment only touches it at its end):
+//!   the decision pass 1 took for it holds.
+//!
+//! `V(p) = Σ_j w_j [d_j = 0] / Σ_j w_j` with `rt:N`'s per-pixel stratified samples and weights
+//! (textured lights: per-texel radiance; sphere lights: the disk through the centre facing p).
+
+use crate::pass1::ShadowQuad;
+use crate::pass2::{self, Emitter, Wedge};
+use crate::raster::tiles::{Bins, TiledBuffer};
+use crate::raster::{GBuffer, View, receiver_point};
+use crate::reference::sampling::{LightSampler, SEED, SplitMix64, concentric_disk, for_each_stratified, normalize, pixel_seed, sphere_disk_frame};
+use crate::scene::{Aabb, Light, LightShape, Scene};
+use crate::silhouette::{Adjacency, SilhouetteEdge};
+use crate::error::Result;
+use crate::visibility::{FrameContext, Plan, Stats, Visibility};
+use std::time::Instant;
+use glam::{DVec3, Vec3};
+use multiversion::multiversion;
+
+/// A triangle next to a candidate edge: what the per-pixel multiplicity needs.
+#[derive(Clone, Copy, Debug)]
+pub struct EdgeTri {
+    /// Geometric normal `(v1 − v0) × (v2 − v0)` of the welded triangle.
+    pub n: Vec3,
+    pub v0: Vec3,
+    /// +1 if the triangle traverses the edge `a → b`, −1 if `b → a`.
+    pub dir: i8,
+    pub two_sided: bool,
+    /// (mesh, triangle): the receiver's own triangle is left out.
+    pub mesh: u32,
+    pub tri: u32,
+}
+
+/// A potential silhouette edge of the light, `a → b`, with its triangles `tris[t0..t1]`.
+#[derive(Clone, Copy, Debug)]
+pub struct Candidate {
+    pub a: Vec3,
+    pub b: Vec3,
+    pub t0: u32,
+    pub t1: u32,
+}
+
+/// The light's potential silhouette edges, their triangles and wedges.
+#[derive(Clone, Debug, Default)]
+pub struct Candidates {
+    pub edges: Vec<Candidate>,
+    pub tris: Vec<EdgeTri>,
+    pub wedges: Vec<Wedge>,
+}
+
+/// How a triangle faces the points of the light.
+#[derive(Clone, Copy, PartialEq)]
+enum Facing {
+    Towards,
+    Away,
+    Mixed,
+}
+
+fn facing(n: DVec3, v0: DVec3, light: &Light) -> Facing {
+    let (lo, hi) = match &light.shape {
+        LightShape::Rect { u, v } => {
+            let (c, u, v) = (light.center.as_dvec3(), u.as_dvec3() * 0.5, v.as_dvec3() * 0.5);
+            let f = [c - u - v, c + u - v, c + u + v, c - u + v].map(|q| n.dot(q - v0));
+            (f.iter().copied().fold(f64::INFINITY, f64::min), f.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+        }
+        LightShape::Sphere { radius } => {
+            let f = n.dot(light.center.as_dvec3() - v0);
+            let r = n.length() * *radius as f64;
+            (f - r, f + r)
+        }
+    };
+    if lo > 0.0 {
+        Facing::Towards
+    } else if hi < 0.0 {
+        Facing::Away
+    } else {
+        Facing::Mixed
+    }
+}
+
+/// Finds the potential silhouette edges of `light` over every caster mesh and builds their
+/// wedges. `adjacency[i]` is `Some` for every caster mesh `i`.
+pub fn candidates(scene: &Scene, adjacency: &[Option<Adjacency>], light: &Light) -> Candidates {
+    let mut out = Candidates::default();
+    for (mi, (mesh, adj)) in scene.meshes.iter().zip(adjacency).enumerate() {
+        let Some(adj) = adj else { continue };
+        let two_sided = mesh.material.two_sided;
+        // Edge → (triangle, direction) lists, counting sort by edge.
+        let mut start = vec![0u32; adj.edges.len() + 1];
+        for te in &adj.tri_edges {
+            for &(e, d) in te {
+                if e != u32::MAX && d != 0 {
+                    start[e as usize + 1] += 1;
+                }
+            }
+        }
+        for i in 0..adj.edges.len() {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut slots = vec![(0u32, 0i8); start[adj.edges.len()] as usize];
+        for (t, te) in adj.tri_edges.iter().enumerate() {
+            for &(e, d) in te {
+                if e != u32::MAX && d != 0 {
+                    slots[fill[e as usize] as usize] = (t as u32, d);
+                    fill[e as usize] += 1;
+                }
+            }
+        }
+        // Per triangle: normal and facing over the light (degenerate ones never face anything).
+        let tri_info: Vec<(DVec3, DVec3, Facing)> = mesh
+            .topology
+            .iter()
+            .map(|tri| {
+                let p = tri.map(|i| mesh.positions[i as usize].as_dvec3());
+                let n = (p[1] - p[0]).cross(p[2] - p[0]);
+                let f = if n == DVec3::ZERO { Facing::Away } else { facing(n, p[0], light) };
+                (n, p[0], f)
+            })
+            .collect();
+        for (e, ends) in adj.edges.iter().enumerate() {
+            let list = &slots[start[e] as usize..start[e + 1] as usize];
+            let mut mixed = false;
+            let mut m = 0i32;
+            for &(t, d) in list {
+                let (n, _, f) = tri_info[t as usize];
+                if n == DVec3::ZERO {
+                    continue;
+                }
+                match f {
+                    Facing::Mixed => mixed = true,
+                    Facing::Towards => m += d as i32,
+                    Facing::Away if two_sided => m -= d as i32,
+                    Facing::Away => {}
+                }
+            }
+            if !mixed && m == 0 {
+                continue;
+            }
+            let t0 = out.tris.len() as u32;
+            for &(t, d) in list {
+                let (n, v0, _) = tri_info[t as usize];
+                if n != DVec3::ZERO {
+                    out.tris.push(EdgeTri { n: n.as_vec3(), v0: v0.as_vec3(), dir: d, two_sided, mesh: mi as u32, tri: t });
+                }
+            }
+            let (a, b) = (mesh.positions[ends[0] as usize], mesh.positions[ends[1] as usize]);
+            out.edges.push(Candidate { a, b, t0, t1: out.tris.len() as u32 });
+        }
+    }
+    let emitter = emitter(light);
+    out.wedges = {
+        use rayon::prelude::*;
+        out.edges
+            .par_iter()
+            .map(|c| {
+                let quad = ShadowQuad::new(&SilhouetteEdge { e0: c.a, e1: c.b, mult: 1 }, light.center);
+                pass2::wedge::build_for(&quad, &emitter)
+            })
+            .collect()
+    };
+    out
+}
+
+/// The light as the wedge construction sees it.
+pub fn emitter(light: &Light) -> Emitter {
+    match &light.shape {
+        LightShape::Rect { u, v } => Emitter::Rect(pass2::LightFrame::rect(light.center, *u, *v)),
+        LightShape::Sphere { radius } => Emitter::Sphere { c: light.center, r: *radius },
+    }
+}
+
+/// One edge's update for one receiver point, as three affine functions of the sample
+/// coordinates (σ, τ): see the module docs.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct EdgeUpdate {
+    pub e0: f32,
+    pub e1: f32,
+    pub e2: f32,
+    pub a1: f32,
+    pub a2: f32,
+    pub b1: f32,
+    pub b2: f32,
+    /// Added to `d_j` where the segment `c → s_j` crosses the projected edge.
+    pub delta: i32,
+}
+
+/// The light's sample plane as seen from one receiver point: `s = c + σ u + τ v`, and the normal
+/// that measures distance towards the plane.
+#[derive(Clone, Copy, Debug)]
+pub struct SamplePlane {
+    pub c: Vec3,
+    pub u: Vec3,
+    pub v: Vec3,
+    pub n: Vec3,
+    /// Bound of `|σ e1 + τ e2|` over the samples, per unit of `(|e1| + |e2|)` (rect: ½) or of
+    /// `√(e1² + e2²)` (sphere: 1).
+    pub sphere: bool,
+}
+
+impl SamplePlane {
+    /// The plane of `light`'s samples seen from `p` (a sphere's disk faces `p`).
+    #[inline]
+    pub fn new(light: &Light, p: Vec3) -> SamplePlane {
+        match &light.shape {
+            LightShape::Rect { u, v } => SamplePlane { c: light.center, u: *u, v: *v, n: u.cross(*v), sphere: false },
+            LightShape::Sphere { radius } => {
+                let (e1, e2) = sphere_disk_frame(light.center, p);
+                SamplePlane { c: light.center, u: e1 * *radius, v: e2 * *radius, n: light.center - p, sphere: true }
+            }
+        }
+    }
+}
+
+/// The update of candidate `cand` for receiver `p` (own triangle `own`), or `None` when it
+/// cannot change any sample's count (zero multiplicity from `p`, no part between `p` and the
+/// light plane, or the light entirely on one side of the plane `(p, a, b)`).
+#[inline]
+pub fn edge_update(c: &Candidates, cand: &Candidate, p: Vec3, own: (u32, u32), sp: &SamplePlane) -> Option<EdgeUpdate> {
+    let mut m = 0i32;
+    for t in &c.tris[cand.t0 as usize..cand.t1 as usize] {
+        if (t.mesh, t.tri) == own {
+            continue;
+        }
+        let f = t.n.dot(p - t.v0);
+        if f < 0.0 {
+            m += t.dir as i32;
+        } else if f > 0.0 && t.two_sided {
+            m -= t.dir as i32;
+        }
+    }
+    if m == 0 {
+        return None;
+    }
+    let (a, b) = (cand.a, cand.b);
+    let cp = sp.c - p;
+    let big_h = cp.dot(sp.n);
+    if big_h == 0.0 || !big_h.is_finite() {
+        return None;
+    }
+    // The part of the edge with 0 ≤ h ≤ 1, h = (x − p)·n / (c − p)·n.
+    let (ha, hb) = ((a - p).dot(sp.n) / big_h, (b - p).dot(sp.n) / big_h);
+    let (mut t0, mut t1) = (0.0f32, 1.0f32);
+    let dh = hb - ha;
+    if dh == 0.0 {
+        if !(0.0..=1.0).contains(&ha) {
+            return None;
+        }
+    } else {
+        let (tz, to) = (-ha / dh, (1.0 - ha) / dh);
+        let (lo, hi) = if dh > 0.0 { (tz, to) } else { (to, tz) };
+        t0 = t0.max(lo);
+        t1 = t1.min(hi);
+        if !(t0 < t1) {
+            return None;
+        }
+    }
+    let ne = (a - p).cross(b - p);
+    let (e0, e1, e2) = (ne.dot(cp), ne.dot(sp.u), ne.dot(sp.v));
+    let reach = if sp.sphere { (e1 * e1 + e2 * e2).sqrt() } else { 0.5 * (e1.abs() + e2.abs()) };
+    if !(e0.abs() <= reach * (1.0 + 1e-5)) {
+        return None;
+    }
+    let (ac, bc) = (a + (b - a) * t0 - p, a + (b - a) * t1 - p);
+    let (cu, cv) = (cp.cross(sp.u), cp.cross(sp.v));
+    // From c's side to the other: negative → positive adds m.
+    let delta = if e0 < 0.0 { m } else { -m };
+    Some(EdgeUpdate { e0, e1, e2, a1: cu.dot(ac), a2: cv.dot(ac), b1: cu.dot(bc), b2: cv.dot(bc), delta })
+}
+
+/// Adds `u`'s change to every sample's count (`d`, `sig`, `tau` of equal length).
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
+pub fn apply_update(d: &mut [i32], sig: &[f32], tau: &[f32], u: &EdgeUpdate) {
+    let s0 = u.e0 < 0.0;
+    let n = d.len().min(sig.len()).min(tau.len());
+    let (d, sig, tau) = (&mut d[..n], &sig[..n], &tau[..n]);
+    for j in 0..n {
+        let (s, t) = (sig[j], tau[j]);
+        let e = u.e0 + u.e1 * s + u.e2 * t;
+        let a = u.a1 * s + u.a2 * t;
+        let b = u.b1 * s + u.b2 * t;
+        let hit = ((e < 0.0) != s0) & ((a < 0.0) != (b < 0.0));
+        d[j] += if hit { u.delta } else { 0 };
+    }
+}
+
+/// The scalar form of [`apply_update`] for one sample (the oracle the SIMD loop is tested
+/// against).
+#[inline]
+pub fn crosses(u: &EdgeUpdate, s: f32, t: f32) -> bool {
+    let e = u.e0 + u.e1 * s + u.e2 * t;
+    let a = u.a1 * s + u.a2 * t;
+    let b = u.b1 * s + u.b2 * t;
+    ((e < 0.0) != (u.e0 < 0.0)) && ((a < 0.0) != (b < 0.0))
+}
+
+/// The per-pixel sample set of `rt:N` in sample-plane coordinates: `(σ, τ)` with
+/// `s = c + σ u + τ v` ([`SamplePlane`]) and the RGB weight.
+#[inline]
+pub fn sample_coords(sampler: &LightSampler, s: f32, t: f32) -> (f32, f32, Vec3) {
+    match sampler {
+        LightSampler::Rect { texture: None, .. } => (s - 0.5, t - 0.5, Vec3::ONE),
+        LightSampler::Rect { texture: Some(tex), .. } => {
+            if !tex.lit {
+                return (s - 0.5, t - 0.5, Vec3::ZERO);
+            }
+            let (x, y, w) = tex.warp(s, t);
+            (x - 0.5, y - 0.5, w)
+        }
+        LightSampler::Sphere { .. } => {
+            let (a, b) = concentric_disk(s, t);
+            (a, b, Vec3::ONE)
+        }
+    }
+}
+
+/// Counters of one run.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DcCounts {
+    /// (receiver, wedge) pairs tested.
+    pub pixels_tested: u64,
+    /// Edge updates applied (each touches every sample of its pixel).
+    pub edge_updates: u64,
+    /// Per-sample counter updates (`edge_updates × N`).
+    pub sample_updates: u64,
+    /// Receivers that needed their samples (inside at least one contributing wedge).
+    pub sampled_pixels: u64,
+    /// Samples whose final count was negative (an inconsistency between the anchor and the
+    /// updates: ties).
+    pub negative_counts: u64,
+}
+
+/// Per-tile scratch: the pixel's samples and counters, and its edge updates.
+struct Scratch {
+    sig: Vec<f32>,
+    tau: Vec<f32>,
+    w: Vec<Vec3>,
+    d: Vec<i32>,
+    updates: Vec<EdgeUpdate>,
+}
+
+/// The depth-complexity V-buffer of light `li` (RGB, row-major, 1 on background), from pass 1's
+/// `hard` (`1 − H`) and the light's candidates.
+#[allow(clippy::too_many_arguments)]
+pub fn render(
+    scene: &Scene,
+    li: usize,
+    cands: &Candidates,
+    samples: u32,
+    view: &View,
+    gbuf: &GBuffer,
+    tile_bounds: &[Option<Aabb>],
+    hard: &TiledBuffer<f32>,
+    sequential: bool,
+) -> (TiledBuffer<Vec3>, DcCounts) {
+    use rayon::prelude::*;
+    use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+    let light = &scene.lights[li];
+    let sampler = LightSampler::new(light);
+    let (nu, nv) = sampler.grid(samples.max(1));
+    let n = (nu * nv) as usize;
+    let textured = matches!(sampler, LightSampler::Rect { texture: Some(_), .. });
+    // A pixel no wedge changes keeps its anchor: lit, or dark in the channels the light emits.
+    let dark = match light.texture.as_deref() {
+        Some(t) => Vec3::select(crate::visibility::texture_mean(t).cmple(Vec3::ZERO), Vec3::ONE, Vec3::ZERO),
+        None => Vec3::ZERO,
+    };
+    let mut out = TiledBuffer::new(view.width, view.height, Vec3::ONE);
+    let bins = match crate::raster::union_of(tile_bounds) {
+        None => Bins { lists: vec![Vec::new(); out.grid.tile_count()] },
+        Some(bounds) => {
+            let rects: Vec<_> = if sequential {
+                cands.wedges.iter().map(|w| pass2::wedge_rect(view, w, &bounds)).collect()
+            } else {
+                cands.wedges.par_iter().map(|w| pass2::wedge_rect(view, w, &bounds)).collect()
+            };
+            Bins::build_with(&out.grid, &rects, |i, t| {
+                let Some(b) = &tile_bounds[t] else { return false };
+                cands.wedges[i].planes().iter().all(|pl| crate::pass1::plane_range(pl.truncate(), pl.w, b).1 >= 0.0)
+            })
+        }
+    };
+    let counters = [(); 5].map(|_| AtomicU64::new(0));
+    out.for_each_tile(sequential, |tc, tile| {
+        let hv = hard.tile(tc.index);
+        let gt = gbuf.pixels.tile(tc.index);
+        let list = &bins.lists[tc.index];
+        let mut sc = Scratch { sig: Vec::new(), tau: Vec::new(), w: Vec::new(), d: Vec::new(), updates: Vec::new() };
+        let mut k = DcCounts::default();
+        for y in tc.y0..tc.y1 {
+            for x in tc.x0..tc.x1 {
+                let i = tc.local(x, y);
+                let g = gt[i];
+                if !g.is_hit() {
+                    continue;
+                }
+                let anchor = (1.0 - hv[i]).round() as i32;
+                let p = receiver_point(view, x, y, g.t);
+                let sp = SamplePlane::new(light, p);
+                sc.updates.clear();
+                for &wi in list {
+                    let w = &cands.wedges[wi as usize];
+                    k.pixels_tested += 1;
+                    if !w.contains(p) {
+                        continue;
+                    }
+                    if let Some(u) = edge_update(cands, &cands.edges[wi as usize], p, (g.mesh, g.tri), &sp) {
+                        sc.updates.push(u);
+                    }
+                }
+                if sc.updates.is_empty() {
+                    tile[i] = if anchor == 0 { Vec3::ONE } else { dark };
+                    continue;
+                }
+                k.sampled_pixels += 1;
+                k.edge_updates += sc.updates.len() as u64;
+                k.sample_updates += (sc.updates.len() * n) as u64;
+                sc.sig.clear();
+                sc.tau.clear();
+                sc.w.clear();
+                let mut rng = SplitMix64::new(pixel_seed(x, y, li, SEED));
+                for_each_stratified(nu, nv, &mut rng, |s, t| {
+                    let (a, b, w) = sample_coords(&sampler, s, t);
+                    sc.sig.push(a);
+                    sc.tau.push(b);
+                    sc.w.push(w);
+                });
+                sc.d.clear();
+                sc.d.resize(n, anchor);
+                for u in &sc.updates {
+                    apply_update(&mut sc.d, &sc.sig, &sc.tau, u);
+                }
+                k.negative_counts += sc.d.iter().filter(|&&d| d < 0).count() as u64;
+                tile[i] = if textured {
+                    let (mut vis, mut wsum) = (Vec3::ZERO, Vec3::ZERO);
+                    for (&d, &w) in sc.d.iter().zip(&sc.w) {
+                        wsum += w;
+                        if d == 0 {
+                            vis += w;
+                        }
+                    }
+                    normalize(vis, wsum)
+                } else {
+                    let visible = sc.d.iter().filter(|&&d| d == 0).count();
+                    normalize(Vec3::splat(visible as f32), Vec3::splat(n as f32))
+                };
+            }
+        }
+        for (c, v) in counters.iter().zip([k.pixels_tested, k.edge_updates, k.sample_updates, k.sampled_pixels, k.negative_counts]) {
+            c.fetch_add(v, Relaxed);
+        }
+    });
+    let [a, b, c, d, e] = counters.map(|c| c.into_inner());
+    (out, DcCounts { pixels_tested: a, edge_updates: b, sample_updates: c, sampled_pixels: d, negative_counts: e })
+}
+
+/// Depth complexity sampling as a [`Visibility`] method (`ssv-dc:N`): silhouettes and pass 1
+/// from the light centre as in soft shadow volumes, then the potential silhouettes' wedges and
+/// `N` samples per receiver inside them.
+#[derive(Clone, Copy, Debug)]
+pub struct DepthComplexity {
+    pub samples: u32,
+}
+
+impl Visibility for DepthComplexity {
+    fn needs_adjacency(&self) -> bool {
+        true
+    }
+    fn plan_light(&self, scene: &Scene, i: usize, p: &mut Plan) {
+        let l = &scene.lights[i];
+        let shape = match l.shape {
+            LightShape::Rect { .. } => "rect",
+            LightShape::Sphere { .. } => "sphere",
+        };
+        crate::volumes::plan_volumes(p, scene, i);
+        p.stages.push((format!("light {i}: potential silhouettes"), format!("edges whose multiplicity can be nonzero from a point of the {shape} light")));
+        p.stages.push((format!("light {i}: wedges"), "one per potential silhouette edge".into()));
+        p.stages.push((
+            format!("light {i}: depth complexity"),
+            format!("{} samples per receiver inside a wedge (rt:{}'s sample set), a counter each", self.samples, self.samples),
+        ));
+        let textured = l.texture.is_some() || l.video.is_some();
+        p.buffers.push((format!("light {i}: V-buffer (f32 RGB) + pass-1 count (f32)"), crate::pipeline::padded_pixels(&scene.camera) * 16));
+        p.buffers.push((format!("light {i}: per-thread sample counters"), self.samples as u64 * 16));
+        p.left_out.push(format!("light {i}: coverage computation and coverage textures (samples instead)"));
+        if !textured {
+            p.left_out.push(format!("light {i}: per-sample weights (uncoloured light)"));
+        }
+    }
+    fn light(&self, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Result<Vec<Vec3>> {
+        let light = &ctx.scene.lights[li];
+        let hard = match crate::volumes::hard_pass(ctx, li, stats) {
+            Some((v, _)) => v,
+            None => TiledBuffer::new(ctx.view.width, ctx.view.height, 1.0),
+        };
+        let t = Instant::now();
+        let cands = candidates(ctx.scene, ctx.adjacency, light);
+        stats.wedges += cands.wedges.len();
+        stats.potential_silhouette_wedges += cands.wedges.len();
+        stats.wedge_fallback_planes += cands.wedges.iter().map(|w| w.missing as usize).sum::<usize>();
+        stats.time("wedges", t.elapsed());
+        let t = Instant::now();
+        let (v, c) = render(ctx.scene, li, &cands, self.samples, ctx.view, ctx.gbuf, ctx.tile_bounds, &hard, ctx.sequential);
+        stats.time("depth complexity", t.elapsed());
+        stats.pixels_pass2 += c.pixels_tested;
+        stats.pixel_wedge_evaluations += c.edge_updates;
+        stats.sample_updates += c.sample_updates;
+        let mut r = ctx.receiver.iter();
+        Ok(crate::raster::rows::map_row_major(&v, |&v| if *r.next().unwrap_or(&false) { v } else { Vec3::ONE }))
+    }
+}
