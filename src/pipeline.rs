@@ -99,7 +99,7 @@ impl Method {
                 None => Arc::new(crate::reference::RayTraced::new(samples)),
             },
             Method::Accum { samples } => Arc::new(crate::reference::Accumulated { samples }),
-            Method::SsvDc { samples } => Arc::new(crate::dc::DepthComplexity { samples }),
+            Method::SsvDc { samples } => Arc::new(crate::dc::DepthComplexity::new(samples)),
         }
     }
     pub fn label(&self) -> String {

@@ -38,6 +38,8 @@
 //! `V(p) = Σ_j w_j [d_j = 0] / Σ_j w_j` with `rt:N`'s per-pixel stratified samples and weights
 //! (textured lights: per-texel radiance; sphere lights: the disk through the centre facing p).
 
+pub mod anchor;
+
 use crate::pass1::ShadowQuad;
 use crate::pass2::{self, Emitter, Wedge};
 use crate::raster::tiles::{Bins, TiledBuffer};
@@ -208,11 +210,15 @@ pub fn emitter(light: &Light) -> Emitter {
 /// coordinates (σ, τ): see the module docs.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct EdgeUpdate {
+    /// `E` at the anchor `q`: the side `q` is on (the crossing is measured from there).
+    pub eq: f32,
     pub e0: f32,
     pub e1: f32,
     pub e2: f32,
+    pub a0: f32,
     pub a1: f32,
     pub a2: f32,
+    pub b0: f32,
     pub b1: f32,
     pub b2: f32,
     /// Added to `d_j` where the segment `c → s_j` crosses the projected edge.
@@ -250,7 +256,7 @@ impl SamplePlane {
 /// cannot change any sample's count (zero multiplicity from `p`, no part between `p` and the
 /// light plane, or the light entirely on one side of the plane `(p, a, b)`).
 #[inline]
-pub fn edge_update(c: &Candidates, cand: &Candidate, p: Vec3, own: (u32, u32), sp: &SamplePlane) -> Option<EdgeUpdate> {
+pub fn edge_update(c: &Candidates, cand: &Candidate, p: Vec3, own: (u32, u32), sp: &SamplePlane, anchor: (f32, f32)) -> Option<EdgeUpdate> {
     let mut m = 0i32;
     for t in &c.tris[cand.t0 as usize..cand.t1 as usize] {
         if (t.mesh, t.tri) == own {
@@ -296,23 +302,26 @@ pub fn edge_update(c: &Candidates, cand: &Candidate, p: Vec3, own: (u32, u32), s
         return None;
     }
     let (ac, bc) = (a + (b - a) * t0 - p, a + (b - a) * t1 - p);
-    let (cu, cv) = (cp.cross(sp.u), cp.cross(sp.v));
-    // From c's side to the other: negative → positive adds m.
-    let delta = if e0 < 0.0 { m } else { -m };
-    Some(EdgeUpdate { e0, e1, e2, a1: cu.dot(ac), a2: cv.dot(ac), b1: cu.dot(bc), b2: cv.dot(bc), delta })
+    // The plane (p, q, s) for s = c + σu + τv: (q − p) × (c − p) + σ (q − p) × u + τ (q − p) × v.
+    let qp = sp.c + sp.u * anchor.0 + sp.v * anchor.1 - p;
+    let (qc, qu, qv) = (qp.cross(cp), qp.cross(sp.u), qp.cross(sp.v));
+    let eq = e0 + e1 * anchor.0 + e2 * anchor.1;
+    // From q's side to the other: negative → positive adds m.
+    let delta = if eq < 0.0 { m } else { -m };
+    Some(EdgeUpdate { eq, e0, e1, e2, a0: qc.dot(ac), a1: qu.dot(ac), a2: qv.dot(ac), b0: qc.dot(bc), b1: qu.dot(bc), b2: qv.dot(bc), delta })
 }
 
 /// Adds `u`'s change to every sample's count (`d`, `sig`, `tau` of equal length).
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
 pub fn apply_update(d: &mut [i32], sig: &[f32], tau: &[f32], u: &EdgeUpdate) {
-    let s0 = u.e0 < 0.0;
+    let s0 = u.eq < 0.0;
     let n = d.len().min(sig.len()).min(tau.len());
     let (d, sig, tau) = (&mut d[..n], &sig[..n], &tau[..n]);
     for j in 0..n {
         let (s, t) = (sig[j], tau[j]);
         let e = u.e0 + u.e1 * s + u.e2 * t;
-        let a = u.a1 * s + u.a2 * t;
-        let b = u.b1 * s + u.b2 * t;
+        let a = u.a0 + u.a1 * s + u.a2 * t;
+        let b = u.b0 + u.b1 * s + u.b2 * t;
         let hit = ((e < 0.0) != s0) & ((a < 0.0) != (b < 0.0));
         d[j] += if hit { u.delta } else { 0 };
     }
@@ -323,9 +332,9 @@ pub fn apply_update(d: &mut [i32], sig: &[f32], tau: &[f32], u: &EdgeUpdate) {
 #[inline]
 pub fn crosses(u: &EdgeUpdate, s: f32, t: f32) -> bool {
     let e = u.e0 + u.e1 * s + u.e2 * t;
-    let a = u.a1 * s + u.a2 * t;
-    let b = u.b1 * s + u.b2 * t;
-    ((e < 0.0) != (u.e0 < 0.0)) && ((a < 0.0) != (b < 0.0))
+    let a = u.a0 + u.a1 * s + u.a2 * t;
+    let b = u.b0 + u.b1 * s + u.b2 * t;
+    ((e < 0.0) != (u.eq < 0.0)) && ((a < 0.0) != (b < 0.0))
 }
 
 /// The per-pixel sample set of `rt:N` in sample-plane coordinates: `(σ, τ)` with
@@ -346,6 +355,32 @@ pub fn sample_coords(sampler: &LightSampler, s: f32, t: f32) -> (f32, f32, Vec3)
             (a, b, Vec3::ONE)
         }
     }
+}
+
+/// The anchor `q = c + σ u + τ v` of pixel (x, y): a point of the light from a hash of the
+/// pixel (inside the middle half of a rect, or of a sphere's disk), generic with respect to
+/// every plane of the scene.
+#[inline]
+pub fn anchor_coords(x: u32, y: u32, li: usize, sphere: bool) -> (f32, f32) {
+    let mut r = SplitMix64::new(pixel_seed(x, y, li, SEED ^ 0x0064_6570_7468)); // "depth"
+    let (s, t) = (r.next_f32() - 0.5, r.next_f32() - 0.5);
+    if sphere { (s * 0.7, t * 0.7) } else { (s * 0.5, t * 0.5) }
+}
+
+/// Does pass 1's count at the light centre include the receiver's own triangle? It does when
+/// the triangle is in the centre's cap and the eye sees it from the side away from the centre
+/// (a sheet seen from behind): the eye ray then reaches `p` inside the triangle's own volume.
+fn own_counted(scene: &Scene, own: (u32, u32), c: Vec3, eye: Vec3) -> bool {
+    let m = &scene.meshes[own.0 as usize];
+    if !m.material.casts_shadow {
+        return false;
+    }
+    let Some(tri) = m.topology.get(own.1 as usize) else { return false };
+    let p = tri.map(|i| m.positions[i as usize].as_dvec3());
+    let n = (p[1] - p[0]).cross(p[2] - p[0]);
+    let (fc, fe) = (n.dot(c.as_dvec3() - p[0]), n.dot(eye.as_dvec3() - p[0]));
+    let in_cap = fc > 0.0 || (fc < 0.0 && m.material.two_sided);
+    in_cap && fe != 0.0 && (fc > 0.0) != (fe > 0.0)
 }
 
 /// Counters of one run.
@@ -385,6 +420,7 @@ pub fn render(
     gbuf: &GBuffer,
     tile_bounds: &[Option<Aabb>],
     hard: &TiledBuffer<f32>,
+    bvh: &anchor::AnchorBvh,
     sequential: bool,
 ) -> (TiledBuffer<Vec3>, DcCounts) {
     use rayon::prelude::*;
@@ -428,9 +464,9 @@ pub fn render(
                 if !g.is_hit() {
                     continue;
                 }
-                let anchor = (1.0 - hv[i]).round() as i32;
                 let p = receiver_point(view, x, y, g.t);
                 let sp = SamplePlane::new(light, p);
+                let q = anchor_coords(x, y, li, sp.sphere);
                 sc.updates.clear();
                 for &wi in list {
                     let w = &cands.wedges[wi as usize];
@@ -438,14 +474,20 @@ pub fn render(
                     if !w.contains(p) {
                         continue;
                     }
-                    if let Some(u) = edge_update(cands, &cands.edges[wi as usize], p, (g.mesh, g.tri), &sp) {
+                    if let Some(u) = edge_update(cands, &cands.edges[wi as usize], p, (g.mesh, g.tri), &sp, q) {
                         sc.updates.push(u);
                     }
                 }
                 if sc.updates.is_empty() {
-                    tile[i] = if anchor == 0 { Vec3::ONE } else { dark };
+                    // The count is the same for the whole light: pass 1's, without p's own
+                    // triangle (the convention of the updates and of the ray tracer).
+                    let h = (1.0 - hv[i]).round() as i32;
+                    let own = own_counted(scene, (g.mesh, g.tri), light.center, view.eye);
+                    tile[i] = if h - own as i32 <= 0 { Vec3::ONE } else { dark };
                     continue;
                 }
+                let qw = (sp.c + sp.u * q.0 + sp.v * q.1).as_dvec3();
+                let anchor = bvh.count(qw, p.as_dvec3(), (g.mesh, g.tri));
                 k.sampled_pixels += 1;
                 k.edge_updates += sc.updates.len() as u64;
                 k.sample_updates += (sc.updates.len() * n) as u64;
@@ -490,10 +532,16 @@ pub fn render(
 
 /// Depth complexity sampling as a [`Visibility`] method (`ssv-dc:N`): silhouettes and pass 1
 /// from the light centre as in soft shadow volumes, then the potential silhouettes' wedges and
-/// `N` samples per receiver inside them.
-#[derive(Clone, Copy, Debug)]
+/// `N` samples per receiver inside them. Keeps its anchor BVH for later frames.
 pub struct DepthComplexity {
     pub samples: u32,
+    bvh: std::sync::OnceLock<anchor::AnchorBvh>,
+}
+
+impl DepthComplexity {
+    pub fn new(samples: u32) -> Self {
+        DepthComplexity { samples, bvh: Default::default() }
+    }
 }
 
 impl Visibility for DepthComplexity {
@@ -533,8 +581,17 @@ impl Visibility for DepthComplexity {
         stats.potential_silhouette_wedges += cands.wedges.len();
         stats.wedge_fallback_planes += cands.wedges.iter().map(|w| w.missing as usize).sum::<usize>();
         stats.time("wedges", t.elapsed());
+        let mut built = None;
+        let bvh = self.bvh.get_or_init(|| {
+            let b = anchor::AnchorBvh::build(ctx.scene);
+            built = Some(b.build_time);
+            b
+        });
+        if let Some(d) = built {
+            stats.time("setup", d);
+        }
         let t = Instant::now();
-        let (v, c) = render(ctx.scene, li, &cands, self.samples, ctx.view, ctx.gbuf, ctx.tile_bounds, &hard, ctx.sequential);
+        let (v, c) = render(ctx.scene, li, &cands, self.samples, ctx.view, ctx.gbuf, ctx.tile_bounds, &hard, bvh, ctx.sequential);
         stats.time("depth complexity", t.elapsed());
         stats.pixels_pass2 += c.pixels_tested;
         stats.pixel_wedge_evaluations += c.edge_updates;

@@ -107,7 +107,7 @@ fn cap_orientation(p: [DVec3; 3], point: DVec3, two_sided: bool) -> i8 {
 /// exactly zero is decided by the sign of its derivative along fixed generic directions, i.e.
 /// as for the segment `a → b + ε·g` with infinitesimal ε. The same perturbed segment is used for
 /// every triangle, so a segment through a shared edge or vertex of the cap counts exactly once.
-fn segment_crosses(a: DVec3, b: DVec3, p: [DVec3; 3]) -> bool {
+pub(crate) fn segment_crosses(a: DVec3, b: DVec3, p: [DVec3; 3]) -> bool {
     const G: [DVec3; 2] =
         [DVec3::new(0.577_215_664_9, 0.314_159_265_3, 0.751_988_8), DVec3::new(-0.271_828_182_8, 0.841_470_984_8, 0.161_803_398_9)];
     let sign = |w0: f64, dw: &dyn Fn(DVec3) -> f64| -> i8 {

@@ -1,0 +1,285 @@
+//! Depth complexity sampling (`ssv-dc:N`) against the ray tracer with the same samples (`rt:N`)
+//! and against an f64 brute-force oracle: pixel by pixel, receivers on casters included.
+//!
+//! Both methods decide the same `N` light samples per pixel, so they may only differ where a
+//! sample lies within rounding of an occluder's edge as seen from `p` (ties), or where the ray
+//! tracer's origin offset (`reference/rt.rs`: a fraction of the scene diagonal plus a few ulps)
+//! moves the ray across an edge. For every pixel where they differ, the oracle — the open
+//! segment `p → s_j` against every caster triangle in f64, `p`'s own triangle left out — says
+//! which one is right. Bounds: ssv-dc off the oracle on ≤ 0.1% of receivers (measured: on none,
+//! in every scene here), and ≥ 97% of receivers equal to `rt:N` (measured 97.9% to 99.99%: every
+//! pixel where they differ is one where rt is off the oracle — its origin offset, up to 0.375 on
+//! the bunny's creases; 99.9% to 99.99% with the offset set to its ulp term alone).
+
+mod common;
+
+use common::{camera, down_light, ground, material};
+use glam::{DVec3, Mat4, Vec3};
+use penumbra::reference::sampling::{LightSampler, SEED, SplitMix64, for_each_stratified, normalize, pixel_seed};
+use penumbra::scene::file::load_scene;
+use penumbra::scene::{Light, Material, Mesh, Scene, primitives};
+use penumbra::{Frame, Method, RenderOptions, render};
+use std::path::Path;
+
+fn scene_file(file: &str, w: u32, h: u32) -> Scene {
+    let mut sc = load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(file)).unwrap();
+    sc.camera.width = w;
+    sc.camera.height = h;
+    sc
+}
+
+/// Caster triangles in f64 with their (mesh, triangle) ids.
+fn caster_tris(sc: &Scene) -> Vec<([DVec3; 3], (u32, u32))> {
+    let mut out = Vec::new();
+    for (mi, m) in sc.meshes.iter().enumerate() {
+        if m.material.casts_shadow {
+            for t in 0..m.indices.len() {
+                out.push((m.triangle(t).map(|v| v.as_dvec3()), (mi as u32, t as u32)));
+            }
+        }
+    }
+    out
+}
+
+/// Does the open segment p → l cross triangle `t` (f64 Möller–Trumbore)?
+fn crosses(p: DVec3, l: DVec3, t: &[DVec3; 3]) -> bool {
+    let d = l - p;
+    let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
+    let h = d.cross(e2);
+    let det = e1.dot(h);
+    if det == 0.0 {
+        return false;
+    }
+    let s = p - t[0];
+    let u = s.dot(h) / det;
+    let q = s.cross(e1);
+    let v = d.dot(q) / det;
+    let tt = e2.dot(q) / det;
+    u >= 0.0 && v >= 0.0 && u + v <= 1.0 && tt > 1e-9 && tt < 1.0 - 1e-9
+}
+
+/// The oracle's V at pixel (x, y) of light `li`, with `rt:N`'s samples.
+fn oracle(sc: &Scene, tris: &[([DVec3; 3], (u32, u32))], frame_p: Vec3, own: (u32, u32), x: u32, y: u32, li: usize, n: u32) -> Vec3 {
+    let sampler = LightSampler::new(&sc.lights[li]);
+    let (nu, nv) = sampler.grid(n);
+    let mut rng = SplitMix64::new(pixel_seed(x, y, li, SEED));
+    let (mut vis, mut wsum) = (Vec3::ZERO, Vec3::ZERO);
+    for_each_stratified(nu, nv, &mut rng, |s, t| {
+        let (l, w) = sampler.sample(frame_p, s, t);
+        wsum += w;
+        let (pd, ld) = (frame_p.as_dvec3(), l.as_dvec3());
+        if !tris.iter().any(|(tr, id)| *id != own && crosses(pd, ld, tr)) {
+            vis += w;
+        }
+    });
+    normalize(vis, wsum)
+}
+
+#[derive(Debug)]
+struct Agreement {
+    receivers: usize,
+    equal_rt: usize,
+    /// Largest |ssv-dc − rt| over receivers and channels.
+    max_diff: f32,
+    /// Pixels where ssv-dc differs from the oracle (checked where it differs from rt).
+    off_oracle: usize,
+    /// Of the pixels where the two differ, those where rt is the one off the oracle.
+    rt_off_oracle: usize,
+}
+
+fn agreement(sc: &Scene, n: u32) -> (Agreement, Frame) {
+    let run = |m: Method| render(sc, &RenderOptions { method: m, ..Default::default() }).unwrap();
+    let (dc, rt) = (run(Method::SsvDc { samples: n }), run(Method::Rt { samples: n }));
+    let view = penumbra::raster::View::new(&sc.camera);
+    let (g, _) = penumbra::raster::rasterize(sc, &view, true);
+    let tris = caster_tris(sc);
+    let mut a = Agreement { receivers: 0, equal_rt: 0, max_diff: 0.0, off_oracle: 0, rt_off_oracle: 0 };
+    let w = sc.camera.width;
+    for li in 0..sc.lights.len() {
+        for (i, ((x, y), &r)) in dc.vbuffers[li].iter().zip(&rt.vbuffers[li]).zip(&dc.receiver).enumerate() {
+            if !r {
+                continue;
+            }
+            assert!(x.is_finite(), "NaN in ssv-dc at pixel {i}");
+            a.receivers += 1;
+            let d = (*x - *y).abs().max_element();
+            a.max_diff = a.max_diff.max(d);
+            if d == 0.0 {
+                a.equal_rt += 1;
+                continue;
+            }
+            let (px, py) = (i as u32 % w, i as u32 / w);
+            let hit = g.hit(px, py).unwrap();
+            let o = oracle(sc, &tris, g.point(&view, px, py).unwrap(), (hit.mesh, hit.tri), px, py, li, n);
+            a.off_oracle += (o != *x) as usize;
+            a.rt_off_oracle += (o != *y) as usize;
+        }
+    }
+    (a, dc)
+}
+
+/// Asserts the bounds of the module docs; returns the agreement for further checks.
+fn check(name: &str, sc: &Scene, n: u32) -> Agreement {
+    let (a, _) = agreement(sc, n);
+    let frac = a.equal_rt as f64 / a.receivers as f64;
+    let off = a.off_oracle as f64 / a.receivers as f64;
+    eprintln!(
+        "{name} {}x{} N={n}: {} receivers, {:.5} equal to rt, max |ΔV| {:.4}; of the {} differing, ssv-dc off the oracle {}, rt off it {}",
+        sc.camera.width,
+        sc.camera.height,
+        a.receivers,
+        frac,
+        a.max_diff,
+        a.receivers - a.equal_rt,
+        a.off_oracle,
+        a.rt_off_oracle
+    );
+    assert!(a.receivers > 1000, "{name}: too few receivers to say anything");
+    assert!(off <= 1e-3, "{name}: ssv-dc is off the f64 oracle on {} pixels", a.off_oracle);
+    assert!(frac >= 0.97, "{name}: only {frac} of receivers equal to rt:{n}");
+    a
+}
+
+fn file(f: &str) {
+    check(f, &scene_file(f, 128, 128), 64);
+}
+
+#[test]
+fn fig6_simple() {
+    file("fig6_simple.toml");
+}
+#[test]
+fn fig17_large_light() {
+    file("fig17_box_large_light.toml");
+}
+#[test]
+fn fig18_overlap() {
+    file("fig18_overlap.toml");
+}
+#[test]
+fn fig15_sphere_grid() {
+    file("fig15_sphere_grid.toml");
+}
+#[test]
+fn default_scene() {
+    file("default.toml");
+}
+#[test]
+fn sphere_light() {
+    file("sphere_light.toml");
+}
+#[test]
+fn quad() {
+    file("quad.toml");
+}
+#[test]
+fn sixteen_lights() {
+    check("fig13", &scene_file("fig13_sixteen_lights.toml", 64, 64), 16);
+}
+
+/// A textured light: per-sample weights per channel, the same texel radiances as rt.
+#[test]
+fn textured_light() {
+    file("fig12_two_colour.toml");
+}
+
+/// More samples: the exact agreement does not depend on N.
+#[test]
+fn default_scene_256_samples() {
+    check("default", &scene_file("default.toml", 96, 96), 256);
+}
+
+fn mesh(name: &str, g: primitives::Geometry, t: Mat4, mat: Material) -> Mesh {
+    Mesh::new(name, g.0, Some(g.1), g.2, t, mat).unwrap()
+}
+
+fn two_sided() -> Material {
+    Material { two_sided: true, ..material(true) }
+}
+
+/// A two-sided sheet tilted so that its plane cuts the light: the light sees its front from one
+/// part and its back from the other (every sheet edge is a potential silhouette, from both
+/// sides), over a ground.
+#[test]
+fn two_sided_sheet_through_the_light() {
+    let t = Mat4::from_translation(Vec3::new(0.0, 1.4, 0.0)) * Mat4::from_rotation_z(1.2);
+    let sheet = mesh("sheet", primitives::quad(1.2, 1.0), t, two_sided());
+    let sc = common::scene(vec![ground(4.0), sheet], camera(128, 128), down_light(Vec3::new(0.2, 3.0, 0.0), 1.5, 1.0));
+    check("two-sided sheet", &sc, 64);
+}
+
+/// An open box (no top, two-sided): the light sees inside it; open boundary edges.
+#[test]
+fn open_two_sided_box() {
+    let (p, n, idx) = primitives::boxx(Vec3::new(1.0, 0.8, 1.0));
+    // Drop the two triangles whose vertices all have y = +0.4 (the top face).
+    let idx: Vec<[u32; 3]> = idx.into_iter().filter(|t| !t.iter().all(|&i| p[i as usize].y > 0.39)).collect();
+    assert_eq!(idx.len(), 10);
+    let b = mesh("open box", (p, n, idx), Mat4::from_translation(Vec3::new(0.0, 0.9, 0.0)), two_sided());
+    let sc = common::scene(vec![ground(4.0), b], camera(128, 128), down_light(Vec3::new(0.3, 3.0, 0.2), 1.2, 1.2));
+    check("open box", &sc, 64);
+}
+
+/// A thin pole right below the light centre: its long edges point at the centre (the stiff case
+/// of the paper's Figure 2, where the projected edge degenerates to a point).
+#[test]
+fn edges_towards_the_light_centre() {
+    let pole = mesh("pole", primitives::boxx(Vec3::new(0.1, 1.6, 0.1)), Mat4::from_translation(Vec3::new(0.0, 0.9, 0.0)), material(true));
+    let sc = common::scene(vec![ground(4.0), pole], camera(128, 128), down_light(Vec3::new(0.0, 3.0, 0.0), 1.0, 1.0));
+    check("pole", &sc, 64);
+}
+
+/// The eye inside a shadow volume (under a large occluder, looking at the ground below it):
+/// pass 1's eye count anchors the counts.
+#[test]
+fn eye_inside_a_volume() {
+    let slab = mesh("slab", primitives::boxx(Vec3::new(3.0, 0.1, 3.0)), Mat4::from_translation(Vec3::new(0.0, 2.0, 0.0)), material(true));
+    let ball = mesh("ball", primitives::sphere(0.3, 24, 12), Mat4::from_translation(Vec3::new(0.8, 0.3, 0.0)), material(true));
+    let mut cam = camera(128, 128);
+    cam.eye = Vec3::new(0.0, 1.2, 1.0);
+    cam.target = Vec3::new(1.5, 0.0, -0.5);
+    let sc = common::scene(vec![ground(6.0), slab, ball], cam, down_light(Vec3::new(1.2, 3.0, 0.0), 1.0, 1.0));
+    let a = check("eye in volume", &sc, 64);
+    assert!(a.receivers > 10_000);
+}
+
+/// Sequential and parallel runs give the same bits.
+#[test]
+fn deterministic_across_threads() {
+    let sc = scene_file("fig18_overlap.toml", 96, 96);
+    let opts = RenderOptions { method: Method::SsvDc { samples: 32 }, ..Default::default() };
+    let par = render(&sc, &opts).unwrap();
+    let seq = render(&sc, &RenderOptions { sequential: true, ..opts }).unwrap();
+    assert_eq!(par.vbuffers, seq.vbuffers);
+}
+
+/// The bunny (when the asset is present): a real mesh, self-shadowing on its own surface.
+#[test]
+fn bunny_if_present() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/stanford-bunny/stanford-bunny.obj");
+    if !path.exists() {
+        eprintln!("skipped: {} not found", path.display());
+        return;
+    }
+    check("bunny", &scene_file("bunny.toml", 128, 128), 32);
+}
+
+/// The light sees into a caster through a gap between two others, with a receiver that is
+/// itself a caster (spheres on spheres): counts above 1 and back down.
+#[test]
+fn stacked_occluders() {
+    let mut meshes = vec![ground(4.0)];
+    for (k, (x, y)) in [(0.0, 0.5), (0.25, 1.1), (-0.2, 1.7)].into_iter().enumerate() {
+        meshes.push(mesh(&format!("ball{k}"), primitives::sphere(0.3, 20, 10), Mat4::from_translation(Vec3::new(x, y, 0.0)), material(true)));
+    }
+    let sc = common::scene(meshes, camera(128, 128), down_light(Vec3::new(0.0, 3.0, 0.0), 1.4, 1.4));
+    check("stacked", &sc, 64);
+}
+
+/// Light definitions the method must handle exactly as rt does.
+#[test]
+fn sphere_light_close_to_a_caster() {
+    let ball = mesh("ball", primitives::sphere(0.4, 24, 12), Mat4::from_translation(Vec3::new(0.0, 0.8, 0.0)), material(true));
+    let sc = common::scene(vec![ground(4.0), ball], camera(128, 128), Light::sphere(Vec3::new(0.2, 1.8, 0.1), 0.35));
+    check("sphere light close", &sc, 64);
+}
