@@ -42,7 +42,9 @@ pub mod anchor;
 
 use crate::pass1::ShadowQuad;
 use crate::pass2::{self, Emitter, Wedge};
-use crate::raster::tiles::{Bins, TiledBuffer};
+use crate::coverage::packet::{LANES, classify_row};
+use crate::pass1::TilePoints;
+use crate::raster::tiles::{Bins, PixelRect, TILE, TILE_PIXELS, TiledBuffer};
 use crate::raster::{GBuffer, View, receiver_point};
 use crate::reference::sampling::{LightSampler, SEED, SplitMix64, concentric_disk, for_each_stratified, normalize, pixel_seed, sphere_disk_frame};
 use crate::scene::{Aabb, Light, LightShape, Scene};
@@ -269,38 +271,38 @@ pub fn edge_update(c: &Candidates, cand: &Candidate, p: Vec3, own: (u32, u32), s
             m -= t.dir as i32;
         }
     }
-    if m == 0 {
-        return None;
-    }
-    let (a, b) = (cand.a, cand.b);
+    edge_update_with(cand, m, p, sp, anchor)
+}
+
+/// [`edge_update`] with the multiplicity `m = m_p(e)` already known.
+#[inline]
+pub fn edge_update_with(cand: &Candidate, m: i32, p: Vec3, sp: &SamplePlane, anchor: (f32, f32)) -> Option<EdgeUpdate> {
+    let (keep, u) = update_lane(cand.a, cand.b, m, p, sp, anchor);
+    keep.then_some(u)
+}
+
+/// The update and whether it is kept, branch-free (every quantity computed, the rejects
+/// combined at the end), so [`update_row`] runs it across lanes with the same bits.
+#[inline(always)]
+fn update_lane(a: Vec3, b: Vec3, m: i32, p: Vec3, sp: &SamplePlane, anchor: (f32, f32)) -> (bool, EdgeUpdate) {
     let cp = sp.c - p;
-    let big_h = cp.dot(sp.n);
-    if big_h == 0.0 || !big_h.is_finite() {
-        return None;
-    }
-    // The part of the edge with 0 ≤ h ≤ 1, h = (x − p)·n / (c − p)·n.
-    let (ha, hb) = ((a - p).dot(sp.n) / big_h, (b - p).dot(sp.n) / big_h);
-    let (mut t0, mut t1) = (0.0f32, 1.0f32);
-    let dh = hb - ha;
-    if dh == 0.0 {
-        if !(0.0..=1.0).contains(&ha) {
-            return None;
-        }
-    } else {
-        let (tz, to) = (-ha / dh, (1.0 - ha) / dh);
-        let (lo, hi) = if dh > 0.0 { (tz, to) } else { (to, tz) };
-        t0 = t0.max(lo);
-        t1 = t1.min(hi);
-        if !(t0 < t1) {
-            return None;
-        }
-    }
+    // The light entirely on one side of the plane (p, a, b): no segment between two of its
+    // points crosses the projected edge.
     let ne = (a - p).cross(b - p);
     let (e0, e1, e2) = (ne.dot(cp), ne.dot(sp.u), ne.dot(sp.v));
     let reach = if sp.sphere { (e1 * e1 + e2 * e2).sqrt() } else { 0.5 * (e1.abs() + e2.abs()) };
-    if !(e0.abs() <= reach * (1.0 + 1e-5)) {
-        return None;
-    }
+    let near = e0.abs() <= reach * (1.0 + 1e-5);
+    let big_h = cp.dot(sp.n);
+    let h_ok = big_h != 0.0 && big_h.is_finite();
+    // The part of the edge with 0 ≤ h ≤ 1, h = (x − p)·n / (c − p)·n.
+    let (ha, hb) = ((a - p).dot(sp.n) / big_h, (b - p).dot(sp.n) / big_h);
+    let dh = hb - ha;
+    let flat = dh == 0.0;
+    let (tz, to) = (-ha / dh, (1.0 - ha) / dh);
+    let (lo, hi) = if dh > 0.0 { (tz, to) } else { (to, tz) };
+    let t0 = if flat { 0.0 } else { 0.0f32.max(lo) };
+    let t1 = if flat { 1.0 } else { 1.0f32.min(hi) };
+    let clip_ok = if flat { (0.0..=1.0).contains(&ha) } else { t0 < t1 };
     let (ac, bc) = (a + (b - a) * t0 - p, a + (b - a) * t1 - p);
     // The plane (p, q, s) for s = c + σu + τv: (q − p) × (c − p) + σ (q − p) × u + τ (q − p) × v.
     let qp = sp.c + sp.u * anchor.0 + sp.v * anchor.1 - p;
@@ -308,7 +310,70 @@ pub fn edge_update(c: &Candidates, cand: &Candidate, p: Vec3, own: (u32, u32), s
     let eq = e0 + e1 * anchor.0 + e2 * anchor.1;
     // From q's side to the other: negative → positive adds m.
     let delta = if eq < 0.0 { m } else { -m };
-    Some(EdgeUpdate { eq, e0, e1, e2, a0: qc.dot(ac), a1: qu.dot(ac), a2: qv.dot(ac), b0: qc.dot(bc), b1: qu.dot(bc), b2: qv.dot(bc), delta })
+    let keep = m != 0 && near && h_ok && clip_ok;
+    (keep, EdgeUpdate { eq, e0, e1, e2, a0: qc.dot(ac), a1: qu.dot(ac), a2: qv.dot(ac), b0: qc.dot(bc), b1: qu.dot(bc), b2: qv.dot(bc), delta })
+}
+
+/// [`edge_update_with`] for the lanes of two tile rows (a rect light: one sample plane for all),
+/// `m` per lane (0: skip). Lane `i` is kept where `keep[i]`; returns how many.
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
+#[allow(clippy::too_many_arguments)]
+pub fn update_row(
+    cand: &Candidate,
+    sp: &SamplePlane,
+    x: &[f32; LANES],
+    y: &[f32; LANES],
+    z: &[f32; LANES],
+    qs: &[f32; LANES],
+    qt: &[f32; LANES],
+    m: &[i32; LANES],
+    keep: &mut [bool; LANES],
+    out: &mut [EdgeUpdate; LANES],
+) -> u32 {
+    let mut n = 0;
+    for i in 0..LANES {
+        let (k, u) = update_lane(cand.a, cand.b, m[i], Vec3::new(x[i], y[i], z[i]), sp, (qs[i], qt[i]));
+        keep[i] = k;
+        out[i] = u;
+        n += k as u32;
+    }
+    n
+}
+
+/// `m_p(e)` of a two-triangle edge for the lanes of two tile rows that are `inside` its wedge
+/// (0 elsewhere): the scalar [`edge_update`] expression lane by lane, `p`'s own triangle
+/// (`mesh`, `tri`) left out. Returns how many lanes are nonzero.
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
+#[allow(clippy::too_many_arguments)]
+pub fn multiplicity_row(
+    t: &[EdgeTri; 2],
+    x: &[f32; LANES],
+    y: &[f32; LANES],
+    z: &[f32; LANES],
+    mesh: &[u32; LANES],
+    tri: &[u32; LANES],
+    inside: &[u32; LANES],
+    m: &mut [i32; LANES],
+) -> u32 {
+    let mut count = 0;
+    for i in 0..LANES {
+        let mut mi = 0i32;
+        for tr in t {
+            let f = tr.n.x * (x[i] - tr.v0.x) + tr.n.y * (y[i] - tr.v0.y) + tr.n.z * (z[i] - tr.v0.z);
+            let own = (mesh[i] == tr.mesh) & (tri[i] == tr.tri);
+            let o = if f < 0.0 {
+                tr.dir as i32
+            } else if f > 0.0 && tr.two_sided {
+                -(tr.dir as i32)
+            } else {
+                0
+            };
+            mi += if own { 0 } else { o };
+        }
+        m[i] = if inside[i] != 0 { mi } else { 0 };
+        count += (m[i] != 0) as u32;
+    }
+    count
 }
 
 /// Adds `u`'s change to every sample's count (`d`, `sig`, `tau` of equal length).
@@ -405,6 +470,7 @@ struct Scratch {
     tau: Vec<f32>,
     w: Vec<Vec3>,
     d: Vec<i32>,
+    /// The tile's edge updates grouped by pixel (see `start`).
     updates: Vec<EdgeUpdate>,
 }
 
@@ -436,18 +502,19 @@ pub fn render(
         None => Vec3::ZERO,
     };
     let mut out = TiledBuffer::new(view.width, view.height, Vec3::ONE);
-    let bins = match crate::raster::union_of(tile_bounds) {
-        None => Bins { lists: vec![Vec::new(); out.grid.tile_count()] },
+    let (bins, rects) = match crate::raster::union_of(tile_bounds) {
+        None => (Bins { lists: vec![Vec::new(); out.grid.tile_count()] }, Vec::new()),
         Some(bounds) => {
             let rects: Vec<_> = if sequential {
                 cands.wedges.iter().map(|w| pass2::wedge_rect(view, w, &bounds)).collect()
             } else {
                 cands.wedges.par_iter().map(|w| pass2::wedge_rect(view, w, &bounds)).collect()
             };
-            Bins::build_with(&out.grid, &rects, |i, t| {
+            let bins = Bins::build_with(&out.grid, &rects, |i, t| {
                 let Some(b) = &tile_bounds[t] else { return false };
                 cands.wedges[i].planes().iter().all(|pl| crate::pass1::plane_range(pl.truncate(), pl.w, b).1 >= 0.0)
-            })
+            });
+            (bins, rects)
         }
     };
     let counters = [(); 5].map(|_| AtomicU64::new(0));
@@ -455,8 +522,133 @@ pub fn render(
         let hv = hard.tile(tc.index);
         let gt = gbuf.pixels.tile(tc.index);
         let list = &bins.lists[tc.index];
-        let mut sc = Scratch { sig: Vec::new(), tau: Vec::new(), w: Vec::new(), d: Vec::new(), updates: Vec::new() };
         let mut k = DcCounts::default();
+        let mut sc = Scratch { sig: Vec::new(), tau: Vec::new(), w: Vec::new(), d: Vec::new(), updates: Vec::new() };
+        // Per pixel of the tile, its updates in wedge order: pushed flat, then counting-sorted.
+        let mut flat: Vec<(u16, EdgeUpdate)> = Vec::new();
+        let mut start = [0u32; TILE_PIXELS + 1];
+        if !list.is_empty() {
+            let tp = TilePoints::new(view, gbuf, tc, None);
+            let (mut ids_m, mut ids_t) = ([[u32::MAX; TILE]; TILE], [[u32::MAX; TILE]; TILE]);
+            for (i, g) in gt.iter().enumerate() {
+                ids_m[i / TILE][i % TILE] = g.mesh;
+                ids_t[i / TILE][i % TILE] = g.tri;
+            }
+            let mut mult = [0i32; LANES];
+            let (mut keep, mut row_out) = ([false; LANES], [EdgeUpdate::default(); LANES]);
+            let rect_plane = matches!(light.shape, LightShape::Rect { .. }).then(|| SamplePlane::new(light, Vec3::ZERO));
+            let (mut qs, mut qt) = ([[0.0f32; TILE]; TILE], [[0.0f32; TILE]; TILE]);
+            for y in tc.y0..tc.y1 {
+                for x in tc.x0..tc.x1 {
+                    let (r, c) = ((y - tc.y0) as usize, (x - tc.x0) as usize);
+                    (qs[r][c], qt[r][c]) = anchor_coords(x, y, li, rect_plane.is_none());
+                }
+            }
+            let tile_rect = PixelRect { x0: tc.x0, y0: tc.y0, x1: tc.x1, y1: tc.y1 };
+            let (mut inside, mut side) = ([0u32; LANES], [0.0f32; LANES]);
+            for &wi in list {
+                let w = &cands.wedges[wi as usize];
+                let Some(wr) = rects[wi as usize] else { continue };
+                let r = wr.intersect(&tile_rect);
+                let (i0, i1) = ((r.x0 - tc.x0) as usize, (r.x1 - tc.x0) as usize);
+                let (ry0, ry1) = ((r.y0 - tc.y0) as usize, (r.y1 - tc.y0) as usize);
+                for pair in ry0 / 2..ry1.div_ceil(2) {
+                    let range = |row: usize| {
+                        if (ry0..ry1).contains(&row) { ((i0 + (row % 2) * TILE) as u32, (i1 + (row % 2) * TILE) as u32) } else { (0, 0) }
+                    };
+                    let wp = &tp.world;
+                    let (tested, n_in) = classify_row(
+                        &w.planes,
+                        w.quad.n,
+                        w.quad.lc,
+                        TilePoints::pair(&wp[0], pair),
+                        TilePoints::pair(&wp[1], pair),
+                        TilePoints::pair(&wp[2], pair),
+                        TilePoints::pair(&tp.valid, pair),
+                        range(2 * pair),
+                        range(2 * pair + 1),
+                        &mut inside,
+                        &mut side,
+                    );
+                    k.pixels_tested += tested as u64;
+                    if n_in == 0 {
+                        continue;
+                    }
+                    let cand = &cands.edges[wi as usize];
+                    let pair_tris = (cand.t1 - cand.t0 == 2).then(|| [cands.tris[cand.t0 as usize], cands.tris[cand.t0 as usize + 1]]);
+                    if let Some(tr) = &pair_tris {
+                        let nz = multiplicity_row(
+                            tr,
+                            TilePoints::pair(&wp[0], pair),
+                            TilePoints::pair(&wp[1], pair),
+                            TilePoints::pair(&wp[2], pair),
+                            TilePoints::pair(&ids_m, pair),
+                            TilePoints::pair(&ids_t, pair),
+                            &inside,
+                            &mut mult,
+                        );
+                        if nz == 0 {
+                            continue;
+                        }
+                    }
+                    if let (Some(sp), Some(_)) = (&rect_plane, &pair_tris) {
+                        // Rect light, two-triangle edge: all lanes at once.
+                        let n_keep = update_row(
+                            cand,
+                            sp,
+                            TilePoints::pair(&wp[0], pair),
+                            TilePoints::pair(&wp[1], pair),
+                            TilePoints::pair(&wp[2], pair),
+                            TilePoints::pair(&qs, pair),
+                            TilePoints::pair(&qt, pair),
+                            &mult,
+                            &mut keep,
+                            &mut row_out,
+                        );
+                        if n_keep > 0 {
+                            for lane in 0..LANES {
+                                if keep[lane] {
+                                    flat.push(((2 * pair * TILE + lane) as u16, row_out[lane]));
+                                }
+                            }
+                        }
+                        continue;
+                    }
+                    for (lane, &ins) in inside.iter().enumerate() {
+                        if ins == 0 || (pair_tris.is_some() && mult[lane] == 0) {
+                            continue;
+                        }
+                        let (row, col) = (2 * pair + lane / TILE, lane % TILE);
+                        let pi = row * TILE + col;
+                        let p = tp.point(row, col);
+                        let sp = SamplePlane::new(light, p);
+                        let q = (qs[row][col], qt[row][col]);
+                        let g = gt[pi];
+                        let u = match pair_tris {
+                            Some(_) => edge_update_with(cand, mult[lane], p, &sp, q),
+                            None => edge_update(cands, cand, p, (g.mesh, g.tri), &sp, q),
+                        };
+                        if let Some(u) = u {
+                            flat.push((pi as u16, u));
+                        }
+                    }
+                }
+            }
+        }
+        for (pi, _) in &flat {
+            start[*pi as usize + 1] += 1;
+        }
+        for i in 0..TILE_PIXELS {
+            start[i + 1] += start[i];
+        }
+        {
+            let mut fill = start;
+            sc.updates.resize(flat.len(), EdgeUpdate::default());
+            for (pi, u) in &flat {
+                sc.updates[fill[*pi as usize] as usize] = *u;
+                fill[*pi as usize] += 1;
+            }
+        }
         for y in tc.y0..tc.y1 {
             for x in tc.x0..tc.x1 {
                 let i = tc.local(x, y);
@@ -464,21 +656,8 @@ pub fn render(
                 if !g.is_hit() {
                     continue;
                 }
-                let p = receiver_point(view, x, y, g.t);
-                let sp = SamplePlane::new(light, p);
-                let q = anchor_coords(x, y, li, sp.sphere);
-                sc.updates.clear();
-                for &wi in list {
-                    let w = &cands.wedges[wi as usize];
-                    k.pixels_tested += 1;
-                    if !w.contains(p) {
-                        continue;
-                    }
-                    if let Some(u) = edge_update(cands, &cands.edges[wi as usize], p, (g.mesh, g.tri), &sp, q) {
-                        sc.updates.push(u);
-                    }
-                }
-                if sc.updates.is_empty() {
+                let ups = &sc.updates[start[i] as usize..start[i + 1] as usize];
+                if ups.is_empty() {
                     // The count is the same for the whole light: pass 1's, without p's own
                     // triangle (the convention of the updates and of the ray tracer).
                     let h = (1.0 - hv[i]).round() as i32;
@@ -486,11 +665,14 @@ pub fn render(
                     tile[i] = if h - own as i32 <= 0 { Vec3::ONE } else { dark };
                     continue;
                 }
+                let p = receiver_point(view, x, y, g.t);
+                let sp = SamplePlane::new(light, p);
+                let q = anchor_coords(x, y, li, sp.sphere);
                 let qw = (sp.c + sp.u * q.0 + sp.v * q.1).as_dvec3();
                 let anchor = bvh.count(qw, p.as_dvec3(), (g.mesh, g.tri));
                 k.sampled_pixels += 1;
-                k.edge_updates += sc.updates.len() as u64;
-                k.sample_updates += (sc.updates.len() * n) as u64;
+                k.edge_updates += ups.len() as u64;
+                k.sample_updates += (ups.len() * n) as u64;
                 sc.sig.clear();
                 sc.tau.clear();
                 sc.w.clear();
@@ -503,7 +685,7 @@ pub fn render(
                 });
                 sc.d.clear();
                 sc.d.resize(n, anchor);
-                for u in &sc.updates {
+                for u in ups {
                     apply_update(&mut sc.d, &sc.sig, &sc.tau, u);
                 }
                 k.negative_counts += sc.d.iter().filter(|&&d| d < 0).count() as u64;
@@ -593,6 +775,7 @@ impl Visibility for DepthComplexity {
         let t = Instant::now();
         let (v, c) = render(ctx.scene, li, &cands, self.samples, ctx.view, ctx.gbuf, ctx.tile_bounds, &hard, bvh, ctx.sequential);
         stats.time("depth complexity", t.elapsed());
+        if std::env::var_os("DC_DEBUG").is_some() { eprintln!("{c:?}"); }
         stats.pixels_pass2 += c.pixels_tested;
         stats.pixel_wedge_evaluations += c.edge_updates;
         stats.sample_updates += c.sample_updates;
