@@ -105,8 +105,10 @@ struct RenderArgs {
     /// Visibility method: `hard` (shadow volumes from the light centre), `ssv` (soft shadow
     /// volumes with exact clipping coverage, the paper's algorithm), `ssv-tex:N:FILTER` (with a
     /// coverage texture of N² subtextures of N², FILTER = nearest, bilinear or quad; default
-    /// ssv-tex:32:quad), `rt:N` (ray-traced reference, N shadow rays per pixel), `accum:N`
-    /// (average of N hard shadow images from points on the light).
+    /// ssv-tex:32:quad), `ssv-dc:N` (depth complexity sampling: the exact visibility of rt:N's
+    /// N light samples per pixel from the wedges, no rays but one per penumbra pixel), `rt:N`
+    /// (ray-traced reference, N shadow rays per pixel), `accum:N` (average of N hard shadow
+    /// images from points on the light).
     #[arg(long, value_name = "METHOD", default_value = "ssv", value_parser = parse_method)]
     method: Method,
 
@@ -213,7 +215,7 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         return Err(Error::invalid(format!("--vbuffer: {what} has no light, so there is no V-buffer to write")));
     }
 
-    let long_method = matches!(args.method, Method::Rt { .. } | Method::Accum { .. });
+    let long_method = matches!(args.method, Method::Rt { .. } | Method::Accum { .. } | Method::SsvDc { .. });
     let progress = !args.quiet && (args.progress || (long_method && std::io::stderr().is_terminal()));
     let opts = RenderOptions {
         method: args.method.clone(),

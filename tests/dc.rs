@@ -283,3 +283,75 @@ fn sphere_light_close_to_a_caster() {
     let sc = common::scene(vec![ground(4.0), ball], camera(128, 128), Light::sphere(Vec3::new(0.2, 1.8, 0.1), 0.35));
     check("sphere light close", &sc, 64);
 }
+
+/// The SIMD kernels against their scalar definitions on random lanes: the per-sample update
+/// ([`penumbra::dc::apply_update`] vs [`penumbra::dc::crosses`]), the 32-lane edge updates vs
+/// the scalar `edge_update_with`, bit for bit; and the sample coordinates against the
+/// sampler's own points.
+#[test]
+fn kernels_match_scalar() {
+    use penumbra::coverage::packet::LANES;
+    use penumbra::dc::*;
+    let mut r = common::Rng(0x5eed);
+    let mut f = |a: f64, b: f64| r.range(a, b) as f32;
+    for case in 0..2000 {
+        let u = EdgeUpdate {
+            eq: f(-1.0, 1.0),
+            e0: f(-1.0, 1.0),
+            e1: f(-1.0, 1.0),
+            e2: f(-1.0, 1.0),
+            a0: f(-1.0, 1.0),
+            a1: f(-1.0, 1.0),
+            a2: f(-1.0, 1.0),
+            b0: f(-1.0, 1.0),
+            b1: f(-1.0, 1.0),
+            b2: f(-1.0, 1.0),
+            delta: if case % 2 == 0 { 1 } else { -2 },
+        };
+        let n = 1 + case % 97;
+        let sig: Vec<f32> = (0..n).map(|_| f(-0.5, 0.5)).collect();
+        let tau: Vec<f32> = (0..n).map(|_| f(-0.5, 0.5)).collect();
+        let mut d = vec![3i32; n];
+        apply_update(&mut d, &sig, &tau, &u);
+        for j in 0..n {
+            assert_eq!(d[j], 3 + if crosses(&u, sig[j], tau[j]) { u.delta } else { 0 }, "case {case} sample {j}");
+        }
+    }
+    // Edge updates: a rect light, random edges and receiver points.
+    let light = Light::rect(Vec3::new(0.1, 3.0, -0.2), Vec3::new(1.3, 0.0, 0.1), Vec3::new(0.0, 0.2, 0.9));
+    let sp = SamplePlane::new(&light, Vec3::ZERO);
+    let mut kept = 0;
+    for case in 0..500 {
+        let a = Vec3::new(f(-1.0, 1.0), f(0.5, 3.5), f(-1.0, 1.0));
+        let b = a + Vec3::new(f(-0.5, 0.5), f(-0.5, 0.5), f(-0.5, 0.5));
+        let cand = Candidate { a, b, t0: 0, t1: 0 };
+        let (mut x, mut y, mut z, mut qs, mut qt, mut m) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0i32; LANES]);
+        for i in 0..LANES {
+            (x[i], y[i], z[i]) = (f(-2.0, 2.0), f(-0.5, 2.0), f(-2.0, 2.0));
+            (qs[i], qt[i]) = (f(-0.25, 0.25), f(-0.25, 0.25));
+            m[i] = [0, 1, -1, 2][(case + i) % 4];
+        }
+        let mut out = RowUpdates::ZERO;
+        update_row(&cand, &sp, &x, &y, &z, &qs, &qt, &m, &mut out);
+        for i in 0..LANES {
+            let s = edge_update_with(&cand, m[i], Vec3::new(x[i], y[i], z[i]), &sp, (qs[i], qt[i]));
+            assert_eq!(out.keep[i] != 0, s.is_some(), "case {case} lane {i}");
+            if let Some(s) = s {
+                kept += 1;
+                let l = out.lane(i);
+                let bits = |u: &EdgeUpdate| [u.eq, u.e0, u.e1, u.e2, u.a0, u.a1, u.a2, u.b0, u.b1, u.b2].map(f32::to_bits);
+                assert_eq!(bits(&l), bits(&s), "case {case} lane {i}");
+                assert_eq!(l.delta, s.delta);
+            }
+        }
+    }
+    assert!(kept > 500, "too few kept lanes ({kept}) to test anything");
+    // Sample coordinates reproduce the sampler's points: s = c + σu + τv.
+    let sampler = LightSampler::new(&light);
+    for _ in 0..1000 {
+        let (s, t) = (f(0.0, 1.0), f(0.0, 1.0));
+        let (l, _) = sampler.sample(Vec3::ZERO, s, t);
+        let (a, b, _) = sample_coords(&sampler, s, t);
+        assert!((sp.c + sp.u * a + sp.v * b - l).length() < 1e-6);
+    }
+}

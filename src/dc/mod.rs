@@ -327,17 +327,68 @@ pub fn update_row(
     qs: &[f32; LANES],
     qt: &[f32; LANES],
     m: &[i32; LANES],
-    keep: &mut [bool; LANES],
-    out: &mut [EdgeUpdate; LANES],
+    out: &mut RowUpdates,
 ) -> u32 {
     let mut n = 0;
     for i in 0..LANES {
         let (k, u) = update_lane(cand.a, cand.b, m[i], Vec3::new(x[i], y[i], z[i]), sp, (qs[i], qt[i]));
-        keep[i] = k;
-        out[i] = u;
+        out.keep[i] = k as u32;
+        (out.eq[i], out.e0[i], out.e1[i], out.e2[i]) = (u.eq, u.e0, u.e1, u.e2);
+        (out.a0[i], out.a1[i], out.a2[i], out.b0[i], out.b1[i], out.b2[i]) = (u.a0, u.a1, u.a2, u.b0, u.b1, u.b2);
+        out.delta[i] = u.delta;
         n += k as u32;
     }
     n
+}
+
+/// [`update_row`]'s output, one array per field (vector stores; read back lane by lane).
+#[derive(Clone, Copy)]
+pub struct RowUpdates {
+    pub keep: [u32; LANES],
+    pub eq: [f32; LANES],
+    pub e0: [f32; LANES],
+    pub e1: [f32; LANES],
+    pub e2: [f32; LANES],
+    pub a0: [f32; LANES],
+    pub a1: [f32; LANES],
+    pub a2: [f32; LANES],
+    pub b0: [f32; LANES],
+    pub b1: [f32; LANES],
+    pub b2: [f32; LANES],
+    pub delta: [i32; LANES],
+}
+
+impl RowUpdates {
+    pub const ZERO: RowUpdates = RowUpdates {
+        keep: [0; LANES],
+        eq: [0.0; LANES],
+        e0: [0.0; LANES],
+        e1: [0.0; LANES],
+        e2: [0.0; LANES],
+        a0: [0.0; LANES],
+        a1: [0.0; LANES],
+        a2: [0.0; LANES],
+        b0: [0.0; LANES],
+        b1: [0.0; LANES],
+        b2: [0.0; LANES],
+        delta: [0; LANES],
+    };
+    #[inline]
+    pub fn lane(&self, i: usize) -> EdgeUpdate {
+        EdgeUpdate {
+            eq: self.eq[i],
+            e0: self.e0[i],
+            e1: self.e1[i],
+            e2: self.e2[i],
+            a0: self.a0[i],
+            a1: self.a1[i],
+            a2: self.a2[i],
+            b0: self.b0[i],
+            b1: self.b1[i],
+            b2: self.b2[i],
+            delta: self.delta[i],
+        }
+    }
 }
 
 /// `m_p(e)` of a two-triangle edge for the lanes of two tile rows that are `inside` its wedge
@@ -535,7 +586,7 @@ pub fn render(
                 ids_t[i / TILE][i % TILE] = g.tri;
             }
             let mut mult = [0i32; LANES];
-            let (mut keep, mut row_out) = ([false; LANES], [EdgeUpdate::default(); LANES]);
+            let mut row_out = RowUpdates::ZERO;
             let rect_plane = matches!(light.shape, LightShape::Rect { .. }).then(|| SamplePlane::new(light, Vec3::ZERO));
             let (mut qs, mut qt) = ([[0.0f32; TILE]; TILE], [[0.0f32; TILE]; TILE]);
             for y in tc.y0..tc.y1 {
@@ -602,13 +653,12 @@ pub fn render(
                             TilePoints::pair(&qs, pair),
                             TilePoints::pair(&qt, pair),
                             &mult,
-                            &mut keep,
                             &mut row_out,
                         );
                         if n_keep > 0 {
                             for lane in 0..LANES {
-                                if keep[lane] {
-                                    flat.push(((2 * pair * TILE + lane) as u16, row_out[lane]));
+                                if row_out.keep[lane] != 0 {
+                                    flat.push(((2 * pair * TILE + lane) as u16, row_out.lane(lane)));
                                 }
                             }
                         }
@@ -673,16 +723,23 @@ pub fn render(
                 k.sampled_pixels += 1;
                 k.edge_updates += ups.len() as u64;
                 k.sample_updates += (ups.len() * n) as u64;
-                sc.sig.clear();
-                sc.tau.clear();
-                sc.w.clear();
+                sc.sig.resize(n, 0.0);
+                sc.tau.resize(n, 0.0);
                 let mut rng = SplitMix64::new(pixel_seed(x, y, li, SEED));
-                for_each_stratified(nu, nv, &mut rng, |s, t| {
-                    let (a, b, w) = sample_coords(&sampler, s, t);
-                    sc.sig.push(a);
-                    sc.tau.push(b);
-                    sc.w.push(w);
-                });
+                let mut j = 0;
+                if textured {
+                    sc.w.resize(n, Vec3::ZERO);
+                    for_each_stratified(nu, nv, &mut rng, |s, t| {
+                        (sc.sig[j], sc.tau[j], sc.w[j]) = sample_coords(&sampler, s, t);
+                        j += 1;
+                    });
+                } else {
+                    for_each_stratified(nu, nv, &mut rng, |s, t| {
+                        let (a, b, _) = sample_coords(&sampler, s, t);
+                        (sc.sig[j], sc.tau[j]) = (a, b);
+                        j += 1;
+                    });
+                }
                 sc.d.clear();
                 sc.d.resize(n, anchor);
                 for u in ups {

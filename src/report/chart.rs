@@ -34,6 +34,7 @@ pub fn family_color(label: &str) -> (Color, &'static str) {
         "ssv" => (Color::from_rgba8(214, 39, 40, 255), "SSV"),
         "rt" => (Color::from_rgba8(31, 119, 180, 255), "RT:N"),
         "accum" => (Color::from_rgba8(44, 160, 44, 255), "ACCUM:N"),
+        "ssv-dc" => (Color::from_rgba8(255, 127, 14, 255), "SSV-DC:N"),
         _ => (Color::from_rgba8(148, 103, 189, 255), "OTHER"),
     }
 }

@@ -34,9 +34,9 @@ pub struct CompareArgs {
     #[arg(long, default_value = "rt:4096")]
     pub reference: String,
 
-    /// Comma-separated methods to measure: hard, ssv, rt:N, accum:N; append `+8bit` for the
+    /// Comma-separated methods to measure: hard, ssv, ssv-dc:N, rt:N, accum:N; append `+8bit` for the
     /// 8-bit V-buffer (e.g. ssv+8bit).
-    #[arg(long, default_value = "hard,ssv,rt:16,rt:64,rt:256,accum:64,accum:256")]
+    #[arg(long, default_value = "hard,ssv,ssv-dc:64,ssv-dc:256,rt:16,rt:64,rt:256,accum:64,accum:256")]
     pub methods: String,
 
     /// Output directory (created if missing).
@@ -273,7 +273,7 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
         let r = MethodResult {
             method: name.split(':').next().unwrap_or("").to_string(),
             samples: match &m.method {
-                Method::Rt { samples } | Method::Accum { samples } => Some(*samples),
+                Method::Rt { samples } | Method::Accum { samples } | Method::SsvDc { samples } => Some(*samples),
                 _ => None,
             },
             median_ms: median(&times),
