@@ -195,7 +195,11 @@ pub struct FrameParams {
 /// precomputations (the ray tracer's BVH, the coverage textures), kept across frames. Render
 /// any number of frames with other cameras, lights or times; only what changed is recomputed.
 pub struct Renderer {
+    /// The scene translated to its local origin ([`crate::scene::origin`]).
     scene: Scene,
+    /// World position of the prepared scene's origin, and the world-space frame parameters.
+    origin: Vec3,
+    world: FrameParams,
     adjacency: OnceLock<Vec<Option<Adjacency>>>,
     methods: Mutex<Vec<MethodEntry>>,
     bvh: Arc<OnceLock<ShadowBvh>>,
@@ -205,15 +209,23 @@ impl Renderer {
     /// Prepares `scene` (validated; its geometry is shared, not copied).
     pub fn new(scene: &Scene) -> Result<Renderer> {
         scene.validate()?;
-        Ok(Renderer { scene: scene.clone(), adjacency: OnceLock::new(), methods: Mutex::new(Vec::new()), bvh: Default::default() })
+        let origin = crate::scene::origin::local_origin(&scene.bounds());
+        let world = FrameParams { camera: scene.camera.clone(), lights: scene.lights.clone(), time: 0.0 };
+        let scene = crate::scene::origin::rebased(scene, origin);
+        Ok(Renderer { scene, origin, world, adjacency: OnceLock::new(), methods: Mutex::new(Vec::new()), bvh: Default::default() })
     }
-    /// The scene as prepared (its camera and lights are the defaults of [`Renderer::params`]).
+    /// The scene as prepared: translated by `-`[`Renderer::origin`] (all of it, camera and
+    /// lights too; the image is the same).
     pub fn scene(&self) -> &Scene {
         &self.scene
     }
-    /// The scene's own camera and lights at time 0.
+    /// The world position the prepared scene is centred on (zero for a scene near the origin).
+    pub fn origin(&self) -> Vec3 {
+        self.origin
+    }
+    /// The scene's own camera and lights at time 0, in world space.
     pub fn params(&self) -> FrameParams {
-        FrameParams { camera: self.scene.camera.clone(), lights: self.scene.lights.clone(), time: 0.0 }
+        self.world.clone()
     }
     /// The visibility method for `opts`, created on first use and kept (with its BVH or
     /// coverage textures) for later frames.
@@ -241,10 +253,11 @@ impl Renderer {
     /// This frame's scene: shared geometry, the frame's camera and lights; each light's texture
     /// is the one it shows at `time` (the video frame), which is what the references read.
     fn frame_scene(&self, p: &FrameParams) -> Scene {
-        let lights = p.lights.iter().map(|l| Light { texture: light_texture(l, p.time), ..l.clone() }).collect();
+        use crate::scene::origin::{camera_rebased, light_rebased};
+        let lights = p.lights.iter().map(|l| Light { texture: light_texture(l, p.time), ..light_rebased(l, self.origin) }).collect();
         Scene {
             meshes: self.scene.meshes.clone(),
-            camera: p.camera.clone(),
+            camera: camera_rebased(&p.camera, self.origin),
             lights,
             ambient: self.scene.ambient,
             background: self.scene.background,

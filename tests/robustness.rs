@@ -7,6 +7,7 @@ use glam::{Mat4, Vec3};
 use penumbra::scene::Mesh;
 use penumbra::{Method, RenderOptions, render};
 
+
 #[test]
 fn degenerate_and_enormous_triangles_render_with_every_method() {
     let p = vec![
@@ -41,4 +42,186 @@ fn coordinates_beyond_range_are_refused_with_the_reason() {
     sc.camera = camera(8, 8);
     sc.lights[0].center = Vec3::splat(f32::NAN);
     assert!(render(&sc, &RenderOptions::default()).unwrap_err().to_string().contains("light 0"));
+}
+
+// ---------------------------------------------------------------------------------------------
+// The reference's shadow-ray offset (issue 13): a 0.03-tall box on a large non-casting ground,
+// under a grazing light, against an f64 analytic answer.
+
+use glam::{DVec2, DVec3};
+use penumbra::raster::View;
+use penumbra::scene::{Light, Scene};
+
+/// Monotone-chain convex hull, CCW.
+fn hull(mut pts: Vec<DVec2>) -> Vec<DVec2> {
+    pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    let mut h: Vec<DVec2> = Vec::new();
+    for pass in 0..2 {
+        let start = h.len();
+        let it: Box<dyn Iterator<Item = &DVec2>> = if pass == 0 { Box::new(pts.iter()) } else { Box::new(pts.iter().rev()) };
+        for &p in it {
+            while h.len() >= start + 2 && (h[h.len() - 1] - h[h.len() - 2]).perp_dot(p - h[h.len() - 2]) <= 0.0 {
+                h.pop();
+            }
+            h.push(p);
+        }
+        h.pop();
+    }
+    h
+}
+
+fn clip_left(poly: &[DVec2], a: DVec2, b: DVec2) -> Vec<DVec2> {
+    let side = |p: DVec2| (b - a).perp_dot(p - a);
+    let mut out = Vec::new();
+    for i in 0..poly.len() {
+        let (p, q) = (poly[i], poly[(i + 1) % poly.len()]);
+        let (sp, sq) = (side(p), side(q));
+        if sp >= 0.0 {
+            out.push(p);
+        }
+        if (sp >= 0.0) != (sq >= 0.0) {
+            out.push(p + (q - p) * (sp / (sp - sq)));
+        }
+    }
+    out
+}
+
+fn poly_area(p: &[DVec2]) -> f64 {
+    (0..p.len()).map(|i| p[i].perp_dot(p[(i + 1) % p.len()])).sum::<f64>().abs() * 0.5
+}
+
+/// Exact (f64) visible fraction of a rect light from `p` under a convex solid given by its
+/// vertices, all strictly between `p`'s side and the light plane: the light rectangle minus the
+/// convex hull of the vertices projected from `p` onto the light plane.
+/// For an axis-aligned box given by its corners; the part of it within 1e-7 of the plane
+/// through `p` parallel to the light is left out (rays cross it within ~1e-7 of `p`).
+fn convex_visibility(lc: DVec3, u: DVec3, v: DVec3, corners: &[DVec3], p: DVec3) -> Option<f64> {
+    let n = u.cross(v).normalize();
+    let (uh, vh) = (u.normalize(), v.normalize());
+    let hp = n.dot(p - lc);
+    let (lo, hi) = (corners.iter().fold(DVec3::INFINITY, |a, &c| a.min(c)), corners.iter().fold(DVec3::NEG_INFINITY, |a, &c| a.max(c)));
+    let box8: Vec<DVec3> = (0..8).map(|i| DVec3::new([lo.x, hi.x][i & 1], [lo.y, hi.y][(i >> 1) & 1], [lo.z, hi.z][i >> 2])).collect();
+    // The box clipped to the half-space nearer the light than hp - δ.
+    let cut = hp - 1e-7;
+    let h = |e: DVec3| n.dot(e - lc);
+    let mut verts: Vec<DVec3> = box8.iter().copied().filter(|&e| h(e) < cut).collect();
+    for i in 0..8 {
+        for k in 0..3 {
+            let j = i ^ (1 << k);
+            if j > i {
+                let (a, b) = (box8[i], box8[j]);
+                let (ha, hb) = (h(a), h(b));
+                if (ha < cut) != (hb < cut) {
+                    verts.push(a + (b - a) * ((cut - ha) / (hb - ha)));
+                }
+            }
+        }
+    }
+    if verts.is_empty() {
+        return Some(1.0);
+    }
+    let proj: Vec<DVec2> = verts
+        .iter()
+        .map(|&e| {
+            let he = n.dot(e - lc);
+            assert!(he > 0.0);
+            let x = p + (e - p) * (hp / (hp - he));
+            DVec2::new(uh.dot(x - lc), vh.dot(x - lc))
+        })
+        .collect();
+    let hl = hull(proj);
+    let (hu, hv) = (u.length() * 0.5, v.length() * 0.5);
+    let mut rect = vec![DVec2::new(-hu, -hv), DVec2::new(hu, -hv), DVec2::new(hu, hv), DVec2::new(-hu, hv)];
+    for i in 0..hl.len() {
+        rect = clip_left(&rect, hl[i], hl[(i + 1) % hl.len()]);
+        if rect.is_empty() {
+            break;
+        }
+    }
+    Some(1.0 - poly_area(&rect) / (4.0 * hu * hv))
+}
+
+/// The grazing low-box scene: ground of side `ground` (non-casting) at y = 0, a 0.25 × 0.03 ×
+/// 0.25 box on it, a 0.5 × 0.5 light 5 away at 8° elevation facing the box, a camera looking
+/// down at the box and its shadow; everything moved by `offset`. Returns the scene, the box's 8
+/// corners in f64 (as stored in f32) and the light.
+fn grazing_scene(ground_side: f32, offset: Vec3, size: u32) -> (Scene, Vec<DVec3>) {
+    let half = ground_side * 0.5;
+    let g = vec![Vec3::new(-half, 0.0, -half), Vec3::new(half, 0.0, -half), Vec3::new(half, 0.0, half), Vec3::new(-half, 0.0, half)];
+    let ground = Mesh::new("ground", g, None, vec![[0, 2, 1], [0, 3, 2]], Mat4::from_translation(offset), material(false)).unwrap();
+    let (bp, bn, bi) = penumbra::scene::primitives::boxx(Vec3::new(0.25, 0.03, 0.25));
+    let tf = Mat4::from_translation(offset + Vec3::new(0.0, 0.015, 0.0));
+    let boxm = Mesh::new("low box", bp, Some(bn), bi, tf, material(true)).unwrap();
+    let corners: Vec<DVec3> = boxm.positions.iter().map(|p| p.as_dvec3()).collect();
+    let elev = 8f32.to_radians();
+    let dir = Vec3::new(elev.cos(), elev.sin(), 0.0); // towards the light
+    let center = offset + dir * 5.0;
+    // u × v = -dir: emits towards the box.
+    let u = Vec3::new(0.0, 0.0, 0.5);
+    let v = dir.cross(u).normalize() * -0.5;
+    let light = Light::rect(center, u, v);
+    assert!(u.cross(v).dot(dir) < 0.0);
+    let cam = penumbra::scene::Camera {
+        eye: offset + Vec3::new(-0.15, 0.6, 0.45),
+        target: offset + Vec3::new(-0.15, 0.0, 0.0),
+        up: Vec3::Y,
+        fov_y: 50.0,
+        width: size,
+        height: size,
+        near: 0.01,
+    };
+    (scene(vec![ground, boxm], cam, light), corners)
+}
+
+/// MAE of `rt:256` against the analytic answer over the ground pixels (exact f64 pixel-ray hit
+/// on the ground plane, outside the box's footprint), and the count of shadowed ground pixels.
+fn grazing_rt_error(sc: &Scene, corners: &[DVec3], method: &str) -> (f64, usize) {
+    let f = render(sc, &RenderOptions { method: Method::parse(method).unwrap(), ..Default::default() }).unwrap();
+    let view = View::new(&sc.camera);
+    let l = &sc.lights[0];
+    let penumbra::scene::LightShape::Rect { u, v } = l.shape else { unreachable!() };
+    let (gy, bmin, bmax) = (sc.meshes[0].positions[0].y as f64, corners.iter().fold(DVec3::INFINITY, |a, &c| a.min(c)), corners.iter().fold(DVec3::NEG_INFINITY, |a, &c| a.max(c)));
+    let (mut sum, mut n, mut shadowed, mut skipped) = (0.0, 0usize, 0usize, 0usize);
+    for y in 0..sc.camera.height {
+        for x in 0..sc.camera.width {
+            let d = view.ray_col(x) + view.ray_row(y) + view.forward;
+            let e = view.eye.as_dvec3();
+            let t = (gy - e.y) / d.y;
+            let p = e + d * t;
+            if p.x >= bmin.x - 1e-2 && p.x <= bmax.x + 1e-2 && p.z >= bmin.z - 1e-2 && p.z <= bmax.z + 1e-2 {
+                continue; // under or at the foot of the box
+            }
+            let Some(exact) = convex_visibility(l.center.as_dvec3(), u.as_dvec3(), v.as_dvec3(), corners, p) else {
+                skipped += 1;
+                continue;
+            };
+            let got = f.vbuffers[0][(y * sc.camera.width + x) as usize];
+            sum += (got.x as f64 - exact).abs();
+            n += 1;
+            shadowed += (exact < 0.5) as usize;
+        }
+    }
+    assert!(skipped < n / 10, "{skipped} pixels beside the box without an analytic answer");
+    (sum / n as f64, shadowed)
+}
+
+#[test]
+fn reference_keeps_the_shadow_of_a_low_box_on_any_ground_size_and_far_from_the_origin() {
+    // Tolerance 2e-3: rt:256's stratified noise on this scene's penumbra is ~3e-4 of MAE (the
+    // penumbra covers a few % of the pixels); the old scene-relative offset (2e-5 × diagonal)
+    // gave 0.0996 at 2000 and lost the shadow completely far from the origin.
+    for (side, offset) in [
+        (60.0, Vec3::ZERO),
+        (200.0, Vec3::ZERO),
+        (2000.0, Vec3::ZERO),
+        (2000.0, Vec3::new(1e5, 0.0, 1e5)),
+        (60.0, Vec3::new(-1e5, 0.0, 3e4)),
+        (2000.0, Vec3::splat(1e5)),
+    ] {
+        let (sc, corners) = grazing_scene(side, offset, 64);
+        let (mae, shadowed) = grazing_rt_error(&sc, &corners, "rt:256");
+        eprintln!("ground {side} offset {offset}: rt:256 MAE {mae:.2e}, {shadowed} shadowed ground pixels");
+        assert!(shadowed > 150, "the scene must hold a real shadow ({shadowed} pixels)");
+        assert!(mae < 2e-3, "ground {side} offset {offset}: rt MAE {mae:.3e} against the analytic answer");
+    }
 }

@@ -45,6 +45,9 @@ impl Visibility for RayTraced {
     /// traces (recorded as `"rt"`).
     fn light(&self, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Result<Vec<Vec3>> {
         let mut built = None;
+        if self.bvh.get().is_none() {
+            rt::check_memory(ctx.scene, rt::default_memory_budget())?;
+        }
         let bvh = self.bvh.get_or_init(|| {
             let b = rt::build(ctx.scene);
             built = Some(b.build_time);

@@ -9,64 +9,222 @@
 use super::sampling::{LightSampler, SEED, SplitMix64, for_each_stratified, normalize, pixel_seed};
 use crate::raster::{GBuffer, View};
 use crate::scene::Scene;
-use glam::{Vec3, Vec3A};
+use glam::{DVec3, Vec3, Vec3A};
 use obvhs::{BvhBuildParams, cwbvh::CwBvh, cwbvh::builder::build_cwbvh_from_tris, ray::Ray, triangle::Triangle};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
 /// The occlusion structure: a CWBVH over every triangle of every mesh whose material casts
-/// shadows, triangles stored in BVH leaf order.
+/// shadows (degenerate and exactly duplicated triangles left out), triangles stored in BVH leaf
+/// order.
 pub struct ShadowBvh {
     bvh: Option<CwBvh>,
     /// Triangles indexed by BVH primitive slot (`tris[k]` = input triangle `primitive_indices[k]`).
     tris: Vec<Triangle>,
-    /// Number of input (caster) triangles.
+    /// Number of caster triangles in the BVH (after removing degenerate and duplicate ones).
     pub triangles: usize,
+    /// Caster triangles left out: zero area, or an exact duplicate of another one.
+    pub removed: usize,
     /// Wall time of [`build`] (gathering triangles + BVH construction).
     pub build_time: Duration,
 }
 
 impl ShadowBvh {
     /// True if the segment `origin + t·dir`, `t ∈ [tmin, tmax]`, hits a caster triangle.
+    ///
+    /// Candidate hits of obvhs' f32 Möller–Trumbore test are confirmed in f64 ([`hit_f64`]):
+    /// f32 rounding of `t` near 0 (a ray leaving a surface) or near `tmax` cannot make a false
+    /// occlusion. A hit the f32 test misses by rounding at an edge is lost (a measure-zero set).
     #[inline]
     pub fn occluded(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> bool {
         let Some(bvh) = &self.bvh else { return false };
         let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), tmin, tmax);
-        !bvh.ray_traverse_miss(ray, |r, id| self.tris[id].intersect(r))
+        let (o, d) = (origin.as_dvec3(), dir.as_dvec3());
+        !bvh.ray_traverse_miss(ray, |r, id| {
+            let tri = &self.tris[id];
+            let t = tri.intersect(r);
+            if t.is_finite() && hit_f64(tri, o, d, tmin as f64, tmax as f64) { t } else { f32::INFINITY }
+        })
     }
+}
+
+/// Möller–Trumbore in f64 on the f32 triangle and ray (whose values are exact in f64): true if
+/// the ray hits the closed triangle at `t ∈ (tmin, tmax)`. The f64 rounding (~1e-16 relative) is
+/// far below the f32 offsets [`offset_ray_origin`] makes.
+#[inline]
+pub fn hit_f64(tri: &Triangle, o: DVec3, d: DVec3, tmin: f64, tmax: f64) -> bool {
+    let (v0, v1, v2) = (Vec3::from(tri.v0).as_dvec3(), Vec3::from(tri.v1).as_dvec3(), Vec3::from(tri.v2).as_dvec3());
+    let (e1, e2) = (v1 - v0, v2 - v0);
+    let pv = d.cross(e2);
+    let det = e1.dot(pv);
+    if det == 0.0 || !det.is_finite() {
+        return false;
+    }
+    let inv = 1.0 / det;
+    let s = o - v0;
+    let u = s.dot(pv) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return false;
+    }
+    let q = s.cross(e1);
+    let v = d.dot(q) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return false;
+    }
+    let t = e2.dot(q) * inv;
+    t > tmin && t < tmax
+}
+
+/// Bytes [`build`] needs for `triangles` caster triangles (input copy, leaf-order copy, the
+/// PLOC build's working set and the compressed wide BVH; measured ~250 B per triangle with
+/// obvhs 0.4, rounded up).
+pub fn estimated_bytes(triangles: usize) -> u64 {
+    triangles as u64 * 320
+}
+
+/// Default memory budget of the BVH build: half the machine's available memory (Linux
+/// `/proc/meminfo`), else 16 GiB.
+pub fn default_memory_budget() -> u64 {
+    let avail = std::fs::read_to_string("/proc/meminfo").ok().and_then(|s| {
+        s.lines().find(|l| l.starts_with("MemAvailable:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+    });
+    avail.map_or(16 << 30, |kb| kb * 1024 / 2)
+}
+
+/// Caster triangle count the BVH would hold (before duplicate removal).
+pub fn caster_triangles(scene: &Scene) -> usize {
+    scene.meshes.iter().filter(|m| m.material.casts_shadow).map(|m| m.indices.len()).sum()
+}
+
+/// Refuses, with the numbers, a BVH over `budget` bytes.
+pub fn check_memory(scene: &Scene, budget: u64) -> crate::error::Result<()> {
+    let n = caster_triangles(scene);
+    let need = estimated_bytes(n);
+    if need > budget {
+        return Err(crate::error::Error::invalid(format!(
+            "method rt: the shadow-ray BVH over {n} caster triangles needs about {} MiB, over the memory budget of {} MiB \
+             (--max-memory, default half the available memory); use fewer or simpler casters or another method",
+            need >> 20,
+            budget >> 20
+        )));
+    }
+    Ok(())
 }
 
 /// Builds the [`ShadowBvh`] of `scene` (its time is in [`ShadowBvh::build_time`]).
 pub fn build(scene: &Scene) -> ShadowBvh {
     let start = Instant::now();
     let mut input: Vec<Triangle> = Vec::new();
+    // Exact duplicates (the same three vertex positions in any order) occlude the same rays; a
+    // file of many identical faces would otherwise make the PLOC build quadratic.
+    let mut seen: std::collections::HashSet<[[u32; 3]; 3]> = std::collections::HashSet::new();
+    let mut removed = 0;
     for m in scene.meshes.iter().filter(|m| m.material.casts_shadow) {
         for t in 0..m.indices.len() {
             let [a, b, c] = m.triangle(t);
             // Zero-area triangles block no ray, and obvhs' wide-BVH conversion can index out of
             // bounds on them (seen with several coincident degenerate triangles): leave them out.
             if (b - a).cross(c - a).length_squared() > 0.0 {
-                input.push(Triangle { v0: a.into(), v1: b.into(), v2: c.into() });
+                let mut key = [a, b, c].map(|p| p.to_array().map(|x| (x + 0.0).to_bits()));
+                key.sort_unstable();
+                if seen.insert(key) {
+                    input.push(Triangle { v0: a.into(), v1: b.into(), v2: c.into() });
+                    continue;
+                }
             }
+            removed += 1;
         }
     }
+    drop(seen);
     let triangles = input.len();
     if input.is_empty() {
-        return ShadowBvh { bvh: None, tris: Vec::new(), triangles, build_time: start.elapsed() };
+        return ShadowBvh { bvh: None, tris: Vec::new(), triangles, removed, build_time: start.elapsed() };
     }
     // medium_build: PLOC + reinsertion, the preset obvhs recommends for traversal quality at a
     // build cost comparable to embree's.
     let bvh = build_cwbvh_from_tris(&input, BvhBuildParams::medium_build(), &mut Duration::default());
     let tris = bvh.primitive_indices.iter().map(|&i| input[i as usize]).collect();
-    ShadowBvh { bvh: Some(bvh), tris, triangles, build_time: start.elapsed() }
+    ShadowBvh { bvh: Some(bvh), tris, triangles, removed, build_time: start.elapsed() }
+}
+
+/// The receiver point of pixel `(x, y)` on its hit triangle `[a, b, c]`, and a bound on its
+/// floating-point error per component (pbrt-v4's `pError`).
+///
+/// The pixel ray `eye + t·d` is intersected with the triangle's plane in f64 (the f32 vertices
+/// and the view's f64 basis are exact there), then rounded to f32: the error is half an ulp per
+/// component, bounded by `ε₃₂/2·|p|`, plus the f64 evaluation's `2⁻⁴⁰·|p|` slack. Where the
+/// plane is (nearly) parallel to the ray, or the triangle degenerate, the depth pass's point is
+/// used with a bound of 64 ulps of `p` and of its distance from the eye.
+pub fn receiver_point(view: &View, x: u32, y: u32, tri: [Vec3; 3], fallback: Vec3) -> (Vec3, Vec3) {
+    let [a, b, c] = tri.map(|p| p.as_dvec3());
+    let n = (b - a).cross(c - a);
+    let d = view.ray_col(x) + view.ray_row(y) + view.forward;
+    let eye = view.eye.as_dvec3();
+    let den = n.dot(d);
+    if den.abs() > 1e-9 * n.length() * d.length() {
+        let t = n.dot(a - eye) / den;
+        let p = eye + d * t;
+        let p32 = p.as_vec3();
+        if t > 0.0 && p32.is_finite() {
+            let err = p32.abs() * (0.5 * f32::EPSILON) + p.abs().as_vec3() * 2f32.powi(-40) + Vec3::splat(f32::MIN_POSITIVE);
+            return (p32, err);
+        }
+    }
+    let err = (fallback.abs() + Vec3::splat((fallback - view.eye).abs().max_element())) * (64.0 * f32::EPSILON);
+    (fallback, err)
+}
+
+/// pbrt-v4's `OffsetRayOrigin`: `p` moved along the unit normal `n` by the error box `err`
+/// projected on it (`d = |n|·err`), to the side of `w`, each moved component then rounded one
+/// float further away from `p`. The offset point lies on `w`'s side of the plane through the
+/// exact point with normal `n`; [`offset_ray_origin_verified`] also checks it against the
+/// receiver triangle's plane in f64.
+#[inline]
+pub fn offset_ray_origin(p: Vec3, err: Vec3, n: Vec3, w: Vec3) -> Vec3 {
+    let d = n.abs().dot(err);
+    let mut offset = n * d;
+    if w.dot(n) < 0.0 {
+        offset = -offset;
+    }
+    let mut po = p + offset;
+    for i in 0..3 {
+        if offset[i] > 0.0 {
+            po[i] = po[i].next_up();
+        } else if offset[i] < 0.0 {
+            po[i] = po[i].next_down();
+        }
+    }
+    po
+}
+
+/// [`offset_ray_origin`], then checked in f64 against the plane of `tri`: while the origin is not
+/// strictly on `w`'s side of it, the offset is doubled (a few times at most; the error box is a
+/// bound, so the first try almost always holds).
+pub fn offset_ray_origin_verified(p: Vec3, err: Vec3, n: Vec3, w: Vec3, tri: [Vec3; 3]) -> Vec3 {
+    let [a, b, c] = tri.map(|p| p.as_dvec3());
+    let n64 = (b - a).cross(c - a);
+    let side = if w.as_dvec3().dot(n64) >= 0.0 { 1.0 } else { -1.0 };
+    let mut e = err;
+    let mut po = offset_ray_origin(p, e, n, w);
+    for _ in 0..8 {
+        if side * n64.dot(po.as_dvec3() - a) > 0.0 {
+            break;
+        }
+        e = e * 2.0 + Vec3::splat(f32::MIN_POSITIVE);
+        po = offset_ray_origin(p, e, n, w);
+    }
+    po
 }
 
 /// Ray-traced V-buffer of light `light_index`: row-major `width × height`, background = 1.
 ///
-/// Per receiver pixel, `samples` shadow rays go from `p` (= [`GBuffer::point`]) to points on the
-/// light ([`LightSampler`], stratified jittered, seeded per pixel from `(x, y, light_index)`),
-/// so the result is bit-identical for any thread count. Rows run in parallel with rayon unless
-/// `sequential`. `progress` draws an indicatif bar over rows on stderr (hidden off a TTY).
+/// Per receiver pixel, `samples` shadow rays go from `p` ([`receiver_point`]: the pixel ray's
+/// intersection with the hit triangle, with its error bound) to points on the light
+/// ([`LightSampler`], stratified jittered, seeded per pixel from `(x, y, light_index)`), so the
+/// result is bit-identical for any thread count. Each ray starts at [`offset_ray_origin_verified`]
+/// (an offset of a few ulps of `p`, independent of the scene's size) and ends a relative
+/// `2⁻²⁰` short of the light sample. Rows run in parallel with rayon unless `sequential`.
+/// `progress` draws an indicatif bar over rows on stderr (hidden off a TTY).
 #[allow(clippy::too_many_arguments)]
 pub fn visibility(
     scene: &Scene,
@@ -82,39 +240,39 @@ pub fn visibility(
     let sampler = LightSampler::new(light);
     let (nu, nv) = sampler.grid(samples.max(1));
     let (w, h) = (gbuf.width, gbuf.height);
-    let diag = scene.bounds().diagonal().max(light_extent(light)).max(1e-3);
     let mut out = vec![Vec3::ONE; w as usize * h as usize];
     let bar = progress_bar(progress, h as u64, &format!("rt:{samples}"));
+    // The light sample's own rounding is a few ulps of its coordinates; the segment stops
+    // short of it by a relative 2⁻²⁰ (~1e-6), far more than that, and far less than any caster
+    // gap a scene can meaningfully hold.
+    const TMAX: f32 = 1.0 - 1.0 / (1u32 << 20) as f32;
 
     let row = |y: u32, row: &mut [Vec3]| {
         for x in 0..w {
             let Some(hit) = gbuf.hit(x, y) else { continue };
-            let p = gbuf.point(view, x, y).unwrap();
-            let [a, b, c] = scene.meshes[hit.mesh as usize].triangle(hit.tri as usize);
+            let tri = scene.meshes[hit.mesh as usize].triangle(hit.tri as usize);
+            let (p, err) = receiver_point(view, x, y, tri, gbuf.point(view, x, y).unwrap());
+            let [a, b, c] = tri;
             let n = (b - a).cross(c - a).normalize_or_zero();
-            // Ray origin offset (against self-intersection with the receiver's own triangle):
-            //   eps = 2e-5·D + 32·ε₃₂·(‖p‖∞ + ‖p − eye‖∞)
-            // with D the diagonal of the scene bounds: a scene-relative term for the depth
-            // buffer's reconstruction error of p, plus a few ulps of p's coordinates and of its
-            // distance from the eye (p = eye + t·d is rounded at that magnitude).
-            let eps = 2e-5 * diag + 32.0 * f32::EPSILON * (p.abs().max_element() + (p - view.eye).abs().max_element());
             let mut rng = SplitMix64::new(pixel_seed(x, y, light_index, SEED));
             let (mut vis, mut wsum) = (Vec3::ZERO, Vec3::ZERO);
             for_each_stratified(nu, nv, &mut rng, |s, t| {
                 let (l, wgt) = sampler.sample(p, s, t);
                 wsum += wgt;
-                // Offset along the geometric normal, towards the side the light sample is on.
-                let side = if n.dot(l - p) >= 0.0 { eps } else { -eps };
-                let o = if n == Vec3::ZERO { p + (l - p).normalize_or_zero() * eps } else { p + n * side };
+                let o = if n == Vec3::ZERO || !n.is_finite() {
+                    // Degenerate receiver: move along the ray by the error box instead.
+                    let dir = (l - p).normalize_or_zero();
+                    offset_ray_origin(p, err, dir, dir)
+                } else {
+                    offset_ray_origin_verified(p, err, n, l - p, tri)
+                };
                 let d = l - o;
-                let len = d.length();
-                if len <= eps {
+                if d.length_squared() == 0.0 || n.dot(d) * n.dot(l - p) < 0.0 {
+                    // The light sample lies within the offset of p: nothing between them.
                     vis += wgt;
                     return;
                 }
-                // t = 1 is the light sample; stop eps (in distance) short of it.
-                let tmax = 1.0 - eps / len;
-                if !bvh.occluded(o, d, 0.0, tmax) {
+                if !bvh.occluded(o, d, 0.0, TMAX) {
                     vis += wgt;
                 }
             });
@@ -129,13 +287,6 @@ pub fn visibility(
     }
     bar.finish_and_clear();
     out
-}
-
-fn light_extent(light: &crate::scene::Light) -> f32 {
-    match &light.shape {
-        crate::scene::LightShape::Rect { u, v } => (*u + *v).length(),
-        crate::scene::LightShape::Sphere { radius } => 2.0 * radius,
-    }
 }
 
 /// An indicatif bar on stderr (hidden when `show` is false or stderr is not a terminal).
