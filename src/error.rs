@@ -39,13 +39,60 @@ impl Error {
     }
 }
 
+/// `s` cut to at most `max` bytes (at a character boundary), with the length of the rest noted:
+/// messages quote bad values, and a bad value can be megabytes long.
+pub fn clip(s: &str, max: usize) -> String {
+    if s.len() <= max {
+        return s.to_string();
+    }
+    let mut end = max;
+    while !s.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!("{}… ({} more bytes)", &s[..end], s.len() - end)
+}
+
+/// A message as displayed: each line at most [`MAX_LINE`] bytes, at most [`MAX_LINES`] lines
+/// (file names at most 160 bytes), so that no error quotes more than ~100 bytes of a bad value
+/// beyond its explanation.
+fn clip_message(m: &str) -> String {
+    let lines: Vec<&str> = m.lines().collect();
+    let clip_line = |l: &str| {
+        // A parser's source excerpt (`12 | text`, `   | ^^^`) quotes the file: 100 bytes of it.
+        let t = l.trim_start();
+        let excerpt = t.starts_with('|') || t.split_once(" |").is_some_and(|(n, _)| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()));
+        let l = clip_quoted(&clip_quoted(l, MAX_QUOTE, '"'), MAX_QUOTE, '`');
+        let l = l.split(' ').map(|w| clip(w, MAX_QUOTE + 20)).collect::<Vec<_>>().join(" ");
+        clip(&l, if excerpt { MAX_QUOTE + 20 } else { MAX_LINE })
+    };
+    let mut out: Vec<String> = lines.iter().take(MAX_LINES).map(|l| clip_line(l)).collect();
+    if lines.len() > MAX_LINES {
+        out.push(format!("… ({} more lines)", lines.len() - MAX_LINES));
+    }
+    out.join("\n")
+}
+
+/// Every part of `l` quoted by `q` cut to `max` bytes.
+fn clip_quoted(l: &str, max: usize, q: char) -> String {
+    let parts: Vec<&str> = l.split(q).collect();
+    parts.iter().enumerate().map(|(i, p)| if i % 2 == 1 { clip(p, max) } else { p.to_string() }).collect::<Vec<_>>().join(&q.to_string())
+}
+
+/// Longest quoted value in a displayed error message (bytes).
+pub const MAX_QUOTE: usize = 100;
+/// Longest line of a displayed error message (bytes).
+pub const MAX_LINE: usize = 240;
+/// Most lines of a displayed error message.
+pub const MAX_LINES: usize = 12;
+
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let p = |path: &PathBuf| clip(&path.display().to_string(), 160);
         match self {
-            Error::Io { path, source } => write!(f, "{}: {}", path.display(), source),
-            Error::Parse { path, message } => write!(f, "{}: {}", path.display(), message),
-            Error::Invalid { path: Some(path), message } => write!(f, "{}: {}", path.display(), message),
-            Error::Invalid { path: None, message } => write!(f, "{}", message),
+            Error::Io { path, source } => write!(f, "{}: {}", p(path), clip_message(&source.to_string())),
+            Error::Parse { path, message } => write!(f, "{}: {}", p(path), clip_message(message)),
+            Error::Invalid { path: Some(path), message } => write!(f, "{}: {}", p(path), clip_message(message)),
+            Error::Invalid { path: None, message } => write!(f, "{}", clip_message(message)),
         }
     }
 }

@@ -245,10 +245,11 @@ fn run_render(args: &RenderArgs) -> Result<()> {
                 .num_threads(n as usize)
                 .build()
                 .map_err(|e| Error::invalid(format!("--threads {n}: cannot start the thread pool: {e}")))?;
-            pool.install(once)?
+            pool.install(once)
         }
-        None => once()?,
-    };
+        None => once(),
+    }
+    .map_err(|e| render_error(e, args))?;
     let render_time = render_start.elapsed();
 
     write_outputs(args, &frame)?;
@@ -388,6 +389,18 @@ fn frame_path(p: &Path, frame: u32) -> Result<PathBuf> {
     Ok(PathBuf::from(format!("{}{frame:0width$}{}", &s[..pos], &rest[d + 1..])))
 }
 
+/// A rendering error that names no file: it is about the scene and the method chosen, so it
+/// names both (the scene file, or the built-in scene, and `--method`).
+fn render_error(e: Error, args: &RenderArgs) -> Error {
+    match e {
+        Error::Invalid { path: None, message } => {
+            let file = args.scene.clone().unwrap_or_else(|| PathBuf::from("(built-in default scene)"));
+            Error::invalid_in(file, format!("--method {}: {message}", args.method.label()))
+        }
+        other => other,
+    }
+}
+
 fn run_frames(args: &RenderArgs, scene: &penumbra::Scene, opts: &RenderOptions, (a, b): (u32, u32)) -> Result<()> {
     let fps = args.fps.or_else(|| scene.lights.iter().find_map(|l| l.video.as_ref().map(|v| v.fps))).unwrap_or(24.0);
     if !(fps.is_finite() && fps > 0.0) {
@@ -411,7 +424,7 @@ fn run_frames(args: &RenderArgs, scene: &penumbra::Scene, opts: &RenderOptions, 
     for f in a..b {
         let t = Instant::now();
         params.time = f as f64 / fps as f64;
-        let frame = renderer.render(&params, opts)?;
+        let frame = renderer.render(&params, opts).map_err(|e| render_error(e, args))?;
         times.push(t.elapsed());
         builds += frame.stats.times.iter().filter(|(n, _)| n == "setup").count();
         penumbra::output::write_png(&frame_path(&args.output, f)?, frame.width, frame.height, &frame.color)?;

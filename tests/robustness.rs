@@ -225,3 +225,122 @@ fn reference_keeps_the_shadow_of_a_low_box_on_any_ground_size_and_far_from_the_o
         assert!(mae < 2e-3, "ground {side} offset {offset}: rt MAE {mae:.3e} against the analytic answer");
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Inputs that used to panic or be accepted wrongly (issue 13).
+
+use std::path::PathBuf;
+
+fn tmp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("penumbra-robustness-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const SCENE_HEAD: &str = "[camera]\neye = [0, 3, 4.5]\ntarget = [0, 0, 0]\nwidth = 16\nheight = 16\n[[light]]\nkind = \"rect\"\ncenter = [0, 3, 0]\nu = [1, 0, 0]\nv = [0, 0, 1]\n";
+
+#[test]
+fn gltf_position_naming_a_missing_accessor_is_an_error() {
+    let d = tmp("gltf-acc");
+    let p = d.join("missing_accessor.gltf");
+    let json = r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],"meshes":[{"primitives":[{"attributes":{"POSITION":5}}]}]}"#;
+    std::fs::write(&p, json).unwrap();
+    let e = penumbra::scene::gltf::load_gltf(&p).unwrap_err().to_string();
+    assert!(e.contains("missing_accessor.gltf") && e.contains("POSITION") && e.contains("accessor 5"), "{e}");
+}
+
+#[test]
+fn mtl_colour_with_one_number_is_a_warning_not_a_panic() {
+    let d = tmp("mtl");
+    std::fs::write(d.join("a.mtl"), "newmtl m\nKd 1\n").unwrap();
+    let obj = d.join("a.obj");
+    std::fs::write(&obj, "mtllib a.mtl\nusemtl m\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let m = penumbra::scene::obj::load_obj(&obj).unwrap();
+    assert_eq!(m.len(), 1);
+    assert_eq!(m[0].base_color, None, "the broken material is not used");
+    let e = penumbra::scene::obj::check_mtl("newmtl m\nKd 1\n").unwrap_err();
+    assert!(e.contains("line 2") && e.contains("Kd"), "{e}");
+    assert!(penumbra::scene::obj::check_mtl("newmtl m\nKd 1 0.5 0.25\nNs 10\n").is_ok());
+}
+
+#[test]
+fn fixed_size_arrays_refuse_extra_elements_naming_file_and_key() {
+    let d = tmp("arrays");
+    for (bad, key) in [
+        ("eye = [0, 3, 4.5, \"junk\", [1], nan]", "eye"),
+        ("eye = [0, 3, 4.5, 7]", "eye"),
+        ("eye = [0, 3]", "eye"),
+    ] {
+        let text = SCENE_HEAD.replace("eye = [0, 3, 4.5]", bad) + "[[object]]\nprimitive = \"box\"\n";
+        let p = d.join("arrays.toml");
+        std::fs::write(&p, &text).unwrap();
+        let e = penumbra::scene::file::load_scene(&p).unwrap_err().to_string();
+        assert!(e.contains("arrays.toml") && e.contains(key), "{bad}: {e}");
+    }
+    let text = SCENE_HEAD.to_string() + "[[object]]\nprimitive = \"box\"\ntranslate = [1, 2, 3, 4]\n";
+    let p = d.join("translate.toml");
+    std::fs::write(&p, &text).unwrap();
+    let e = penumbra::scene::file::load_scene(&p).unwrap_err().to_string();
+    assert!(e.contains("translate.toml") && e.contains("translate") && e.contains("3"), "{e}");
+}
+
+#[test]
+fn errors_quote_at_most_about_100_bytes_of_a_bad_value() {
+    let d = tmp("long");
+    let huge = "x".repeat(1 << 20);
+    for text in [
+        SCENE_HEAD.replace("eye = [0, 3, 4.5]", &format!("eye = [0, 3, \"{huge}\"]")) + "[[object]]\nprimitive = \"box\"\n",
+        SCENE_HEAD.to_string() + &format!("[[object]]\nmesh = \"{huge}.obj\"\n"),
+        SCENE_HEAD.to_string() + &format!("[[object]]\nprimitive = \"{huge}\"\n"),
+    ] {
+        let p = d.join("long.toml");
+        std::fs::write(&p, &text).unwrap();
+        let e = penumbra::scene::file::load_scene(&p).unwrap_err().to_string();
+        let longest_x_run = e.split(|c| c != 'x').map(str::len).max().unwrap();
+        assert!(e.len() < 1500 && longest_x_run <= 160, "{} bytes, x-run {longest_x_run}: {}", e.len(), &e[..e.len().min(400)]);
+        assert!(e.contains("long.toml"), "{}", &e[..e.len().min(400)]);
+    }
+}
+
+#[test]
+fn rt_refuses_a_bvh_over_the_memory_budget() {
+    let sc = scene(vec![ground(1.0), Mesh::new("caster", vec![Vec3::ZERO, Vec3::X, Vec3::Z], None, vec![[0, 1, 2]], Mat4::IDENTITY, material(true)).unwrap()], camera(8, 8), down_light(Vec3::new(0.0, 3.0, 0.0), 1.0, 1.0));
+    let e = penumbra::reference::rt::check_memory(&sc, 10).unwrap_err().to_string();
+    assert!(e.contains("rt") && e.contains("1 caster triangles") && e.contains("memory"), "{e}");
+    assert!(penumbra::reference::rt::check_memory(&sc, 1 << 20).is_ok());
+    // ~95M instanced triangles (the issue's case) need ~28 GiB by the estimate: refused under 4 GiB.
+    assert!(penumbra::reference::rt::estimated_bytes(95_000_000) > 4 << 30);
+}
+
+#[test]
+fn rt_on_many_identical_faces_keeps_one_in_the_bvh() {
+    let d = tmp("dups");
+    let mut obj = String::from("v 0 1 0\nv 1 1 0\nv 0 1 1\n");
+    for _ in 0..100_000 {
+        obj.push_str("f 1 2 3\n");
+    }
+    let p = d.join("dups.obj");
+    std::fs::write(&p, obj).unwrap();
+    let text = SCENE_HEAD.to_string() + "[[object]]\nprimitive = \"plane\"\nsize = 4\ncasts_shadow = false\n[[object]]\nmesh = \"dups.obj\"\n";
+    let sp = d.join("dups.toml");
+    std::fs::write(&sp, text).unwrap();
+    let sc = penumbra::scene::file::load_scene(&sp).unwrap();
+    let bvh = penumbra::reference::rt::build(&sc);
+    assert_eq!((bvh.triangles, bvh.removed), (1, 99_999));
+    let f = render(&sc, &RenderOptions { method: Method::parse("rt:4").unwrap(), ..Default::default() }).unwrap();
+    assert!(f.vbuffers[0].iter().any(|v| v.x < 0.5), "the triangle still casts");
+}
+
+
+#[test]
+fn a_method_error_names_the_scene_file_and_the_option() {
+    let out = tmp("cli").join("o.png");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_penumbra"))
+        .args(["render", "scenes/sphere_light.toml", "--method", "ssv-tex", "--width", "16", "--height", "16", "-q", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("sphere_light.toml") && e.contains("--method ssv-tex") && e.contains("rect light"), "{e}");
+}

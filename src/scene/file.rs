@@ -69,14 +69,29 @@ use std::sync::Arc;
 /// Most segments or rings a primitive may have.
 pub const MAX_SEGMENTS: u32 = 2048;
 
+/// Three numbers `[x, y, z]`: exactly three (serde's `[f32; 3]` would take any extra
+/// elements, of any type, and ignore them).
+#[derive(Debug, Clone, Copy)]
+struct F3([f32; 3]);
+
+impl<'de> Deserialize<'de> for F3 {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<F3, D::Error> {
+        let v: Vec<f32> = Vec::deserialize(d)?;
+        match <[f32; 3]>::try_from(v.as_slice()) {
+            Ok(a) => Ok(F3(a)),
+            Err(_) => Err(serde::de::Error::invalid_length(v.len(), &"an array of exactly 3 numbers")),
+        }
+    }
+}
+
 /// Top level of a scene file.
 #[derive(Deserialize, Debug)]
 #[serde(deny_unknown_fields)]
 struct SceneDef {
     /// Ambient term `[r, g, b]`, multiplied by each surface's base colour (default 0).
-    ambient: Option<[f32; 3]>,
+    ambient: Option<F3>,
     /// Background colour `[r, g, b]` (linear) where no geometry is hit (default 0).
-    background: Option<[f32; 3]>,
+    background: Option<F3>,
     /// The `[camera]` table (required).
     camera: Option<CameraDef>,
     /// The `[[light]]` tables (at least one).
@@ -92,11 +107,11 @@ struct SceneDef {
 #[serde(deny_unknown_fields)]
 struct CameraDef {
     /// Eye position (required).
-    eye: [f32; 3],
+    eye: F3,
     /// Point looked at (required).
-    target: [f32; 3],
+    target: F3,
     /// Up direction (default `[0, 1, 0]`).
-    up: Option<[f32; 3]>,
+    up: Option<F3>,
     /// Vertical field of view in degrees, in (0, 179) (default 40).
     fov_y: Option<f32>,
     /// Image width in pixels, 1..=16384 (default 512).
@@ -121,16 +136,16 @@ struct LightDef {
     /// `"rect"` or `"sphere"` (required).
     kind: LightKind,
     /// Centre of the light (required).
-    center: [f32; 3],
+    center: F3,
     /// Rect: first full edge vector (required for rect).
-    u: Option<[f32; 3]>,
+    u: Option<F3>,
     /// Rect: second full edge vector, perpendicular to `u`; the light emits on the side of
     /// `u × v` (required for rect).
-    v: Option<[f32; 3]>,
+    v: Option<F3>,
     /// Sphere: radius > 0 (required for sphere).
     radius: Option<f32>,
     /// Linear RGB colour (default `[1, 1, 1]`).
-    color: Option<[f32; 3]>,
+    color: Option<F3>,
     /// Scale of the colour, >= 0 (default 1).
     intensity: Option<f32>,
     /// Rect only: PNG texture (sRGB, decoded to linear) relative to the scene file.
@@ -155,7 +170,7 @@ enum NumOrList {
 #[serde(untagged, expecting = "a number or an array of 3 numbers")]
 enum ScaleDef {
     Uniform(f32),
-    Xyz([f32; 3]),
+    Xyz(F3),
 }
 
 #[derive(Deserialize, Debug, Clone, Copy, PartialEq)]
@@ -221,11 +236,11 @@ struct ObjectDef {
     /// Uniform factor or `[x, y, z]` (default 1); applied first. Components must be non-zero.
     scale: Option<ScaleDef>,
     /// Euler angles in degrees `[x, y, z]`, applied X then Y then Z, after scale.
-    rotate: Option<[f32; 3]>,
+    rotate: Option<F3>,
     /// Translation `[x, y, z]`, applied last.
-    translate: Option<[f32; 3]>,
+    translate: Option<F3>,
     /// Linear RGB base colour; overrides the file's (default 0.8 grey).
-    color: Option<[f32; 3]>,
+    color: Option<F3>,
     /// Blinn-Phong specular strength >= 0 (default 0).
     specular: Option<f32>,
     /// Blinn-Phong exponent > 0 (default 32).
@@ -266,7 +281,7 @@ pub fn parse_scene(text: &str, base_dir: &Path, path_for_errors: &Path) -> Resul
     let camera = Camera {
         eye: finite3(file, "camera.eye", c.eye)?,
         target: finite3(file, "camera.target", c.target)?,
-        up: finite3(file, "camera.up", c.up.unwrap_or([0.0, 1.0, 0.0]))?,
+        up: finite3(file, "camera.up", c.up.unwrap_or(F3([0.0, 1.0, 0.0])))?,
         fov_y: finite(file, "camera.fov_y", c.fov_y.unwrap_or(40.0))?,
         width: c.width.unwrap_or(512),
         height: c.height.unwrap_or(512),
@@ -300,7 +315,7 @@ fn finite(file: &Path, key: &str, v: f32) -> Result<f32> {
     if v.is_finite() { Ok(v) } else { Err(Error::invalid_in(file, format!("{key} = {v} is not a finite number (NaN or infinite)"))) }
 }
 
-fn finite3(file: &Path, key: &str, v: [f32; 3]) -> Result<Vec3> {
+fn finite3(file: &Path, key: &str, F3(v): F3) -> Result<Vec3> {
     if v.iter().all(|c| c.is_finite()) {
         Ok(Vec3::from_array(v))
     } else {
@@ -308,7 +323,7 @@ fn finite3(file: &Path, key: &str, v: [f32; 3]) -> Result<Vec3> {
     }
 }
 
-fn color(file: &Path, key: &str, v: Option<[f32; 3]>, default: Vec3) -> Result<Vec3> {
+fn color(file: &Path, key: &str, v: Option<F3>, default: Vec3) -> Result<Vec3> {
     let Some(v) = v else { return Ok(default) };
     let c = finite3(file, key, v)?;
     if c.min_element() < 0.0 {
@@ -440,14 +455,21 @@ fn srgb_to_linear(c: f32) -> f32 {
 /// Load a PNG as a light texture: linear RGB (sRGB-decoded), alpha ignored. Texel `(x, y)` is
 /// image column `x`, row `y` (row 0 = top row of the image), stored row-major.
 pub fn load_light_texture(path: &Path) -> Result<LightTexture> {
-    let img = image::open(path).map_err(|e| match e {
-        image::ImageError::IoError(io) => Error::io(path, io),
-        other => Error::parse(path, format!("cannot decode light texture: {other}")),
-    })?;
-    let (width, height) = (img.width(), img.height());
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    decode_light_texture(path, &bytes)
+}
+
+/// [`load_light_texture`] on the file's bytes (`path` names it in messages). The size is read
+/// from the header and checked before anything is decoded.
+pub fn decode_light_texture(path: &Path, bytes: &[u8]) -> Result<LightTexture> {
+    let bad = |e: image::ImageError| Error::parse(path, format!("cannot decode light texture: {e}"));
+    let reader = || image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().map_err(|e| Error::io(path, e));
+    let (width, height) = reader()?.into_dimensions().map_err(bad)?;
     if width == 0 || height == 0 || width > MAX_IMAGE_SIDE || height > MAX_IMAGE_SIDE {
         return Err(Error::invalid_in(path, format!("light texture size {width}x{height} must be 1..={MAX_IMAGE_SIDE} per side")));
     }
+    let img = reader()?.decode().map_err(bad)?;
+    let (width, height) = (img.width(), img.height());
     let rgb = img.to_rgb16();
     let texels = rgb.pixels().map(|p| Vec3::from_array(p.0.map(|c| srgb_to_linear(c as f32 / 65535.0)))).collect();
     Ok(LightTexture { width, height, texels })
@@ -464,8 +486,8 @@ fn object_transform(file: &Path, i: usize, o: &ObjectDef) -> Result<Mat4> {
     if scale.cmpeq(Vec3::ZERO).any() {
         return Err(Error::invalid_in(file, format!("{} = {scale}: scale components must be non-zero", k("scale"))));
     }
-    let r = finite3(file, &k("rotate"), o.rotate.unwrap_or([0.0; 3]))?;
-    let t = finite3(file, &k("translate"), o.translate.unwrap_or([0.0; 3]))?;
+    let r = finite3(file, &k("rotate"), o.rotate.unwrap_or(F3([0.0; 3])))?;
+    let t = finite3(file, &k("translate"), o.translate.unwrap_or(F3([0.0; 3])))?;
     let rotation =
         Mat4::from_rotation_z(r.z.to_radians()) * Mat4::from_rotation_y(r.y.to_radians()) * Mat4::from_rotation_x(r.x.to_radians());
     Ok(Mat4::from_translation(t) * rotation * Mat4::from_scale(scale))

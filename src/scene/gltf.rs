@@ -16,9 +16,46 @@ const MAX_DEPTH: usize = 256;
 /// with a warning on stderr). Every error names the file.
 pub fn load_gltf(path: &Path) -> Result<Vec<LoadedMesh>> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(&bytes).map_err(|e| Error::parse(path, format!("invalid glTF: {e}")))?;
-    let base = path.parent().unwrap_or(Path::new("."));
-    let buffers = gltf::import_buffers(&document, Some(base), blob).map_err(|e| {
+    parse_gltf(path, &bytes, Some(path.parent().unwrap_or(Path::new("."))))
+}
+
+/// Indices gltf-json's own validation follows without a bounds check (gltf-json 1.4 indexes
+/// `accessors[POSITION]` unchecked): checked here first, on the unvalidated JSON.
+fn check_indices(path: &Path, bytes: &[u8]) -> Result<()> {
+    let Ok(g) = gltf::Gltf::from_slice_without_validation(bytes) else {
+        return Ok(()); // the validating parse below reports it
+    };
+    let root = g.document.as_json();
+    for (mi, m) in root.meshes.iter().enumerate() {
+        for (pi, p) in m.primitives.iter().enumerate() {
+            for (sem, acc) in &p.attributes {
+                if acc.value() >= root.accessors.len() {
+                    let sem = match sem {
+                        gltf::json::validation::Checked::Valid(s) => s.to_string(),
+                        gltf::json::validation::Checked::Invalid => "an invalid attribute".to_string(),
+                    };
+                    return Err(Error::invalid_in(
+                        path,
+                        format!(
+                            "meshes[{mi}].primitives[{pi}].attributes.{sem} names accessor {} but the file has {} accessor(s)",
+                            acc.value(),
+                            root.accessors.len()
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// [`load_gltf`] on the file's bytes: `path` names it in messages; external buffers are read
+/// relative to `base` (with `None`, only embedded data URIs and the .glb blob are available).
+pub fn parse_gltf(path: &Path, bytes: &[u8], base: Option<&Path>) -> Result<Vec<LoadedMesh>> {
+    check_indices(path, bytes)?;
+    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(|e| Error::parse(path, format!("invalid glTF: {e}")))?;
+    let buffers = gltf::import_buffers(&document, base, blob).map_err(|e| {
+        let base = base.unwrap_or(Path::new(""));
         let uris: Vec<String> = document
             .buffers()
             .filter_map(|b| match b.source() {

@@ -75,14 +75,57 @@ fn to_vec3s(v: &[f32]) -> Vec<Vec3> {
 /// A missing or broken `.mtl` is a warning on stderr, not an error. Every parse problem,
 /// out-of-range index or NaN coordinate is an [`Error`] naming the file.
 pub fn load_obj(path: &Path) -> Result<Vec<LoadedMesh>> {
-    // Open first ourselves, so a missing file is an I/O error with the OS reason.
-    std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let base = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+    parse_obj(path, &bytes, &|mtl: &Path| std::fs::read(base.join(mtl)).map_err(|e| e.to_string()))
+}
+
+/// Checks an `.mtl` before tobj parses it (tobj 4 panics on a colour line with fewer than three
+/// numbers): every `Ka`/`Kd`/`Ks`/`Ke`/`Tf` line must hold three numbers, every `Ns`/`Ni`/`d`/
+/// `Tr` line one. The first bad line is the error.
+pub fn check_mtl(text: &str) -> std::result::Result<(), String> {
+    for (i, line) in text.lines().enumerate() {
+        let mut words = line.split_whitespace();
+        let Some(key) = words.next() else { continue };
+        let need = match key {
+            "Ka" | "Kd" | "Ks" | "Ke" | "Tf" => 3,
+            "Ns" | "Ni" | "d" | "Tr" => 1,
+            _ => continue,
+        };
+        let nums = words.take(need).filter(|w| w.parse::<f32>().is_ok()).count();
+        if nums < need {
+            return Err(format!("line {}: `{key}` needs {need} number(s): {}", i + 1, crate::error::clip(line.trim(), 100)));
+        }
+    }
+    Ok(())
+}
+
+/// [`load_obj`] on the file's bytes (`path` names it in messages; `read_mtl` reads a material
+/// library named in it, relative to the OBJ's folder).
+pub fn parse_obj(path: &Path, bytes: &[u8], read_mtl: &dyn Fn(&Path) -> std::result::Result<Vec<u8>, String>) -> Result<Vec<LoadedMesh>> {
     let options = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
-    let (models, materials) = tobj::load_obj(path, &options).map_err(|e| Error::parse(path, format!("cannot load OBJ: {e}")))?;
+    let mtl_loader = |p: &Path| -> tobj::MTLLoadResult {
+        let data = read_mtl(p).map_err(|e| {
+            eprintln!("warning: {}: material library {} not read ({}); using default colours", path.display(), p.display(), crate::error::clip(&e, 100));
+            tobj::LoadError::OpenFileFailed
+        })?;
+        let text = String::from_utf8_lossy(&data);
+        if let Err(e) = check_mtl(&text) {
+            eprintln!("warning: {}: material library {}: {e}; using default colours", path.display(), p.display());
+            return Err(tobj::LoadError::MaterialParseError);
+        }
+        tobj::load_mtl_buf(&mut text.as_bytes())
+    };
+    // tobj is third-party code on untrusted input: a panic left in it becomes an error here.
+    let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| tobj::load_obj_buf(&mut &bytes[..], &options, mtl_loader)))
+        .map_err(|_| Error::parse(path, "cannot load OBJ: the OBJ parser failed on this file (malformed data)"))?;
+    let (models, materials) = loaded.map_err(|e| Error::parse(path, format!("cannot load OBJ: {e}")))?;
     let materials = match materials {
         Ok(m) => m,
         Err(e) => {
-            eprintln!("warning: {}: material library not loaded ({e}); using default colours", path.display());
+            if !matches!(e, tobj::LoadError::OpenFileFailed | tobj::LoadError::MaterialParseError) {
+                eprintln!("warning: {}: material library not loaded ({e}); using default colours", path.display());
+            }
             Vec::new()
         }
     };
