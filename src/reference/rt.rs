@@ -198,19 +198,20 @@ pub fn offset_ray_origin(p: Vec3, err: Vec3, n: Vec3, w: Vec3) -> Vec3 {
 }
 
 /// [`offset_ray_origin`], then checked in f64 against the plane of `tri`: while the origin is not
-/// strictly on `w`'s side of it, the offset is doubled (a few times at most; the error box is a
-/// bound, so the first try almost always holds).
+/// strictly on `w`'s side of it, the error box is doubled and widened by an ulp of the larger of
+/// `p` and the triangle's first vertex (the error box is a bound, so the first try almost always
+/// holds; a plane nearly through the origin, with `p` of tiny coordinates, needs the widening).
 pub fn offset_ray_origin_verified(p: Vec3, err: Vec3, n: Vec3, w: Vec3, tri: [Vec3; 3]) -> Vec3 {
     let [a, b, c] = tri.map(|p| p.as_dvec3());
     let n64 = (b - a).cross(c - a);
     let side = if w.as_dvec3().dot(n64) >= 0.0 { 1.0 } else { -1.0 };
     let mut e = err;
     let mut po = offset_ray_origin(p, e, n, w);
-    for _ in 0..8 {
+    for _ in 0..64 {
         if side * n64.dot(po.as_dvec3() - a) > 0.0 {
             break;
         }
-        e = e * 2.0 + Vec3::splat(f32::MIN_POSITIVE);
+        e = e * 2.0 + p.abs().max(a.abs().as_vec3()) * f32::EPSILON + Vec3::splat(f32::MIN_POSITIVE);
         po = offset_ray_origin(p, e, n, w);
     }
     po

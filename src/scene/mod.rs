@@ -20,6 +20,12 @@ use std::sync::Arc;
 /// scene, and small enough that squared distances and cross products stay finite in f32.
 pub const MAX_COORDINATE: f32 = 1e15;
 
+/// Shortest rect light edge (and smallest sphere light diameter) accepted: far below any light
+/// that differs from a point, far above the sizes whose areas underflow f32.
+pub const MIN_LIGHT_SIZE: f32 = 1e-12;
+/// Longest rect light edge (and largest sphere light diameter) accepted.
+pub const MAX_LIGHT_SIZE: f32 = 2.0 * MAX_COORDINATE;
+
 /// Largest image side accepted (pixels). Larger sizes are refused with a clear error.
 pub const MAX_IMAGE_SIDE: u32 = 16384;
 
@@ -279,6 +285,12 @@ impl Scene {
                     if !(u.is_finite() && v.is_finite()) || u.length() <= 0.0 || v.length() <= 0.0 {
                         return Err(Error::invalid(format!("light {i}: rect edge vectors u and v must be finite and non-zero")));
                     }
+                    if u.length().min(v.length()) < MIN_LIGHT_SIZE || u.length().max(v.length()) > MAX_LIGHT_SIZE {
+                        return Err(Error::invalid(format!(
+                            "light {i}: rect edge vectors u = {u} and v = {v} must be {MIN_LIGHT_SIZE:e} to {MAX_LIGHT_SIZE:e} long \
+                             (smaller lights underflow f32 areas in the coverage computation)"
+                        )));
+                    }
                     if u.normalize().dot(v.normalize()).abs() > 1e-4 {
                         return Err(Error::invalid(format!("light {i}: rect edge vectors u = {u} and v = {v} must be perpendicular")));
                     }
@@ -286,6 +298,13 @@ impl Scene {
                 LightShape::Sphere { radius } => {
                     if !(radius.is_finite() && *radius > 0.0) {
                         return Err(Error::invalid(format!("light {i}: sphere radius {radius} must be positive")));
+                    }
+                    if !(MIN_LIGHT_SIZE * 0.5..=MAX_LIGHT_SIZE * 0.5).contains(radius) {
+                        return Err(Error::invalid(format!(
+                            "light {i}: sphere radius {radius} must be {:e} to {:e}",
+                            MIN_LIGHT_SIZE * 0.5,
+                            MAX_LIGHT_SIZE * 0.5
+                        )));
                     }
                 }
             }
