@@ -344,3 +344,99 @@ fn a_method_error_names_the_scene_file_and_the_option() {
     assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(e.contains("sphere_light.toml") && e.contains("--method ssv-tex") && e.contains("rect light"), "{e}");
 }
+
+// ---------------------------------------------------------------------------------------------
+// Floating origin (issue 13): the quad scene moved far from the origin renders the same.
+
+/// `scenes/quad.toml` moved by `offset` (camera, light and every object), at `size`².
+fn moved_quad_scene(offset: [f64; 3], size: u32) -> String {
+    let mut v: toml::Value = toml::from_str(&std::fs::read_to_string("scenes/quad.toml").unwrap()).unwrap();
+    let shift = |a: &mut toml::Value| {
+        let arr = a.as_array_mut().unwrap();
+        for (k, x) in arr.iter_mut().enumerate() {
+            *x = toml::Value::Float(x.as_float().or(x.as_integer().map(|i| i as f64)).unwrap() + offset[k]);
+        }
+    };
+    let t = v.as_table_mut().unwrap();
+    let cam = t.get_mut("camera").unwrap().as_table_mut().unwrap();
+    shift(cam.get_mut("eye").unwrap());
+    shift(cam.get_mut("target").unwrap());
+    cam.insert("width".into(), toml::Value::Integer(size as i64));
+    cam.insert("height".into(), toml::Value::Integer(size as i64));
+    for l in t.get_mut("light").unwrap().as_array_mut().unwrap() {
+        shift(l.as_table_mut().unwrap().get_mut("center").unwrap());
+    }
+    for o in t.get_mut("object").unwrap().as_array_mut().unwrap() {
+        let o = o.as_table_mut().unwrap();
+        o.entry("translate").or_insert(toml::Value::Array(vec![toml::Value::Float(0.0); 3]));
+        shift(o.get_mut("translate").unwrap());
+    }
+    toml::to_string(&v).unwrap()
+}
+
+fn vbuffer_of(text: &str, method: &str) -> Vec<f32> {
+    let sc = penumbra::scene::file::parse_scene(text, std::path::Path::new("scenes"), std::path::Path::new("moved_quad.toml")).unwrap();
+    let f = render(&sc, &RenderOptions { method: Method::parse(method).unwrap(), ..Default::default() }).unwrap();
+    f.vbuffers[0].iter().map(|v| v.x).collect()
+}
+
+#[test]
+fn the_quad_scene_far_from_the_origin_gives_the_same_vbuffer_with_every_method() {
+    // Tolerance 1e-3 MAE (the issue's goal). The moved scene is rebased in f64 to its bounds
+    // centre, so its f32 coordinates differ from the original's only by that centre's shift
+    // (0.75 in y): the residual is f32 rounding of the shifted coordinates, ~1e-7 relative.
+    let methods = ["hard", "ssv", "ssv-tex:16:quad", "rt:16", "accum:16"];
+    let base: Vec<Vec<f32>> = methods.iter().map(|m| vbuffer_of(&moved_quad_scene([0.0; 3], 48), m)).collect();
+    for (m, b) in methods.iter().zip(&base) {
+        assert!(b.iter().any(|&v| v < 0.01), "{m}: the scene has an umbra");
+        assert!(*m == "hard" || b.iter().any(|&v| v > 0.01 && v < 0.99), "{m}: the scene has a penumbra");
+    }
+    for off in [[1e3, 0.0, 0.0], [1e5, -1e5, 3e4], [1e6, 1e6, 1e6], [-1e7, 0.0, 1e7]] {
+        let text = moved_quad_scene(off, 48);
+        for (m, b) in methods.iter().zip(&base) {
+            let v = vbuffer_of(&text, m);
+            let mae = v.iter().zip(b).map(|(a, b)| (a - b).abs() as f64).sum::<f64>() / v.len() as f64;
+            eprintln!("offset {off:?} {m}: MAE {mae:.2e}");
+            assert!(mae < 1e-3, "offset {off:?} {m}: MAE {mae:.3e} against the scene at the origin");
+        }
+    }
+}
+
+#[test]
+fn a_camera_too_far_for_f32_is_a_warning_naming_the_file() {
+    let d = tmp("far-camera");
+    let p = d.join("far_camera.toml");
+    // The eye 3e7 from a 0.8-wide quad: f32 cannot place the quad's edges relative to it.
+    let mut text = moved_quad_scene([0.0; 3], 8);
+    text = text.replace("eye = [0.0, 3.0, 4.5]", "eye = [0.0, 3.0, 3.0e7]");
+    assert!(text.contains("3.0e7") || text.contains("30000000"), "{text}");
+    std::fs::write(&p, &text).unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_penumbra"))
+        .args(["render", "-q", "-o"])
+        .arg(d.join("o.png"))
+        .arg(&p)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("warning") && e.contains("far_camera.toml") && e.contains("f32"), "{e}");
+    // The quad at 1e7 with its camera and light is fine: no warning.
+    let p2 = d.join("far_scene.toml");
+    std::fs::write(&p2, moved_quad_scene([1e7, 0.0, 1e7], 8)).unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_penumbra")).args(["render", "-q", "-o"]).arg(d.join("o2.png")).arg(&p2).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && !e.contains("warning"), "{e}");
+}
+
+#[test]
+fn the_moved_quad_scene_is_really_moved() {
+    let text = moved_quad_scene([-1e7, 0.0, 1e7], 8);
+    let v: toml::Value = toml::from_str(&text).unwrap();
+    let eye = v["camera"]["eye"].as_array().unwrap()[0].as_float().unwrap();
+    assert_eq!(eye, -1e7);
+    let sc = penumbra::scene::file::parse_scene(&text, std::path::Path::new("scenes"), std::path::Path::new("m.toml")).unwrap();
+    // Rebased at load: everything is near the origin, the quad keeps its 0.8 size.
+    assert!(sc.camera.eye.abs().max_element() < 10.0, "{}", sc.camera.eye);
+    let q = &sc.meshes[1];
+    let b = q.bounds();
+    assert!(((b.max.x - b.min.x) - 0.8).abs() < 1e-6, "{b:?}");
+}

@@ -59,9 +59,9 @@
 use super::gltf::load_gltf;
 use super::obj::{LoadedMesh, load_obj};
 use super::primitives::{self, Geometry};
-use super::{Camera, Light, LightShape, LightTexture, MAX_IMAGE_SIDE, Material, Mesh, Scene};
+use super::{Camera, Light, LightShape, LightTexture, MAX_COORDINATE, MAX_IMAGE_SIDE, Material, Mesh, Scene};
 use crate::error::{Error, Result};
-use glam::{Mat4, Vec3};
+use glam::{DMat4, DVec3, Mat4, Vec3};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -72,12 +72,14 @@ pub const MAX_SEGMENTS: u32 = 2048;
 /// Three numbers `[x, y, z]`: exactly three (serde's `[f32; 3]` would take any extra
 /// elements, of any type, and ignore them).
 #[derive(Debug, Clone, Copy)]
-struct F3([f32; 3]);
+/// Kept in f64 (as TOML has it) so that positions far from the origin survive until the scene is
+/// rebased ([`super::origin`]).
+struct F3([f64; 3]);
 
 impl<'de> Deserialize<'de> for F3 {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<F3, D::Error> {
-        let v: Vec<f32> = Vec::deserialize(d)?;
-        match <[f32; 3]>::try_from(v.as_slice()) {
+        let v: Vec<f64> = Vec::deserialize(d)?;
+        match <[f64; 3]>::try_from(v.as_slice()) {
             Ok(a) => Ok(F3(a)),
             Err(_) => Err(serde::de::Error::invalid_length(v.len(), &"an array of exactly 3 numbers")),
         }
@@ -278,9 +280,10 @@ pub fn parse_scene(text: &str, base_dir: &Path, path_for_errors: &Path) -> Resul
     let background = color(file, "background", def.background, Vec3::ZERO)?;
 
     let c = def.camera.ok_or_else(|| bad("missing [camera] table (with at least eye and target)".into()))?;
-    let camera = Camera {
-        eye: finite3(file, "camera.eye", c.eye)?,
-        target: finite3(file, "camera.target", c.target)?,
+    let (eye, target) = (position(file, "camera.eye", c.eye)?, position(file, "camera.target", c.target)?);
+    let mut camera = Camera {
+        eye: eye.as_vec3(),
+        target: target.as_vec3(),
         up: finite3(file, "camera.up", c.up.unwrap_or(F3([0.0, 1.0, 0.0])))?,
         fov_y: finite(file, "camera.fov_y", c.fov_y.unwrap_or(40.0))?,
         width: c.width.unwrap_or(512),
@@ -296,31 +299,98 @@ pub fn parse_scene(text: &str, base_dir: &Path, path_for_errors: &Path) -> Resul
     if def.light.is_empty() {
         return Err(bad("no [[light]]: a scene needs at least one light".into()));
     }
-    let lights = def.light.iter().enumerate().map(|(i, l)| light(file, base_dir, i, l)).collect::<Result<Vec<_>>>()?;
+    let mut lights = def.light.iter().enumerate().map(|(i, l)| light(file, base_dir, i, l)).collect::<Result<Vec<_>>>()?;
 
     if def.object.is_empty() {
         return Err(bad("no [[object]]: a scene needs at least one object".into()));
     }
-    let mut meshes = Vec::new();
+    let mut pending = Vec::new();
     for (i, o) in def.object.iter().enumerate() {
-        object(file, base_dir, i, o, &mut meshes)?;
+        object(file, base_dir, i, o, &mut pending)?;
     }
+
+    // Floating origin: a scene far from the world origin (compared with its size) is
+    // translated, in f64, to its bounds centre before anything is rounded to f32.
+    let (lo, hi) = pending.iter().fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| {
+        p.positions.iter().fold((lo, hi), |(lo, hi), &q| {
+            let w = p.transform64.transform_point3(q.as_dvec3());
+            if w.is_finite() { (lo.min(w), hi.max(w)) } else { (lo, hi) }
+        })
+    });
+    let origin = super::origin::local_origin_f64(lo, hi);
+    let meshes = pending.into_iter().map(|p| p.build(file, origin)).collect::<Result<Vec<_>>>()?;
+    if origin != DVec3::ZERO {
+        camera.eye = (eye - origin).as_vec3();
+        camera.target = (target - origin).as_vec3();
+        for (l, d) in lights.iter_mut().zip(&def.light) {
+            l.center = (DVec3::from_array(d.center.0) - origin).as_vec3();
+        }
+    }
+    precision_warning(file, &meshes, &camera, &lights);
 
     let scene = Scene { meshes: meshes.into(), camera, lights, ambient, background };
     scene.validate().map_err(|e| e.in_file(file))?;
     Ok(scene)
 }
 
+/// Warns (stderr) when the scene's f32 coordinates, already around the local origin, cannot
+/// resolve its smallest edges: the span of all positions (geometry, eye, lights) against the
+/// shortest non-zero edge. f32 has 24 bits: an edge shorter than 2⁻¹⁹ of the span is resolved
+/// to at best 1/16 of its length.
+fn precision_warning(file: &Path, meshes: &[Mesh], camera: &Camera, lights: &[Light]) {
+    let span = meshes
+        .iter()
+        .flat_map(|m| m.positions.iter())
+        .chain([&camera.eye])
+        .chain(lights.iter().map(|l| &l.center))
+        .fold(0f32, |a, p| a.max(p.abs().max_element()));
+    let mut shortest = f32::INFINITY;
+    let mut name = "";
+    for m in meshes {
+        for t in &m.indices {
+            for k in 0..3 {
+                let e = (m.positions[t[k] as usize] - m.positions[t[(k + 1) % 3] as usize]).length();
+                if e > 0.0 && e < shortest {
+                    shortest = e;
+                    name = &m.name;
+                }
+            }
+        }
+    }
+    if shortest.is_finite() && shortest < span * 2f32.powi(-19) {
+        eprintln!(
+            "warning: {}: coordinates span {span:e} but mesh '{name}' has edges as short as {shortest:e}: f32 resolves \
+             them to about {:.0}% of their length (move the camera and lights closer to the geometry, or scale the scene)",
+            file.display(),
+            100.0 * span * f32::EPSILON / shortest
+        );
+    }
+}
+
 fn finite(file: &Path, key: &str, v: f32) -> Result<f32> {
     if v.is_finite() { Ok(v) } else { Err(Error::invalid_in(file, format!("{key} = {v} is not a finite number (NaN or infinite)"))) }
 }
 
-fn finite3(file: &Path, key: &str, F3(v): F3) -> Result<Vec3> {
-    if v.iter().all(|c| c.is_finite()) {
-        Ok(Vec3::from_array(v))
+fn finite3(file: &Path, key: &str, v: F3) -> Result<Vec3> {
+    Ok(finite3d(file, key, v)?.as_vec3())
+}
+
+/// `v` in f64; finite, and within f32's range.
+fn finite3d(file: &Path, key: &str, F3(v): F3) -> Result<DVec3> {
+    if v.iter().all(|c| c.is_finite() && c.abs() <= f32::MAX as f64) {
+        Ok(DVec3::from_array(v))
     } else {
-        Err(Error::invalid_in(file, format!("{key} = {v:?} is not finite (NaN or infinite component)")))
+        Err(Error::invalid_in(file, format!("{key} = {v:?} is not finite (NaN, infinite or beyond f32's range)")))
     }
+}
+
+/// A world position of the file (camera, light): at most [`MAX_COORDINATE`] in magnitude.
+fn position(file: &Path, key: &str, v: F3) -> Result<DVec3> {
+    let p = finite3d(file, key, v)?;
+    if p.abs().max_element() > MAX_COORDINATE as f64 {
+        return Err(Error::invalid_in(file, format!("{key} = {p}: coordinates must be at most {MAX_COORDINATE:e} in magnitude")));
+    }
+    Ok(p)
 }
 
 fn color(file: &Path, key: &str, v: Option<F3>, default: Vec3) -> Result<Vec3> {
@@ -356,7 +426,7 @@ fn referenced_by(e: Error, scene: &Path, by: &str) -> Error {
 fn light(file: &Path, base_dir: &Path, i: usize, l: &LightDef) -> Result<Light> {
     let k = |key: &str| format!("light[{i}].{key}");
     let bad = |msg: String| Error::invalid_in(file, format!("light[{i}]: {msg}"));
-    let center = finite3(file, &k("center"), l.center)?;
+    let center = position(file, &k("center"), l.center)?.as_vec3();
     let shape = match l.kind {
         LightKind::Rect => {
             if l.radius.is_some() {
@@ -476,7 +546,7 @@ pub fn decode_light_texture(path: &Path, bytes: &[u8]) -> Result<LightTexture> {
 }
 
 /// Scale, then rotate X, Y, Z (degrees), then translate.
-fn object_transform(file: &Path, i: usize, o: &ObjectDef) -> Result<Mat4> {
+fn object_transform(file: &Path, i: usize, o: &ObjectDef) -> Result<(Mat4, DMat4)> {
     let k = |key: &str| format!("object[{i}].{key}");
     let scale = match o.scale {
         None => Vec3::ONE,
@@ -487,10 +557,14 @@ fn object_transform(file: &Path, i: usize, o: &ObjectDef) -> Result<Mat4> {
         return Err(Error::invalid_in(file, format!("{} = {scale}: scale components must be non-zero", k("scale"))));
     }
     let r = finite3(file, &k("rotate"), o.rotate.unwrap_or(F3([0.0; 3])))?;
-    let t = finite3(file, &k("translate"), o.translate.unwrap_or(F3([0.0; 3])))?;
+    let t64 = finite3d(file, &k("translate"), o.translate.unwrap_or(F3([0.0; 3])))?;
+    let t = t64.as_vec3();
     let rotation =
         Mat4::from_rotation_z(r.z.to_radians()) * Mat4::from_rotation_y(r.y.to_radians()) * Mat4::from_rotation_x(r.x.to_radians());
-    Ok(Mat4::from_translation(t) * rotation * Mat4::from_scale(scale))
+    let r64 = r.as_dvec3();
+    let rotation64 =
+        DMat4::from_rotation_z(r64.z.to_radians()) * DMat4::from_rotation_y(r64.y.to_radians()) * DMat4::from_rotation_x(r64.x.to_radians());
+    Ok((Mat4::from_translation(t) * rotation * Mat4::from_scale(scale), DMat4::from_translation(t64) * rotation64 * DMat4::from_scale(scale.as_dvec3())))
 }
 
 /// The shape keys set on an object, by name.
@@ -583,9 +657,49 @@ fn load_mesh_file(path: &Path) -> Result<Vec<LoadedMesh>> {
     }
 }
 
-fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<Mesh>) -> Result<()> {
+/// An object's geometry before the scene's origin is known: object space, with its transform
+/// in f32 (the path scenes near the origin take, bit for bit as before) and in f64.
+struct Pending {
+    name: String,
+    positions: Vec<Vec3>,
+    normals: Option<Vec<Vec3>>,
+    indices: Vec<[u32; 3]>,
+    transform: Mat4,
+    transform64: DMat4,
+    material: Material,
+    /// For errors: `None` → the scene file's own object, `Some(by)` → a mesh file referenced by `by`.
+    by: Option<String>,
+}
+
+impl Pending {
+    fn build(self, file: &Path, origin: DVec3) -> Result<Mesh> {
+        let map = |e: Error| match &self.by {
+            None => e.in_file(file),
+            Some(by) => referenced_by(e, file, by),
+        };
+        if origin == DVec3::ZERO {
+            return Mesh::new(self.name.clone(), self.positions, self.normals, self.indices, self.transform, self.material).map_err(map);
+        }
+        let mut local = Vec::with_capacity(self.positions.len());
+        for (i, p) in self.positions.iter().enumerate() {
+            let w = self.transform64.transform_point3(p.as_dvec3());
+            if !w.is_finite() || w.abs().max_element() > MAX_COORDINATE as f64 {
+                return Err(map(Error::invalid(format!(
+                    "mesh '{}': vertex {i} is at {w} after its transform: coordinates must be finite and at most {MAX_COORDINATE:e} in magnitude",
+                    self.name
+                ))));
+            }
+            local.push((w - origin).as_vec3());
+        }
+        let nm = self.transform.inverse().transpose();
+        let normals = self.normals.map(|n| n.iter().map(|&v| nm.transform_vector3(v).normalize_or_zero()).collect());
+        Mesh::new(self.name.clone(), local, normals, self.indices, Mat4::IDENTITY, self.material).map_err(map)
+    }
+}
+
+fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<Pending>) -> Result<()> {
     let k = |key: &str| format!("object[{i}].{key}");
-    let transform = object_transform(file, i, o)?;
+    let (transform, transform64) = object_transform(file, i, o)?;
     let mirrored = transform.determinant() < 0.0;
     let material = |file_color: Option<Vec3>, file_two_sided: bool| -> Result<Material> {
         Ok(Material {
@@ -607,9 +721,8 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<M
         (None, Some(kind)) => {
             let (positions, normals, indices) = build_primitive(file, i, o, kind)?;
             let name = o.name.clone().unwrap_or_else(|| kind.name().to_string());
-            let mesh =
-                Mesh::new(name, positions, Some(normals), wind(indices), transform, material(None, false)?).map_err(|e| e.in_file(file))?;
-            out.push(mesh);
+            let material = material(None, false)?;
+            out.push(Pending { name, positions, normals: Some(normals), indices: wind(indices), transform, transform64, material, by: None });
             Ok(())
         }
         (Some(rel), None) => {
@@ -622,9 +735,8 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<M
             for m in loaded {
                 let name = if m.name.is_empty() { stem.clone() } else { format!("{stem}/{}", m.name) };
                 let mat = material(m.base_color, m.double_sided)?;
-                let mesh = Mesh::new(name, m.positions, m.normals, wind(m.indices), transform, mat)
-                    .map_err(|e| referenced_by(e, file, &format!("object[{i}]")))?;
-                out.push(mesh);
+                let by = Some(format!("object[{i}]"));
+                out.push(Pending { name, positions: m.positions, normals: m.normals, indices: wind(m.indices), transform, transform64, material: mat, by });
             }
             Ok(())
         }
