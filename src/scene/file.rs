@@ -335,8 +335,8 @@ pub fn parse_scene(text: &str, base_dir: &Path, path_for_errors: &Path) -> Resul
 
 /// Warns (stderr) when the scene's f32 coordinates, already around the local origin, cannot
 /// resolve its smallest edges: the span of all positions (geometry, eye, lights) against the
-/// shortest non-zero edge. f32 has 24 bits: an edge shorter than 2⁻¹⁹ of the span is resolved
-/// to at best 1/16 of its length.
+/// shortest non-zero edge. f32 has 24 bits: an edge shorter than 2⁻²² of the span is only two
+/// ulps of the largest coordinate long, resolved to about half its length.
 fn precision_warning(file: &Path, meshes: &[Mesh], camera: &Camera, lights: &[Light]) {
     let span = meshes
         .iter()
@@ -357,7 +357,7 @@ fn precision_warning(file: &Path, meshes: &[Mesh], camera: &Camera, lights: &[Li
             }
         }
     }
-    if shortest.is_finite() && shortest < span * 2f32.powi(-19) {
+    if shortest.is_finite() && shortest < span * 2f32.powi(-22) {
         eprintln!(
             "warning: {}: coordinates span {span:e} but mesh '{name}' has edges as short as {shortest:e}: f32 resolves \
              them to about {:.0}% of their length (move the camera and lights closer to the geometry, or scale the scene)",

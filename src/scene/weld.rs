@@ -27,8 +27,9 @@ pub fn vertex_normals(positions: &[Vec3], indices: &[[u32; 3]]) -> Vec<Vec3> {
 
 /// For every vertex, the index of its representative: the lowest-index vertex whose position is
 /// within `WELD_TOLERANCE × bbox diagonal` of it (greedy in index order, so a representative is
-/// always the lowest index of its group). O(n) expected, with a hash grid of cell size equal to
-/// the tolerance and a 27-cell neighbourhood lookup.
+/// always the lowest index of its group). O(n) expected, with a hash grid of cell side four
+/// times the tolerance and the cells the tolerance ball meets (tested equal to the quadratic
+/// greedy definition).
 pub fn representatives(positions: &[Vec3]) -> Vec<u32> {
     let finite = positions.iter().filter(|p| p.is_finite());
     let (lo, hi) = finite.fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)));
@@ -47,35 +48,81 @@ pub fn representatives(positions: &[Vec3]) -> Vec<u32> {
         }
         return reps;
     }
-    let cell = |p: Vec3| -> [i64; 3] { ((p - lo) / eps).floor().to_array().map(|c| c as i64) };
+    // Cells of side 4·eps: the eps-ball around a point meets a neighbour cell only along the
+    // axes where the point lies within eps of a cell face (the range is widened by 1% against
+    // rounding), ~3.4 lookups per point on average instead of 27. Each cell's members are an
+    // intrusive list (`head` in the map, `next` per point): no allocation per cell.
+    let side = 4.0 * eps;
+    let cell_of = |x: f32, o: f32| ((x - o) / side).floor() as i64;
     let eps2 = eps * eps;
-    let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::with_capacity(positions.len());
+    let mut head: HashMap<[i64; 3], u32, FastHash> = HashMap::with_capacity_and_hasher(positions.len(), FastHash);
+    let mut next: Vec<u32> = vec![u32::MAX; positions.len()];
     for (i, &p) in positions.iter().enumerate() {
         if !p.is_finite() {
             continue;
         }
-        let c = cell(p);
+        let lo_c = [0, 1, 2].map(|k| cell_of(p[k] - 1.01 * eps, lo[k]));
+        let hi_c = [0, 1, 2].map(|k| cell_of(p[k] + 1.01 * eps, lo[k]));
         let mut best: Option<u32> = None;
-        for dx in -1..=1i64 {
-            for dy in -1..=1i64 {
-                for dz in -1..=1i64 {
-                    let key = [c[0].saturating_add(dx), c[1].saturating_add(dy), c[2].saturating_add(dz)];
-                    if let Some(list) = grid.get(&key) {
-                        for &r in list {
-                            if positions[r as usize].distance_squared(p) <= eps2 && best.is_none_or(|b| r < b) {
-                                best = Some(r);
-                            }
+        for cx in lo_c[0]..=hi_c[0] {
+            for cy in lo_c[1]..=hi_c[1] {
+                for cz in lo_c[2]..=hi_c[2] {
+                    let mut r = head.get(&[cx, cy, cz]).copied().unwrap_or(u32::MAX);
+                    while r != u32::MAX {
+                        if positions[r as usize].distance_squared(p) <= eps2 && best.is_none_or(|b| r < b) {
+                            best = Some(r);
                         }
+                        r = next[r as usize];
                     }
                 }
             }
         }
         match best {
             Some(r) => reps[i] = r,
-            None => grid.entry(c).or_default().push(i as u32),
+            None => {
+                let slot = head.entry([0, 1, 2].map(|k| cell_of(p[k], lo[k]))).or_insert(u32::MAX);
+                next[i] = *slot;
+                *slot = i as u32;
+            }
         }
     }
     reps
+}
+
+/// A fast deterministic hasher for small integer keys (multiply–rotate; no DoS concern here).
+#[derive(Clone, Copy, Default)]
+struct FastHash;
+
+impl std::hash::BuildHasher for FastHash {
+    type Hasher = FastHasher;
+    fn build_hasher(&self) -> FastHasher {
+        FastHasher(0)
+    }
+}
+
+struct FastHasher(u64);
+
+impl std::hash::Hasher for FastHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(b as u64);
+        }
+    }
+    fn write_u32(&mut self, v: u32) {
+        self.write_u64(v as u64);
+    }
+    fn write_i64(&mut self, v: i64) {
+        self.write_u64(v as u64);
+    }
+    fn write_usize(&mut self, v: usize) {
+        self.write_u64(v as u64);
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
 }
 
 /// The welded topology: the same triangles as `indices`, each index replaced by the
@@ -100,6 +147,50 @@ mod tests {
             }
         }
         m
+    }
+
+    /// The definition, quadratic: the lowest-index earlier representative within eps.
+    fn representatives_brute(positions: &[Vec3]) -> Vec<u32> {
+        let (lo, hi) = positions.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+        let eps = WELD_TOLERANCE * (hi - lo).length();
+        let mut reps: Vec<u32> = (0..positions.len() as u32).collect();
+        let mut members: Vec<u32> = Vec::new();
+        for (i, &p) in positions.iter().enumerate() {
+            match members.iter().copied().filter(|&r| positions[r as usize].distance_squared(p) <= eps * eps).min() {
+                Some(r) => reps[i] = r,
+                None => members.push(i as u32),
+            }
+        }
+        reps
+    }
+
+    #[test]
+    fn grid_weld_equals_the_greedy_definition() {
+        let mut s = 0x1234_5678_9abc_def0u64;
+        let mut f = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for case in 0..40 {
+            // Clusters of points within a few tolerances of each other, plus exact duplicates.
+            let n = 300;
+            let mut p: Vec<Vec3> = Vec::new();
+            for _ in 0..n {
+                if !p.is_empty() && f() < 0.2 {
+                    let k = (f() * p.len() as f32) as usize % p.len();
+                    p.push(p[k]);
+                } else if !p.is_empty() && f() < 0.6 {
+                    let k = (f() * p.len() as f32) as usize % p.len();
+                    let d = Vec3::new(f() - 0.5, f() - 0.5, f() - 0.5) * (4e-6 * 1.7);
+                    p.push(p[k] + d);
+                } else {
+                    p.push(Vec3::new(f(), f(), f()));
+                }
+            }
+            assert_eq!(representatives(&p), representatives_brute(&p), "case {case}");
+        }
     }
 
     #[test]
