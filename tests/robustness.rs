@@ -440,3 +440,61 @@ fn the_moved_quad_scene_is_really_moved() {
     let b = q.bounds();
     assert!(((b.max.x - b.min.x) - 0.8).abs() < 1e-6, "{b:?}");
 }
+
+// ---------------------------------------------------------------------------------------------
+// Winding (issue 13): a cube with half its faces flipped.
+
+/// A unit cube as OBJ, 12 triangles; the triangles whose bit is set in `flip` reversed.
+fn cube_obj(flip: u32) -> String {
+    let mut s = String::new();
+    for i in 0..8 {
+        s.push_str(&format!("v {} {} {}\n", (i & 1) as f32 - 0.5, ((i >> 1) & 1) as f32 * 0.6 + 0.6, (i >> 2) as f32 - 0.5));
+    }
+    let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+    let mut k = 0;
+    for q in quads {
+        for t in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+            let t = if flip >> k & 1 == 1 { [t[0], t[2], t[1]] } else { t };
+            s.push_str(&format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1));
+            k += 1;
+        }
+    }
+    s
+}
+
+#[test]
+fn inconsistent_winding_is_reported_and_orient_auto_repairs_it() {
+    let d = tmp("winding");
+    std::fs::write(d.join("good.obj"), cube_obj(0)).unwrap();
+    std::fs::write(d.join("half_flipped.obj"), cube_obj(0b1010_1010_1010)).unwrap();
+    let scene_text = |mesh: &str, orient: &str| {
+        SCENE_HEAD.replace("width = 16\nheight = 16", "width = 40\nheight = 40")
+            + &format!("[[object]]\nprimitive = \"plane\"\nsize = 6\ncasts_shadow = false\n[[object]]\nmesh = \"{mesh}\"\n{orient}")
+    };
+    for (name, text) in [("bad.toml", scene_text("half_flipped.obj", "")), ("fixed.toml", scene_text("half_flipped.obj", "orient = \"auto\"\n")), ("good.toml", scene_text("good.obj", ""))] {
+        std::fs::write(d.join(name), text).unwrap();
+    }
+    let run = |name: &str| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_penumbra")).args(["render", "-q", "-o"]).arg(d.join("o.png")).arg(d.join(name)).output().unwrap();
+        assert!(o.status.success());
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    let e = run("bad.toml");
+    // 6 flipped triangles of a closed mesh: each of their 3 edges is traversed twice the same way.
+    assert!(e.contains("bad.toml") && e.contains("half_flipped") && e.contains("18 edges") && e.contains("orient"), "{e}");
+    let e = run("fixed.toml");
+    assert!(e.contains("flipped 6 of 12") && !e.contains("warning"), "{e}");
+    assert!(!run("good.toml").contains("warning"));
+
+    // The repaired cube casts exactly the shadow of the good one, with every method.
+    let load = |name: &str| penumbra::scene::file::load_scene(&d.join(name)).unwrap();
+    let (good, fixed, bad) = (load("good.toml"), load("fixed.toml"), load("bad.toml"));
+    for m in ["hard", "ssv", "rt:16"] {
+        let opts = RenderOptions { method: Method::parse(m).unwrap(), ..Default::default() };
+        let v = |sc: &Scene| render(sc, &opts).unwrap().vbuffers[0].iter().map(|v| v.x).collect::<Vec<f32>>();
+        let (g, f, b) = (v(&good), v(&fixed), v(&bad));
+        assert_eq!(g, f, "{m}: the repaired cube's V-buffer equals the good one's");
+        let wrong = g.iter().zip(&b).filter(|(a, b)| (*a - *b).abs() > 0.1).count();
+        eprintln!("{m}: half-flipped cube, {wrong} pixels off by more than 0.1 before repair");
+    }
+}

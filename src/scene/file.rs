@@ -252,6 +252,16 @@ struct ObjectDef {
     /// Both faces cast (sheets that may face away from the light). Default: glTF
     /// `doubleSided`, else false.
     two_sided: Option<bool>,
+    /// `"keep"` (default): the file's winding; `"auto"`: repair it (consistent orientation per
+    /// connected manifold part, closed parts outward), see [`super::weld::orient`].
+    orient: Option<OrientDef>,
+}
+
+#[derive(Deserialize, Debug, Clone, Copy, PartialEq)]
+#[serde(rename_all = "lowercase")]
+enum OrientDef {
+    Keep,
+    Auto,
 }
 
 /// Load and validate a scene file; relative paths in it are relative to its folder.
@@ -669,10 +679,48 @@ struct Pending {
     material: Material,
     /// For errors: `None` → the scene file's own object, `Some(by)` → a mesh file referenced by `by`.
     by: Option<String>,
+    /// `orient = "auto"`.
+    orient: bool,
 }
 
 impl Pending {
+    /// The mesh, its winding repaired (`orient = "auto"`) or checked (mesh files: a warning
+    /// with the count of edges traversed twice in the same direction).
     fn build(self, file: &Path, origin: DVec3) -> Result<Mesh> {
+        let (orient, from_file, normals_given) = (self.orient, self.by.is_some(), self.normals.is_some());
+        let mut m = self.build_mesh(file, origin)?;
+        if orient {
+            let o = super::weld::orient(&m.positions, &mut m.indices, &mut m.topology);
+            if o.flipped > 0 && !normals_given {
+                m.normals = super::weld::vertex_normals(&m.positions, &m.indices);
+            }
+            if o.flipped > 0 || o.skipped > 0 {
+                eprintln!(
+                    "note: {}: mesh '{}': orient = \"auto\" flipped {} of {} triangles{}",
+                    file.display(),
+                    m.name,
+                    o.flipped,
+                    m.indices.len(),
+                    if o.skipped > 0 { format!("; {} of {} parts left as they were (non-manifold or non-orientable)", o.skipped, o.components) } else { String::new() }
+                );
+            }
+        }
+        if (from_file || orient) && !m.material.two_sided {
+            let n = super::weld::same_direction_edges(&m.topology);
+            if n > 0 {
+                eprintln!(
+                    "warning: {}: mesh '{}' has {n} edges traversed twice in the same direction (inconsistent winding: \
+                     its shadow can leak light){}",
+                    file.display(),
+                    m.name,
+                    if orient { "" } else { "; orient = \"auto\" on its [[object]] repairs a manifold mesh" }
+                );
+            }
+        }
+        Ok(m)
+    }
+
+    fn build_mesh(self, file: &Path, origin: DVec3) -> Result<Mesh> {
         let map = |e: Error| match &self.by {
             None => e.in_file(file),
             Some(by) => referenced_by(e, file, by),
@@ -722,7 +770,8 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
             let (positions, normals, indices) = build_primitive(file, i, o, kind)?;
             let name = o.name.clone().unwrap_or_else(|| kind.name().to_string());
             let material = material(None, false)?;
-            out.push(Pending { name, positions, normals: Some(normals), indices: wind(indices), transform, transform64, material, by: None });
+            let orient = o.orient == Some(OrientDef::Auto);
+            out.push(Pending { name, positions, normals: Some(normals), indices: wind(indices), transform, transform64, material, by: None, orient });
             Ok(())
         }
         (Some(rel), None) => {
@@ -736,7 +785,8 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
                 let name = if m.name.is_empty() { stem.clone() } else { format!("{stem}/{}", m.name) };
                 let mat = material(m.base_color, m.double_sided)?;
                 let by = Some(format!("object[{i}]"));
-                out.push(Pending { name, positions: m.positions, normals: m.normals, indices: wind(m.indices), transform, transform64, material: mat, by });
+                let orient = o.orient == Some(OrientDef::Auto);
+                out.push(Pending { name, positions: m.positions, normals: m.normals, indices: wind(m.indices), transform, transform64, material: mat, by, orient });
             }
             Ok(())
         }

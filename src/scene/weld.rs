@@ -133,6 +133,153 @@ pub fn weld(positions: &[Vec3], indices: &[[u32; 3]]) -> Vec<[u32; 3]> {
     indices.iter().map(|t| t.map(|i| reps.get(i as usize).copied().unwrap_or(i))).collect()
 }
 
+/// Directed edges traversed by more than one triangle of `topology` in the same direction
+/// (each extra traversal counted once): zero for a consistently wound mesh; a triangle flipped
+/// inside a closed mesh adds its three edges. Degenerate edges (`a == b`) are not counted.
+pub fn same_direction_edges(topology: &[[u32; 3]]) -> usize {
+    let mut keys: Vec<u64> = Vec::with_capacity(topology.len() * 3);
+    for t in topology {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            if a != b {
+                keys.push(((a as u64) << 32) | b as u64);
+            }
+        }
+    }
+    {
+        use rayon::slice::ParallelSliceMut;
+        keys.par_sort_unstable();
+    }
+    keys.windows(2).filter(|w| w[0] == w[1]).count()
+}
+
+/// What [`orient`] did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Orientation {
+    /// Triangles flipped.
+    pub flipped: usize,
+    /// Connected components (through edges shared by exactly two triangles).
+    pub components: usize,
+    /// Components left as they were: non-orientable (a Möbius-like twist) or touching an edge
+    /// shared by three or more triangles.
+    pub skipped: usize,
+}
+
+/// Consistent orientation (`orient = "auto"`): per connected component (through edges shared by
+/// exactly two triangles), triangles are flipped so that every such edge is traversed once in
+/// each direction; then a closed component is turned outward (positive signed volume
+/// `Σ a·(b×c)/6`) and an open one keeps the orientation most of its triangles had. Components
+/// with a non-manifold edge, or that cannot be oriented, are left unchanged. Flips apply to
+/// both `indices` and `topology` (the same triangles). Linear time apart from one sort.
+pub fn orient(positions: &[Vec3], indices: &mut [[u32; 3]], topology: &mut [[u32; 3]]) -> Orientation {
+    let n = topology.len();
+    // Undirected edges → the triangles on them.
+    let mut keyed: Vec<(u64, u32)> = Vec::with_capacity(n * 3);
+    for (t, tri) in topology.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            if a != b {
+                keyed.push((((a.min(b) as u64) << 32) | a.max(b) as u64, t as u32));
+            }
+        }
+    }
+    keyed.sort_unstable();
+    // Per triangle its neighbours across manifold edges, and whether it touches a non-manifold edge.
+    let mut nbrs: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let mut nonmanifold = vec![false; n];
+    let mut i = 0;
+    while i < keyed.len() {
+        let mut j = i;
+        while j < keyed.len() && keyed[j].0 == keyed[i].0 {
+            j += 1;
+        }
+        if j - i == 2 {
+            let (s, t) = (keyed[i].1, keyed[i + 1].1);
+            if s != t {
+                nbrs[s as usize].push(t);
+                nbrs[t as usize].push(s);
+            }
+        } else if j - i > 2 {
+            for k in i..j {
+                nonmanifold[keyed[k].1 as usize] = true;
+            }
+        }
+        i = j;
+    }
+    // Does triangle `a` traverse the edge it shares with `b` in the same direction as `b`?
+    let same_dir = |ta: [u32; 3], tb: [u32; 3]| {
+        (0..3).any(|k| {
+            let (x, y) = (ta[k], ta[(k + 1) % 3]);
+            (0..3).any(|m| tb[m] == x && tb[(m + 1) % 3] == y)
+        })
+    };
+    let mut out = Orientation::default();
+    let mut seen = vec![false; n];
+    let mut flip = vec![false; n];
+    for start in 0..n {
+        if seen[start] {
+            continue;
+        }
+        out.components += 1;
+        let mut comp = vec![start as u32];
+        seen[start] = true;
+        let mut ok = true;
+        let mut open = false;
+        let mut q = 0;
+        while q < comp.len() {
+            let t = comp[q] as usize;
+            q += 1;
+            ok &= !nonmanifold[t];
+            let tt = if flip[t] { [topology[t][0], topology[t][2], topology[t][1]] } else { topology[t] };
+            let mut manifold_edges = 0;
+            for &u in &nbrs[t] {
+                let u = u as usize;
+                manifold_edges += 1;
+                let tu = if flip[u] { [topology[u][0], topology[u][2], topology[u][1]] } else { topology[u] };
+                if !seen[u] {
+                    seen[u] = true;
+                    flip[u] = same_dir(tt, tu) != flip[u];
+                    comp.push(u as u32);
+                } else if same_dir(tt, tu) {
+                    ok = false; // cannot be oriented consistently
+                }
+            }
+            open |= manifold_edges < 3;
+        }
+        if !ok {
+            out.skipped += 1;
+            for &t in &comp {
+                flip[t as usize] = false;
+            }
+            continue;
+        }
+        // Outward for a closed component, else the majority's orientation.
+        let reverse = if !open {
+            let vol: f64 = comp
+                .iter()
+                .map(|&t| {
+                    let t = t as usize;
+                    let [a, b, c] = topology[t].map(|i| positions[i as usize].as_dvec3());
+                    let v = a.dot(b.cross(c));
+                    if flip[t] { -v } else { v }
+                })
+                .sum();
+            vol < 0.0
+        } else {
+            2 * comp.iter().filter(|&&t| flip[t as usize]).count() > comp.len()
+        };
+        for &t in &comp {
+            let t = t as usize;
+            if flip[t] != reverse {
+                indices[t].swap(1, 2);
+                topology[t].swap(1, 2);
+                out.flipped += 1;
+            }
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -190,6 +337,53 @@ mod tests {
                 }
             }
             assert_eq!(representatives(&p), representatives_brute(&p), "case {case}");
+        }
+    }
+
+    /// A closed unit cube (welded, 12 triangles, outward).
+    fn cube() -> (Vec<Vec3>, Vec<[u32; 3]>) {
+        let p: Vec<Vec3> = (0..8).map(|i| Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, (i >> 2) as f32)).collect();
+        let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+        let t = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+        (p, t)
+    }
+
+    fn signed_volume(p: &[Vec3], t: &[[u32; 3]]) -> f32 {
+        t.iter().map(|t| p[t[0] as usize].dot(p[t[1] as usize].cross(p[t[2] as usize])) / 6.0).sum()
+    }
+
+    #[test]
+    fn orient_repairs_flipped_faces_outward() {
+        let (p, t) = cube();
+        assert!((signed_volume(&p, &t) - 1.0).abs() < 1e-6, "the test cube is outward");
+        assert_eq!(same_direction_edges(&t), 0);
+        for mask in [0b1010_1010_1010u32, 0b1111_1111_1111, 0b0000_0000_0001, 0b1100_0011_0101] {
+            let mut bad: Vec<[u32; 3]> = t.iter().enumerate().map(|(i, &tri)| if mask >> i & 1 == 1 { [tri[0], tri[2], tri[1]] } else { tri }).collect();
+            let flipped = mask.count_ones() as usize;
+            if flipped < 12 {
+                assert!(same_direction_edges(&bad) > 0, "{mask:b}");
+            }
+            let mut idx = bad.clone();
+            let o = orient(&p, &mut idx, &mut bad);
+            assert_eq!(o, Orientation { flipped, components: 1, skipped: 0 }, "{mask:b}");
+            assert_eq!(idx, bad);
+            assert_eq!(same_direction_edges(&bad), 0, "{mask:b}");
+            assert!((signed_volume(&p, &bad) - 1.0).abs() < 1e-6, "{mask:b}: outward");
+        }
+    }
+
+    #[test]
+    fn orient_leaves_non_manifold_components_alone() {
+        let (p, mut t) = cube();
+        t.push([0, 2, 3]); // a third triangle on edges of the cube
+        t[5] = [t[5][0], t[5][2], t[5][1]];
+        let before = t.clone();
+        let mut idx = t.clone();
+        let o = orient(&p, &mut idx, &mut t);
+        // The non-manifold edges split the cube into components; those touching them stay.
+        assert!(o.skipped >= 1, "{o:?}");
+        for k in [0, 12] {
+            assert_eq!(t[k], before[k]);
         }
     }
 
