@@ -2,14 +2,14 @@
 //! and against an f64 brute-force oracle: pixel by pixel, receivers on casters included.
 //!
 //! Both methods decide the same `N` light samples per pixel, so they may only differ where a
-//! sample lies within rounding of an occluder's edge as seen from `p` (ties), or where the ray
-//! tracer's origin offset (`reference/rt.rs`: a fraction of the scene diagonal plus a few ulps)
-//! moves the ray across an edge. For every pixel where they differ, the oracle — the open
-//! segment `p → s_j` against every caster triangle in f64, `p`'s own triangle left out — says
-//! which one is right. Bounds: ssv-dc off the oracle on ≤ 0.1% of receivers (measured: on none,
-//! in every scene here), and ≥ 97% of receivers equal to `rt:N` (measured 97.9% to 99.99%: every
-//! pixel where they differ is one where rt is off the oracle — its origin offset, up to 0.375 on
-//! the bunny's creases; 99.9% to 99.99% with the offset set to its ulp term alone).
+//! sample lies within rounding of an occluder's edge as seen from `p` (a tie), or where the ray
+//! tracer's origin offset (`reference/rt.rs`: the receiver point's f32 error box) moves the ray
+//! across an edge. For every pixel where they differ, the oracle — the open segment `p → s_j`
+//! against every caster triangle in f64, `p`'s own triangle left out — says which one is right.
+//! Bounds: ≥ 99.9% of receivers exactly equal to `rt:N` (measured 99.95% to 100%), none
+//! differing by more than `2/N` (measured: one sample, 1/N), and ssv-dc off the oracle on
+//! ≤ 0.1% of receivers (measured: on none, in every scene here: each remaining difference is a
+//! pixel where rt is the one off the oracle).
 
 mod common;
 
@@ -136,7 +136,8 @@ fn check(name: &str, sc: &Scene, n: u32) -> Agreement {
     );
     assert!(a.receivers > 1000, "{name}: too few receivers to say anything");
     assert!(off <= 1e-3, "{name}: ssv-dc is off the f64 oracle on {} pixels", a.off_oracle);
-    assert!(frac >= 0.97, "{name}: only {frac} of receivers equal to rt:{n}");
+    assert!(frac >= 0.999, "{name}: only {frac} of receivers equal to rt:{n}");
+    assert!(a.max_diff <= 2.0 / n as f32 + 1e-6, "{name}: a pixel differs from rt:{n} by {}", a.max_diff);
     a
 }
 
