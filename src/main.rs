@@ -337,6 +337,11 @@ fn stats_table(s: &Stats, render_time: Duration) -> String {
     row(&mut t, "pixels, pass 1 (hard quads)", grouped(s.pixels_pass1));
     row(&mut t, "pixels, pass 2 (wedges)", grouped(s.pixels_pass2));
     row(&mut t, "pixel-wedge coverage evaluations", grouped(s.pixel_wedge_evaluations));
+    if s.potential_silhouette_wedges > 0 {
+        // ssv-dc: the evaluations above are its per-pixel edge updates.
+        row(&mut t, "potential silhouette wedges (ssv-dc)", grouped(s.potential_silhouette_wedges));
+        row(&mut t, "per-sample updates (ssv-dc)", grouped(s.sample_updates));
+    }
     row(&mut t, "shadow-pass bandwidth", format!("{:.2} MB", s.shadow_bandwidth_bytes as f64 / 1e6));
     if !s.times.is_empty() {
         t.push_str("time per pass\n");

@@ -7,9 +7,10 @@
 //! across an edge. For every pixel where they differ, the oracle — the open segment `p → s_j`
 //! against every caster triangle in f64, `p`'s own triangle left out — says which one is right.
 //! Bounds: ≥ 99.9% of receivers exactly equal to `rt:N` (measured 99.95% to 100%), none
-//! differing by more than `2/N` (measured: one sample, 1/N), and ssv-dc off the oracle on
-//! ≤ 0.1% of receivers (measured: on none, in every scene here: each remaining difference is a
-//! pixel where rt is the one off the oracle).
+//! differing by more than `2/N` unless rt is off the oracle there (measured: one sample, 1/N;
+//! three of 256 on one default-scene pixel, where rt's offset moved them together), and ssv-dc
+//! off the oracle on ≤ 0.1% of receivers (measured: on none, in every scene here: each remaining
+//! difference is a pixel where rt is the one off the oracle).
 
 mod common;
 
@@ -85,6 +86,8 @@ struct Agreement {
     off_oracle: usize,
     /// Of the pixels where the two differ, those where rt is the one off the oracle.
     rt_off_oracle: usize,
+    /// Pixels differing from rt by more than 2/N where rt is not off the oracle.
+    far_rt_right: usize,
 }
 
 fn agreement(sc: &Scene, n: u32) -> (Agreement, Frame) {
@@ -93,7 +96,7 @@ fn agreement(sc: &Scene, n: u32) -> (Agreement, Frame) {
     let view = penumbra::raster::View::new(&sc.camera);
     let (g, _) = penumbra::raster::rasterize(sc, &view, true);
     let tris = caster_tris(sc);
-    let mut a = Agreement { receivers: 0, equal_rt: 0, max_diff: 0.0, off_oracle: 0, rt_off_oracle: 0 };
+    let mut a = Agreement { receivers: 0, equal_rt: 0, max_diff: 0.0, off_oracle: 0, rt_off_oracle: 0, far_rt_right: 0 };
     let w = sc.camera.width;
     for li in 0..sc.lights.len() {
         for (i, ((x, y), &r)) in dc.vbuffers[li].iter().zip(&rt.vbuffers[li]).zip(&dc.receiver).enumerate() {
@@ -113,6 +116,7 @@ fn agreement(sc: &Scene, n: u32) -> (Agreement, Frame) {
             let o = oracle(sc, &tris, g.point(&view, px, py).unwrap(), (hit.mesh, hit.tri), px, py, li, n);
             a.off_oracle += (o != *x) as usize;
             a.rt_off_oracle += (o != *y) as usize;
+            a.far_rt_right += (d > 2.0 / n as f32 + 1e-6 && o == *y) as usize;
         }
     }
     (a, dc)
@@ -137,7 +141,7 @@ fn check(name: &str, sc: &Scene, n: u32) -> Agreement {
     assert!(a.receivers > 1000, "{name}: too few receivers to say anything");
     assert!(off <= 1e-3, "{name}: ssv-dc is off the f64 oracle on {} pixels", a.off_oracle);
     assert!(frac >= 0.999, "{name}: only {frac} of receivers equal to rt:{n}");
-    assert!(a.max_diff <= 2.0 / n as f32 + 1e-6, "{name}: a pixel differs from rt:{n} by {}", a.max_diff);
+    assert_eq!(a.far_rt_right, 0, "{name}: pixels differ from rt:{n} by more than 2/N where rt is right");
     a
 }
 

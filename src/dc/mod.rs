@@ -832,7 +832,6 @@ impl Visibility for DepthComplexity {
         let t = Instant::now();
         let (v, c) = render(ctx.scene, li, &cands, self.samples, ctx.view, ctx.gbuf, ctx.tile_bounds, &hard, bvh, ctx.sequential);
         stats.time("depth complexity", t.elapsed());
-        if std::env::var_os("DC_DEBUG").is_some() { eprintln!("{c:?}"); }
         stats.pixels_pass2 += c.pixels_tested;
         stats.pixel_wedge_evaluations += c.edge_updates;
         stats.sample_updates += c.sample_updates;
