@@ -2,9 +2,29 @@
 //! light demo (paper Figure 1). Deterministic: the same arguments give the same files.
 //!
 //! Usage: cargo run --release --bin make-fire -- [DIR] [FRAMES] [SIZE]
-//! (defaults: scenes/fire 24 32).
+//! (defaults: scenes/fire 24 32; `--help` explains).
 
+use clap::Parser;
 use std::path::PathBuf;
+
+/// Writes a procedural fire animation as numbered PNG frames (00.png, 01.png, ...) for a
+/// video-textured light (the paper's Figure 1). The same arguments give the same files.
+#[derive(Parser, Debug)]
+#[command(
+    name = "make-fire",
+    after_help = "Example:\n  cargo run --release --bin make-fire -- scenes/fire 24 32\n      The frames scenes/fire_light.toml plays."
+)]
+struct Args {
+    /// Folder to write the frames into (created if missing).
+    #[arg(default_value = "scenes/fire")]
+    dir: PathBuf,
+    /// Number of frames.
+    #[arg(default_value_t = 24, value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    frames: u32,
+    /// Width and height of each frame in pixels.
+    #[arg(default_value_t = 32, value_parser = clap::value_parser!(u32).range(4..=512))]
+    size: u32,
+}
 
 fn hash(x: i32, y: i32, t: i32) -> f32 {
     let mut h = (x as u32).wrapping_mul(0x8da6b343) ^ (y as u32).wrapping_mul(0xd8163841) ^ (t as u32).wrapping_mul(0xcb1ab31f);
@@ -26,10 +46,7 @@ fn noise(x: f32, y: f32, t: i32) -> f32 {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let dir = PathBuf::from(args.get(1).map_or("scenes/fire", |s| s.as_str()));
-    let frames: u32 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(24);
-    let size: u32 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(32).clamp(4, 512);
+    let Args { dir, frames, size } = Args::parse();
     if let Err(e) = std::fs::create_dir_all(&dir) {
         eprintln!("error: {}: {e}", dir.display());
         std::process::exit(1);
