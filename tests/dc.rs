@@ -321,6 +321,14 @@ fn kernels_match_scalar() {
         for j in 0..n {
             assert_eq!(d[j], 3 + if crosses(&u, sig[j], tau[j]) { u.delta } else { 0 }, "case {case} sample {j}");
         }
+        // Several updates at once, blocks and the remainder.
+        let v = EdgeUpdate { eq: -u.eq, e1: -u.e1, delta: 1, ..u };
+        let mut d2 = vec![3i32; n];
+        apply_updates(&mut d2, &sig, &tau, &[u, v]);
+        for j in 0..n {
+            let want = 3 + [u, v].iter().map(|w| if crosses(w, sig[j], tau[j]) { w.delta } else { 0 }).sum::<i32>();
+            assert_eq!(d2[j], want, "case {case} sample {j} (two updates)");
+        }
     }
     // Edge updates: a rect light, random edges and receiver points.
     let light = Light::rect(Vec3::new(0.1, 3.0, -0.2), Vec3::new(1.3, 0.0, 0.1), Vec3::new(0.0, 0.2, 0.9));

@@ -308,8 +308,9 @@ fn update_lane(a: Vec3, b: Vec3, m: i32, p: Vec3, sp: &SamplePlane, anchor: (f32
     let qp = sp.c + sp.u * anchor.0 + sp.v * anchor.1 - p;
     let (qc, qu, qv) = (qp.cross(cp), qp.cross(sp.u), qp.cross(sp.v));
     let eq = e0 + e1 * anchor.0 + e2 * anchor.1;
-    // From q's side to the other: negative → positive adds m.
-    let delta = if eq < 0.0 { m } else { -m };
+    // From q's side to the other: negative → positive adds m (sides by sign bit, as the
+    // sample loop tests them).
+    let delta = if eq.is_sign_negative() { m } else { -m };
     let keep = m != 0 && near && h_ok && clip_ok;
     (keep, EdgeUpdate { eq, e0, e1, e2, a0: qc.dot(ac), a1: qu.dot(ac), a2: qv.dot(ac), b0: qc.dot(bc), b1: qu.dot(bc), b2: qv.dot(bc), delta })
 }
@@ -428,18 +429,53 @@ pub fn multiplicity_row(
 }
 
 /// Adds `u`'s change to every sample's count (`d`, `sig`, `tau` of equal length).
+///
+/// The two straddle tests are sign-bit tests (`E` against `E(q)`, `A` against `B`), so the lane
+/// loop is integer xor/and/shift that the compiler vectorizes (comparisons of bools did not: 19
+/// instructions per sample under callgrind, AVX2 build).
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
 pub fn apply_update(d: &mut [i32], sig: &[f32], tau: &[f32], u: &EdgeUpdate) {
-    let s0 = u.eq < 0.0;
     let n = d.len().min(sig.len()).min(tau.len());
     let (d, sig, tau) = (&mut d[..n], &sig[..n], &tau[..n]);
+    let q = u.eq.to_bits();
     for j in 0..n {
-        let (s, t) = (sig[j], tau[j]);
-        let e = u.e0 + u.e1 * s + u.e2 * t;
-        let a = u.a0 + u.a1 * s + u.a2 * t;
-        let b = u.b0 + u.b1 * s + u.b2 * t;
-        let hit = ((e < 0.0) != s0) & ((a < 0.0) != (b < 0.0));
-        d[j] += if hit { u.delta } else { 0 };
+        d[j] += hit_mask(u, q, sig[j], tau[j]) & u.delta;
+    }
+}
+
+/// All ones where the segment `q → s` crosses the projected edge, else 0 (see [`crosses`]).
+#[inline(always)]
+fn hit_mask(u: &EdgeUpdate, q: u32, s: f32, t: f32) -> i32 {
+    let e = u.e0 + u.e1 * s + u.e2 * t;
+    let a = u.a0 + u.a1 * s + u.a2 * t;
+    let b = u.b0 + u.b1 * s + u.b2 * t;
+    (((e.to_bits() ^ q) & (a.to_bits() ^ b.to_bits())) as i32) >> 31
+}
+
+/// Samples per block of [`apply_updates`]: one AVX-512 register of counters (two AVX2 ones).
+const BLOCK: usize = 16;
+
+/// [`apply_update`] for all of a pixel's updates at once, block by block: a block of samples
+/// is loaded once and its counters stay in registers while every update is applied (the sums
+/// are exact integers, so the order does not matter).
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
+pub fn apply_updates(d: &mut [i32], sig: &[f32], tau: &[f32], ups: &[EdgeUpdate]) {
+    let n = d.len().min(sig.len()).min(tau.len());
+    let full = n / BLOCK * BLOCK;
+    for k in (0..full).step_by(BLOCK) {
+        let s: &[f32; BLOCK] = sig[k..k + BLOCK].try_into().unwrap();
+        let t: &[f32; BLOCK] = tau[k..k + BLOCK].try_into().unwrap();
+        let mut acc: [i32; BLOCK] = d[k..k + BLOCK].try_into().unwrap();
+        for u in ups {
+            let q = u.eq.to_bits();
+            for j in 0..BLOCK {
+                acc[j] += hit_mask(u, q, s[j], t[j]) & u.delta;
+            }
+        }
+        d[k..k + BLOCK].copy_from_slice(&acc);
+    }
+    for u in ups {
+        apply_update(&mut d[full..n], &sig[full..n], &tau[full..n], u);
     }
 }
 
@@ -450,7 +486,7 @@ pub fn crosses(u: &EdgeUpdate, s: f32, t: f32) -> bool {
     let e = u.e0 + u.e1 * s + u.e2 * t;
     let a = u.a0 + u.a1 * s + u.a2 * t;
     let b = u.b0 + u.b1 * s + u.b2 * t;
-    ((e < 0.0) != (u.eq < 0.0)) && ((a < 0.0) != (b < 0.0))
+    (e.is_sign_negative() != u.eq.is_sign_negative()) && (a.is_sign_negative() != b.is_sign_negative())
 }
 
 /// The per-pixel sample set of `rt:N` in sample-plane coordinates: `(σ, τ)` with
@@ -742,9 +778,7 @@ pub fn render(
                 }
                 sc.d.clear();
                 sc.d.resize(n, anchor);
-                for u in ups {
-                    apply_update(&mut sc.d, &sc.sig, &sc.tau, u);
-                }
+                apply_updates(&mut sc.d, &sc.sig, &sc.tau, ups);
                 k.negative_counts += sc.d.iter().filter(|&&d| d < 0).count() as u64;
                 tile[i] = if textured {
                     let (mut vis, mut wsum) = (Vec3::ZERO, Vec3::ZERO);
