@@ -34,6 +34,9 @@ pub struct Stats {
     pub potential_silhouette_wedges: usize,
     /// Depth complexity sampling: per-sample counter updates (edge updates × samples).
     pub sample_updates: u64,
+    /// Depth complexity sampling: pixels whose anchor fell within rounding of an edge's plane
+    /// and were decided by one counting ray per sample instead.
+    pub ray_fallback_pixels: u64,
     /// Bytes of depth and V-buffer read and written by the shadow passes (paper §5.2).
     pub shadow_bandwidth_bytes: u64,
     /// Lights whose shadow passes were left out (they emit away from every receiver in view).

@@ -267,6 +267,9 @@ fn bunny_if_present() {
         return;
     }
     check("bunny", &scene_file("bunny.toml", 128, 128), 32);
+    // At 512² a handful of pixels have their anchor within rounding of an edge's plane (the
+    // ray fallback); none may be off the oracle.
+    check("bunny", &scene_file("bunny.toml", 512, 512), 64);
 }
 
 /// The light sees into a caster through a gap between two others, with a receiver that is
@@ -312,6 +315,7 @@ fn kernels_match_scalar() {
             b1: f(-1.0, 1.0),
             b2: f(-1.0, 1.0),
             delta: if case % 2 == 0 { 1 } else { -2 },
+            tie: false,
         };
         let n = 1 + case % 97;
         let sig: Vec<f32> = (0..n).map(|_| f(-0.5, 0.5)).collect();
@@ -366,5 +370,158 @@ fn kernels_match_scalar() {
         let (l, _) = sampler.sample(Vec3::ZERO, s, t);
         let (a, b, _) = sample_coords(&sampler, s, t);
         assert!((sp.c + sp.u * a + sp.v * b - l).length() < 1e-6);
+    }
+}
+
+/// Diagnostic (ignored): the pixels where ssv-dc and rt differ by more than 2/N on a scene at a
+/// size given by `DC_SCENE`, `DC_SIZE`, with the oracle's verdict.
+#[test]
+#[ignore]
+fn diagnose_far_pixels() {
+    let file = std::env::var("DC_SCENE").unwrap_or("bunny.toml".into());
+    let size: u32 = std::env::var("DC_SIZE").ok().and_then(|s| s.parse().ok()).unwrap_or(512);
+    let n = 64;
+    let sc = scene_file(&file, size, size);
+    let run = |m: Method| render(&sc, &RenderOptions { method: m, ..Default::default() }).unwrap();
+    let (dc, rt) = (run(Method::SsvDc { samples: n }), run(Method::Rt { samples: n }));
+    let view = penumbra::raster::View::new(&sc.camera);
+    let (g, _) = penumbra::raster::rasterize(&sc, &view, true);
+    let tris = caster_tris(&sc);
+    let mut shown = 0;
+    for i in 0..dc.receiver.len() {
+        let (x, y) = (i as u32 % size, i as u32 / size);
+        let d = (dc.vbuffers[0][i] - rt.vbuffers[0][i]).abs().max_element();
+        if !dc.receiver[i] || d <= 2.0 / n as f32 + 1e-6 {
+            continue;
+        }
+        shown += 1;
+        if shown > 20 {
+            continue;
+        }
+        let hit = g.hit(x, y).unwrap();
+        let p = g.point(&view, x, y).unwrap();
+        let o = oracle(&sc, &tris, p, (hit.mesh, hit.tri), x, y, 0, n);
+        eprintln!("({x},{y}) mesh {} tri {} p {p}: dc {} rt {} oracle {}", hit.mesh, hit.tri, dc.vbuffers[0][i].x, rt.vbuffers[0][i].x, o.x);
+    }
+    eprintln!("{shown} pixels differ by more than 2/N");
+}
+
+#[test]
+#[ignore]
+fn diagnose_one_pixel() {
+    let (x, y): (u32, u32) = (66, 246);
+    let n = 64;
+    let sc = scene_file("bunny.toml", 512, 512);
+    let view = penumbra::raster::View::new(&sc.camera);
+    let (g, _) = penumbra::raster::rasterize(&sc, &view, true);
+    let hit = g.hit(x, y).unwrap();
+    let p = g.point(&view, x, y).unwrap();
+    let adj = penumbra::silhouette::adjacency_for(&sc);
+    let light = &sc.lights[0];
+    let cands = penumbra::dc::candidates(&sc, &adj, light);
+    let sp = penumbra::dc::SamplePlane::new(light, p);
+    let q = penumbra::dc::anchor_coords(x, y, 0, sp.sphere);
+    let bvh = penumbra::dc::anchor::AnchorBvh::build(&sc);
+    let qw = sp.c + sp.u * q.0 + sp.v * q.1;
+    let anchor = bvh.count(qw.as_dvec3(), p.as_dvec3(), (hit.mesh, hit.tri));
+    let tris = caster_tris(&sc);
+    let brute_q = tris.iter().filter(|(tr, id)| *id != (hit.mesh, hit.tri) && crosses(qw.as_dvec3(), p.as_dvec3(), tr)).count();
+    eprintln!("p {p} anchor {anchor} (brute crossings from q: {brute_q})");
+    for (tr, id) in tris.iter().filter(|(tr, id)| *id != (hit.mesh, hit.tri) && crosses(qw.as_dvec3(), p.as_dvec3(), tr)) {
+        let nrm = (tr[1] - tr[0]).cross(tr[2] - tr[0]);
+        eprintln!("   crossed tri {id:?} facing q {}", nrm.dot(qw.as_dvec3() - tr[0]));
+    }
+    let all: Vec<_> = cands.edges.iter().zip(&cands.wedges).filter_map(|(c, w)| penumbra::dc::edge_update(&cands, c, p, (hit.mesh, hit.tri), &sp, q).map(|u| (c, w, u))).collect();
+    let sampler = LightSampler::new(light);
+    let (nu, nv) = sampler.grid(n);
+    let mut rng = SplitMix64::new(pixel_seed(x, y, 0, SEED));
+    let mut culprits = std::collections::HashMap::new();
+    for_each_stratified(nu, nv, &mut rng, |s, t| {
+        let (l, _) = sampler.sample(p, s, t);
+        let (a, b, _) = penumbra::dc::sample_coords(&sampler, s, t);
+        let d_all = anchor + all.iter().filter(|(_, _, u)| penumbra::dc::crosses(u, a, b)).map(|(_, _, u)| u.delta).sum::<i32>();
+        let d_w = anchor + all.iter().filter(|(_, w, u)| w.contains(p) && penumbra::dc::crosses(u, a, b)).map(|(_, _, u)| u.delta).sum::<i32>();
+        let occl = tris.iter().any(|(tr, id)| *id != (hit.mesh, hit.tri) && crosses(p.as_dvec3(), l.as_dvec3(), tr));
+        if (d_w == 0) == occl && culprits.is_empty() {
+            culprits.insert(usize::MAX, 0);
+            let capped = |from: glam::DVec3| -> Vec<(u32, u32)> {
+                tris.iter()
+                    .filter(|(tr, id)| *id != (hit.mesh, hit.tri) && crosses(from, p.as_dvec3(), tr) && (tr[1] - tr[0]).cross(tr[2] - tr[0]).dot(from - tr[0]) > 0.0)
+                    .map(|(_, id)| *id)
+                    .collect()
+            };
+            eprintln!("  sample ({a:.3},{b:.3}): d_all {d_all} d_wedge {d_w} occluded {occl}; cap at q {:?}, at s {:?}", capped(qw.as_dvec3()), capped(l.as_dvec3()));
+            let m = &sc.meshes[1];
+            let tt = m.topology[8832];
+            let pts = tt.map(|i| m.positions[i as usize]);
+            eprintln!("     tri 8832 topo {tt:?} pts {pts:?}");
+            for k in 0..3 {
+                let (ea, eb) = (pts[k], pts[(k + 1) % 3]);
+                let found: Vec<_> = cands.edges.iter().enumerate().filter(|(_, c)| (c.a == ea && c.b == eb) || (c.a == eb && c.b == ea)).collect();
+                for (ci, c) in &found {
+                    let ts = &cands.tris[c.t0 as usize..c.t1 as usize];
+                    let ms: Vec<_> = ts.iter().map(|tr| (tr.tri, tr.dir, tr.n.dot(p - tr.v0))).collect();
+                    eprintln!("     edge {k}: candidate {ci} tris {ms:?} update {:?} in wedge {}", penumbra::dc::edge_update(&cands, c, p, (hit.mesh, hit.tri), &sp, q), cands.wedges[*ci].contains(p));
+                }
+                if found.is_empty() {
+                    eprintln!("     edge {k}: NOT a candidate");
+                }
+            }
+            // Brute force over every edge of the bunny: m_p and an f64 crossing of q→s with the
+            // projection (segment p→x for x on the edge, with x between p and the light plane).
+            let adjm = adj[1].as_ref().unwrap();
+            let mut per_edge = vec![(0i32, Vec::new()); adjm.edges.len()];
+            for (ti, te) in adjm.tri_edges.iter().enumerate() {
+                let tp = m.topology[ti].map(|i| m.positions[i as usize].as_dvec3());
+                let nn = (tp[1] - tp[0]).cross(tp[2] - tp[0]);
+                let f = nn.dot(p.as_dvec3() - tp[0]);
+                for &(e, dir) in te {
+                    if e != u32::MAX {
+                        per_edge[e as usize].1.push((ti, dir, f));
+                        if f < 0.0 { per_edge[e as usize].0 += dir as i32; }
+                    }
+                }
+            }
+            let (pd, qd, sd) = (p.as_dvec3(), qw.as_dvec3(), l.as_dvec3());
+            for (ei, e) in adjm.edges.iter().enumerate() {
+                let mp = per_edge[ei].0;
+                if mp == 0 { continue; }
+                let (ea, eb) = (m.positions[e[0] as usize].as_dvec3(), m.positions[e[1] as usize].as_dvec3());
+                // Does segment q→s cross the triangle (p, ea, eb)'s projection? Equivalently the
+                // segment q→s crosses the "fan" triangle (p,ea,eb) extended: test segment q-s vs
+                // triangle with vertices p + k(ea-p), p + k(eb-p) for large k... use the plane
+                // tests: q,s straddle plane(p,ea,eb) and the crossing point is inside angle.
+                let ne = (ea - pd).cross(eb - pd);
+                let (fq, fs) = (ne.dot(qd - pd), ne.dot(sd - pd));
+                if (fq < 0.0) == (fs < 0.0) { continue; }
+                let x = qd + (sd - qd) * (fq / (fq - fs));
+                // x inside the angle (ea-p, eb-p) and beyond the edge (segment p→x passes the edge)
+                let (da, db, dx) = (ea - pd, eb - pd, x - pd);
+                let inside = da.cross(dx).dot(ne) >= 0.0 && dx.cross(db).dot(ne) >= 0.0;
+                if !inside { continue; }
+                let is_cand = cands.edges.iter().position(|c| (c.a == m.positions[e[0] as usize] && c.b == m.positions[e[1] as usize]) || (c.b == m.positions[e[0] as usize] && c.a == m.positions[e[1] as usize]));
+                eprintln!("     brute: edge {ei} {ea} -> {eb} m_p {mp} from {} candidate {is_cand:?} tris {:?}", if fq < 0.0 { "neg" } else { "pos" }, per_edge[ei].1);
+                if let Some(ci) = is_cand {
+                    eprintln!("        update {:?}", penumbra::dc::edge_update(&cands, &cands.edges[ci], p, (hit.mesh, hit.tri), &sp, q));
+                }
+            }
+            for (c, _, u) in all.iter().filter(|(_, _, u)| penumbra::dc::crosses(u, a, b)) {
+                eprintln!("     crossing edge {} -> {} delta {}", c.a, c.b, u.delta);
+            }
+            for (k, (c, w, u)) in all.iter().enumerate() {
+                if !w.contains(p) && penumbra::dc::crosses(u, a, b) {
+                    *culprits.entry(k).or_insert(0) += 1;
+                    let _ = c;
+                }
+            }
+        }
+    });
+    for (k, cnt) in culprits {
+        if k == usize::MAX { continue; }
+        let (c, w, u) = &all[k];
+        eprintln!("  culprit edge {} -> {} (x{cnt}) delta {} planes {} missing {}", c.a, c.b, u.delta, w.n_planes, w.missing);
+        for pl in w.planes() {
+            eprintln!("     plane {pl}: {}", pl.truncate().dot(p) + pl.w);
+        }
     }
 }

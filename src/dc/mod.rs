@@ -225,6 +225,9 @@ pub struct EdgeUpdate {
     pub b2: f32,
     /// Added to `d_j` where the segment `c → s_j` crosses the projected edge.
     pub delta: i32,
+    /// `q` lies within rounding of the plane `(p, a, b)`: which side it is on is not known, so
+    /// the pixel's samples are decided by counting rays instead.
+    pub tie: bool,
 }
 
 /// The light's sample plane as seen from one receiver point: `s = c + σ u + τ v`, and the normal
@@ -287,8 +290,10 @@ pub fn edge_update_with(cand: &Candidate, m: i32, p: Vec3, sp: &SamplePlane, anc
 fn update_lane(a: Vec3, b: Vec3, m: i32, p: Vec3, sp: &SamplePlane, anchor: (f32, f32)) -> (bool, EdgeUpdate) {
     let cp = sp.c - p;
     // The light entirely on one side of the plane (p, a, b): no segment between two of its
-    // points crosses the projected edge.
-    let ne = (a - p).cross(b - p);
+    // points crosses the projected edge. The normal as (a − p) × (b − a): the short edge vector
+    // is exact-ish, where (a − p) × (b − p) crosses two nearly parallel long vectors.
+    let (ap, ab) = (a - p, b - a);
+    let ne = ap.cross(ab);
     let (e0, e1, e2) = (ne.dot(cp), ne.dot(sp.u), ne.dot(sp.v));
     let reach = if sp.sphere { (e1 * e1 + e2 * e2).sqrt() } else { 0.5 * (e1.abs() + e2.abs()) };
     let near = e0.abs() <= reach * (1.0 + 1e-5);
@@ -307,12 +312,16 @@ fn update_lane(a: Vec3, b: Vec3, m: i32, p: Vec3, sp: &SamplePlane, anchor: (f32
     // The plane (p, q, s) for s = c + σu + τv: (q − p) × (c − p) + σ (q − p) × u + τ (q − p) × v.
     let qp = sp.c + sp.u * anchor.0 + sp.v * anchor.1 - p;
     let (qc, qu, qv) = (qp.cross(cp), qp.cross(sp.u), qp.cross(sp.v));
-    let eq = e0 + e1 * anchor.0 + e2 * anchor.1;
+    // q's side, directly, with a bound on its rounding (≈ 5ε·|a − p|·|b − a|·|q − p| for the
+    // normal and the dot product; 32ε to be safe, l1 norms bounding the Euclidean ones).
+    let eq = ne.dot(qp);
+    let l1 = |v: Vec3| v.x.abs() + v.y.abs() + v.z.abs();
+    let tie = eq.abs() <= 32.0 * f32::EPSILON * l1(ap) * l1(ab) * l1(qp);
     // From q's side to the other: negative → positive adds m (sides by sign bit, as the
     // sample loop tests them).
     let delta = if eq.is_sign_negative() { m } else { -m };
     let keep = m != 0 && near && h_ok && clip_ok;
-    (keep, EdgeUpdate { eq, e0, e1, e2, a0: qc.dot(ac), a1: qu.dot(ac), a2: qv.dot(ac), b0: qc.dot(bc), b1: qu.dot(bc), b2: qv.dot(bc), delta })
+    (keep, EdgeUpdate { eq, e0, e1, e2, a0: qc.dot(ac), a1: qu.dot(ac), a2: qv.dot(ac), b0: qc.dot(bc), b1: qu.dot(bc), b2: qv.dot(bc), delta, tie })
 }
 
 /// [`edge_update_with`] for the lanes of two tile rows (a rect light: one sample plane for all),
@@ -337,6 +346,7 @@ pub fn update_row(
         (out.eq[i], out.e0[i], out.e1[i], out.e2[i]) = (u.eq, u.e0, u.e1, u.e2);
         (out.a0[i], out.a1[i], out.a2[i], out.b0[i], out.b1[i], out.b2[i]) = (u.a0, u.a1, u.a2, u.b0, u.b1, u.b2);
         out.delta[i] = u.delta;
+        out.tie[i] = u.tie as u32;
         n += k as u32;
     }
     n
@@ -357,6 +367,7 @@ pub struct RowUpdates {
     pub b1: [f32; LANES],
     pub b2: [f32; LANES],
     pub delta: [i32; LANES],
+    pub tie: [u32; LANES],
 }
 
 impl RowUpdates {
@@ -373,6 +384,7 @@ impl RowUpdates {
         b1: [0.0; LANES],
         b2: [0.0; LANES],
         delta: [0; LANES],
+        tie: [0; LANES],
     };
     #[inline]
     pub fn lane(&self, i: usize) -> EdgeUpdate {
@@ -388,6 +400,7 @@ impl RowUpdates {
             b1: self.b1[i],
             b2: self.b2[i],
             delta: self.delta[i],
+            tie: self.tie[i] != 0,
         }
     }
 }
@@ -549,6 +562,8 @@ pub struct DcCounts {
     /// Samples whose final count was negative (an inconsistency between the anchor and the
     /// updates: ties).
     pub negative_counts: u64,
+    /// Pixels whose anchor was within rounding of an edge's plane, decided by counting rays.
+    pub fallback_pixels: u64,
 }
 
 /// Per-tile scratch: the pixel's samples and counters, and its edge updates.
@@ -604,7 +619,7 @@ pub fn render(
             (bins, rects)
         }
     };
-    let counters = [(); 5].map(|_| AtomicU64::new(0));
+    let counters = [(); 6].map(|_| AtomicU64::new(0));
     out.for_each_tile(sequential, |tc, tile| {
         let hv = hard.tile(tc.index);
         let gt = gbuf.pixels.tile(tc.index);
@@ -777,8 +792,19 @@ pub fn render(
                     });
                 }
                 sc.d.clear();
-                sc.d.resize(n, anchor);
-                apply_updates(&mut sc.d, &sc.sig, &sc.tau, ups);
+                if ups.iter().any(|u| u.tie) {
+                    // The anchor is within rounding of an edge's plane: count each sample's
+                    // layers with a ray instead (rare: a few pixels per image).
+                    k.fallback_pixels += 1;
+                    let pd = p.as_dvec3();
+                    for j in 0..n {
+                        let s = (sp.c + sp.u * sc.sig[j] + sp.v * sc.tau[j]).as_dvec3();
+                        sc.d.push(bvh.count(s, pd, (g.mesh, g.tri)));
+                    }
+                } else {
+                    sc.d.resize(n, anchor);
+                    apply_updates(&mut sc.d, &sc.sig, &sc.tau, ups);
+                }
                 k.negative_counts += sc.d.iter().filter(|&&d| d < 0).count() as u64;
                 tile[i] = if textured {
                     let (mut vis, mut wsum) = (Vec3::ZERO, Vec3::ZERO);
@@ -795,12 +821,12 @@ pub fn render(
                 };
             }
         }
-        for (c, v) in counters.iter().zip([k.pixels_tested, k.edge_updates, k.sample_updates, k.sampled_pixels, k.negative_counts]) {
+        for (c, v) in counters.iter().zip([k.pixels_tested, k.edge_updates, k.sample_updates, k.sampled_pixels, k.negative_counts, k.fallback_pixels]) {
             c.fetch_add(v, Relaxed);
         }
     });
-    let [a, b, c, d, e] = counters.map(|c| c.into_inner());
-    (out, DcCounts { pixels_tested: a, edge_updates: b, sample_updates: c, sampled_pixels: d, negative_counts: e })
+    let [a, b, c, d, e, f] = counters.map(|c| c.into_inner());
+    (out, DcCounts { pixels_tested: a, edge_updates: b, sample_updates: c, sampled_pixels: d, negative_counts: e, fallback_pixels: f })
 }
 
 /// Depth complexity sampling as a [`Visibility`] method (`ssv-dc:N`): silhouettes and pass 1
@@ -869,6 +895,7 @@ impl Visibility for DepthComplexity {
         stats.pixels_pass2 += c.pixels_tested;
         stats.pixel_wedge_evaluations += c.edge_updates;
         stats.sample_updates += c.sample_updates;
+        stats.ray_fallback_pixels += c.fallback_pixels;
         let mut r = ctx.receiver.iter();
         Ok(crate::raster::rows::map_row_major(&v, |&v| if *r.next().unwrap_or(&false) { v } else { Vec3::ONE }))
     }
