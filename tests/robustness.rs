@@ -48,98 +48,9 @@ fn coordinates_beyond_range_are_refused_with_the_reason() {
 // The reference's shadow-ray offset (issue 13): a 0.03-tall box on a large non-casting ground,
 // under a grazing light, against an f64 analytic answer.
 
-use glam::{DVec2, DVec3};
+use glam::DVec3;
 use penumbra::raster::View;
 use penumbra::scene::{Light, Scene};
-
-/// Monotone-chain convex hull, CCW.
-fn hull(mut pts: Vec<DVec2>) -> Vec<DVec2> {
-    pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
-    let mut h: Vec<DVec2> = Vec::new();
-    for pass in 0..2 {
-        let start = h.len();
-        let it: Box<dyn Iterator<Item = &DVec2>> = if pass == 0 { Box::new(pts.iter()) } else { Box::new(pts.iter().rev()) };
-        for &p in it {
-            while h.len() >= start + 2 && (h[h.len() - 1] - h[h.len() - 2]).perp_dot(p - h[h.len() - 2]) <= 0.0 {
-                h.pop();
-            }
-            h.push(p);
-        }
-        h.pop();
-    }
-    h
-}
-
-fn clip_left(poly: &[DVec2], a: DVec2, b: DVec2) -> Vec<DVec2> {
-    let side = |p: DVec2| (b - a).perp_dot(p - a);
-    let mut out = Vec::new();
-    for i in 0..poly.len() {
-        let (p, q) = (poly[i], poly[(i + 1) % poly.len()]);
-        let (sp, sq) = (side(p), side(q));
-        if sp >= 0.0 {
-            out.push(p);
-        }
-        if (sp >= 0.0) != (sq >= 0.0) {
-            out.push(p + (q - p) * (sp / (sp - sq)));
-        }
-    }
-    out
-}
-
-fn poly_area(p: &[DVec2]) -> f64 {
-    (0..p.len()).map(|i| p[i].perp_dot(p[(i + 1) % p.len()])).sum::<f64>().abs() * 0.5
-}
-
-/// Exact (f64) visible fraction of a rect light from `p` under a convex solid given by its
-/// vertices, all strictly between `p`'s side and the light plane: the light rectangle minus the
-/// convex hull of the vertices projected from `p` onto the light plane.
-/// For an axis-aligned box given by its corners; the part of it within 1e-7 of the plane
-/// through `p` parallel to the light is left out (rays cross it within ~1e-7 of `p`).
-fn convex_visibility(lc: DVec3, u: DVec3, v: DVec3, corners: &[DVec3], p: DVec3) -> Option<f64> {
-    let n = u.cross(v).normalize();
-    let (uh, vh) = (u.normalize(), v.normalize());
-    let hp = n.dot(p - lc);
-    let (lo, hi) = (corners.iter().fold(DVec3::INFINITY, |a, &c| a.min(c)), corners.iter().fold(DVec3::NEG_INFINITY, |a, &c| a.max(c)));
-    let box8: Vec<DVec3> = (0..8).map(|i| DVec3::new([lo.x, hi.x][i & 1], [lo.y, hi.y][(i >> 1) & 1], [lo.z, hi.z][i >> 2])).collect();
-    // The box clipped to the half-space nearer the light than hp - δ.
-    let cut = hp - 1e-7;
-    let h = |e: DVec3| n.dot(e - lc);
-    let mut verts: Vec<DVec3> = box8.iter().copied().filter(|&e| h(e) < cut).collect();
-    for i in 0..8 {
-        for k in 0..3 {
-            let j = i ^ (1 << k);
-            if j > i {
-                let (a, b) = (box8[i], box8[j]);
-                let (ha, hb) = (h(a), h(b));
-                if (ha < cut) != (hb < cut) {
-                    verts.push(a + (b - a) * ((cut - ha) / (hb - ha)));
-                }
-            }
-        }
-    }
-    if verts.is_empty() {
-        return Some(1.0);
-    }
-    let proj: Vec<DVec2> = verts
-        .iter()
-        .map(|&e| {
-            let he = n.dot(e - lc);
-            assert!(he > 0.0);
-            let x = p + (e - p) * (hp / (hp - he));
-            DVec2::new(uh.dot(x - lc), vh.dot(x - lc))
-        })
-        .collect();
-    let hl = hull(proj);
-    let (hu, hv) = (u.length() * 0.5, v.length() * 0.5);
-    let mut rect = vec![DVec2::new(-hu, -hv), DVec2::new(hu, -hv), DVec2::new(hu, hv), DVec2::new(-hu, hv)];
-    for i in 0..hl.len() {
-        rect = clip_left(&rect, hl[i], hl[(i + 1) % hl.len()]);
-        if rect.is_empty() {
-            break;
-        }
-    }
-    Some(1.0 - poly_area(&rect) / (4.0 * hu * hv))
-}
 
 /// The grazing low-box scene: ground of side `ground` (non-casting) at y = 0, a 0.25 × 0.03 ×
 /// 0.25 box on it, a 0.5 × 0.5 light 5 away at 8° elevation facing the box, a camera looking

@@ -1,0 +1,332 @@
+//! Stiff-case suite (issue 13): takes scenes built to stress the numerics — edges towards the
+//! light centre, contact shadows, a tiny (1e-6) and a huge (500×) light, a light close to its
+//! caster, grazing light, the eye in the umbra, 1:10000 slivers, flipped and non-manifold
+//! meshes, a scene far from the origin, a light inside a closed mesh — and produces, per case
+//! and method, the mean absolute V-buffer error against an f64 analytic answer (one convex
+//! occluder under a rect light) or a brute-force one (`rt:1024`), asserted within a stated
+//! tolerance. `cargo test --release --test stiff -- --ignored --nocapture table` prints the
+//! README's "Numerical stability" table from the same measurements.
+
+mod common;
+use common::*;
+use glam::{DVec3, Mat4, Vec3};
+use penumbra::raster::View;
+use penumbra::scene::{LightShape, Mesh, Scene};
+use penumbra::{Method, RenderOptions, render};
+
+const SIZE: u32 = 48;
+
+/// What a case is measured against.
+enum Oracle {
+    /// Exact visible fraction under one axis-aligned box (its corners; flat: a rectangle), on
+    /// the ground plane y = `ground` (pixels whose eye ray meets the occluder first, or whose
+    /// point is within 0.01 of the occluder's footprint, are left out).
+    Convex { verts: Vec<DVec3>, ground: f64 },
+    /// `rt:N` on every receiver pixel.
+    Rt(u32),
+    /// A constant on the ground plane y = 0 (pixels whose eye ray meets `exclude`'s bounds
+    /// left out).
+    Constant { v: f64, exclude: Vec<DVec3> },
+}
+
+struct Case {
+    family: &'static str,
+    scene: Scene,
+    oracle: Oracle,
+    /// (method, tolerance on the MAE; `None`: measured and reported, not asserted).
+    methods: Vec<(&'static str, Option<f64>)>,
+    note: &'static str,
+}
+
+fn mesh(name: &str, p: Vec<Vec3>, idx: Vec<[u32; 3]>, casts: bool) -> Mesh {
+    Mesh::new(name, p, None, idx, Mat4::IDENTITY, material(casts)).unwrap()
+}
+
+fn quad_at(h: f32, half: f32, offset: Vec3) -> (Mesh, Vec<DVec3>) {
+    let v = vec![
+        Vec3::new(-half, h, -half) + offset,
+        Vec3::new(-half, h, half) + offset,
+        Vec3::new(half, h, half) + offset,
+        Vec3::new(half, h, -half) + offset,
+    ];
+    let d = v.iter().map(|p| p.as_dvec3()).collect();
+    (polygon(&v, material(true)), d)
+}
+
+fn box_mesh(name: &str, lo: Vec3, hi: Vec3, flip: bool) -> (Mesh, Vec<DVec3>) {
+    let (p, n, mut i) = penumbra::scene::primitives::boxx(hi - lo);
+    if flip {
+        for t in &mut i {
+            t.swap(1, 2);
+        }
+    }
+    let m = Mesh::new(name, p, Some(n), i, Mat4::from_translation((lo + hi) * 0.5), material(true)).unwrap();
+    let c = m.positions.iter().map(|p| p.as_dvec3()).collect();
+    (m, c)
+}
+
+fn ground_at(offset: Vec3, half: f32) -> Mesh {
+    let p = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(x, z)| Vec3::new(x * half, 0.0, z * half) + offset).to_vec();
+    mesh("ground", p, vec![[0, 2, 1], [0, 3, 2]], false)
+}
+
+fn cases() -> Vec<Case> {
+    let soft = |ssv: f64, rt: f64, acc: f64| vec![("ssv", Some(ssv)), ("rt:256", Some(rt)), ("accum:256", Some(acc))];
+    let cam = camera(SIZE, SIZE);
+    let light = down_light(Vec3::new(0.0, 3.0, 0.0), 1.0, 1.0);
+    let mut out = Vec::new();
+
+    // Edges pointing at the light centre's projection: wedges of edges nearly through the light
+    // centre are the degenerate case of the wedge construction (§3.1).
+    let tri = vec![Vec3::new(0.0, 1.5, 0.0), Vec3::new(0.0, 1.5, 0.9), Vec3::new(0.9, 1.5, 0.9), Vec3::new(0.9, 1.5, 0.0)];
+    let verts = tri.iter().map(|p| p.as_dvec3()).collect();
+    out.push(Case {
+        family: "edges towards the light centre",
+        scene: scene(vec![ground(3.0), polygon(&tri, material(true))], cam.clone(), light.clone()),
+        oracle: Oracle::Convex { verts, ground: 0.0 },
+        methods: soft(1e-4, 4e-3, 4e-3),
+        note: "0.9 square with two edges through the point below the light centre",
+    });
+
+    // Contact shadow: a box resting on the ground.
+    let (b, c) = box_mesh("box", Vec3::new(-0.3, 0.0, -0.3), Vec3::new(0.3, 0.3, 0.3), false);
+    out.push(Case {
+        family: "contact shadow",
+        scene: scene(vec![ground(3.0), b], cam.clone(), light.clone()),
+        oracle: Oracle::Convex { verts: c, ground: 0.0 },
+        methods: soft(1e-4, 1e-4, 1e-4),
+        note: "box standing on the ground (footprint ±0.01 excluded)",
+    });
+
+    // Tiny light: 1e-6 across, a hard shadow; every method must give it.
+    let (q, qv) = quad_at(1.5, 0.4, Vec3::ZERO);
+    out.push(Case {
+        family: "tiny light (1e-6)",
+        scene: scene(vec![ground(3.0), q.clone()], cam.clone(), down_light(Vec3::new(0.0, 3.0, 0.0), 1e-6, 1e-6)),
+        oracle: Oracle::Convex { verts: qv.clone(), ground: 0.0 },
+        methods: vec![("hard", Some(1e-3)), ("ssv", Some(1e-3)), ("rt:256", Some(1e-3)), ("accum:256", Some(1e-3))],
+        note: "0.8 quad at 1.5 under a 1e-6 light: a hard shadow",
+    });
+
+    // Huge light: 500× the occluder.
+    out.push(Case {
+        family: "huge light (500×)",
+        scene: scene(vec![ground(3.0), q.clone()], cam.clone(), down_light(Vec3::new(0.0, 3.0, 0.0), 400.0, 400.0)),
+        oracle: Oracle::Convex { verts: qv.clone(), ground: 0.0 },
+        methods: soft(1e-4, 1e-4, 1e-4),
+        note: "400 × 400 light over the 0.8 quad: V ≈ 1 − 1e-5",
+    });
+
+    // Light close to the caster: 0.05 above the quad.
+    out.push(Case {
+        family: "light close to a caster",
+        scene: scene(vec![ground(3.0), q.clone()], cam.clone(), down_light(Vec3::new(0.1, 1.55, 0.05), 1.0, 1.0)),
+        oracle: Oracle::Convex { verts: qv.clone(), ground: 0.0 },
+        methods: soft(1e-4, 1.5e-2, 1.5e-2),
+        note: "1 × 1 light 0.05 above the 0.8 quad",
+    });
+
+    // Grazing light: a 0.03-tall box under a light at 8° elevation.
+    let (b, c) = box_mesh("low box", Vec3::new(-0.125, 0.0, -0.125), Vec3::new(0.125, 0.03, 0.125), false);
+    let elev = 8f32.to_radians();
+    let dir = Vec3::new(elev.cos(), elev.sin(), 0.0);
+    let u = Vec3::new(0.0, 0.0, 0.5);
+    let graze = penumbra::scene::Light::rect(dir * 5.0, u, dir.cross(u).normalize() * -0.5);
+    let gcam = penumbra::scene::Camera { eye: Vec3::new(-0.15, 0.6, 0.45), target: Vec3::new(-0.15, 0.0, 0.0), fov_y: 50.0, ..cam.clone() };
+    out.push(Case {
+        family: "grazing light (8°)",
+        scene: scene(vec![ground(1000.0), b], gcam, graze),
+        oracle: Oracle::Convex { verts: c, ground: 0.0 },
+        methods: soft(2e-3, 2e-3, 2e-3),
+        note: "0.03-tall box on a 2000 × 2000 ground",
+    });
+
+    // Eye in the umbra: the camera under the quad, inside its shadow volume.
+    let ecam = penumbra::scene::Camera { eye: Vec3::new(0.05, 0.8, 0.0), target: Vec3::new(1.0, 0.0, 0.3), fov_y: 70.0, ..cam.clone() };
+    out.push(Case {
+        family: "eye in the umbra",
+        scene: scene(vec![ground(3.0), q.clone()], ecam, light.clone()),
+        oracle: Oracle::Convex { verts: qv.clone(), ground: 0.0 },
+        methods: soft(1e-4, 8e-3, 8e-3),
+        note: "eye at height 0.8 under the 0.8 quad (inside its umbra)",
+    });
+
+    // Slivers: the quad triangulated with a 1:10000 sliver along its diagonal.
+    let (a, b2, c2, d) = (Vec3::new(-0.4, 1.5, -0.4), Vec3::new(-0.4, 1.5, 0.4), Vec3::new(0.4, 1.5, 0.4), Vec3::new(0.4, 1.5, -0.4));
+    let e = (a + c2) * 0.5 + Vec3::new(-1.0, 0.0, 1.0).normalize() * 1.13e-4 * 0.5;
+    let sliver = mesh("sliver quad", vec![a, b2, c2, d, e], vec![[0, 1, 4], [4, 1, 2], [0, 4, 2], [0, 2, 3]], true);
+    out.push(Case {
+        family: "slivers (1:10000)",
+        scene: scene(vec![ground(3.0), sliver], cam.clone(), light.clone()),
+        oracle: Oracle::Convex { verts: qv.clone(), ground: 0.0 },
+        methods: soft(1e-4, 4e-3, 4e-3),
+        note: "the quad as 4 triangles, one of aspect 1:10000",
+    });
+
+    // Flipped mesh: a box wound inside out (consistently).
+    let (b, c) = box_mesh("flipped box", Vec3::new(-0.3, 1.2, -0.3), Vec3::new(0.3, 1.5, 0.3), true);
+    out.push(Case {
+        family: "flipped mesh (inside out)",
+        scene: scene(vec![ground(3.0), b], cam.clone(), light.clone()),
+        oracle: Oracle::Convex { verts: c, ground: 0.0 },
+        methods: soft(3e-3, 2e-3, 2e-3),
+        note: "closed box with every triangle reversed",
+    });
+
+    // Non-manifold: two boxes sharing an edge (4 triangles on it once welded).
+    let (b1, _) = box_mesh("a", Vec3::new(-0.4, 1.2, -0.4), Vec3::new(0.0, 1.5, 0.0), false);
+    let (b2m, _) = box_mesh("b", Vec3::new(0.0, 1.5, 0.0), Vec3::new(0.4, 1.8, 0.4), false);
+    let mut p = b1.positions.clone();
+    p.extend(&b2m.positions);
+    let mut idx = b1.indices.clone();
+    idx.extend(b2m.indices.iter().map(|t| t.map(|i| i + 24)));
+    out.push(Case {
+        family: "non-manifold mesh",
+        scene: scene(vec![ground(3.0), mesh("edge-sharing boxes", p, idx, true)], cam.clone(), light.clone()),
+        oracle: Oracle::Rt(2048),
+        methods: vec![("ssv", Some(2e-2)), ("rt:256", Some(4e-3)), ("accum:256", Some(5e-3))],
+        note: "two boxes sharing one edge, one mesh; brute force: rt:2048",
+    });
+
+    // Far from the origin: 2^20 away (exactly representable corners), rebased by the renderer.
+    let off = Vec3::splat(1048576.0);
+    let (qf, qfv) = quad_at(1.5, 0.375, off);
+    let fcam = penumbra::scene::Camera { eye: cam.eye + off, target: cam.target + off, ..cam.clone() };
+    out.push(Case {
+        family: "far from the origin (2^20)",
+        scene: scene(vec![ground_at(off, 3.0), qf], fcam, down_light(Vec3::new(0.0, 3.0, 0.0) + off, 1.0, 1.0)),
+        oracle: Oracle::Convex { verts: qfv, ground: off.y as f64 },
+        methods: soft(1e-4, 3e-3, 3e-3),
+        note: "the quad scene moved by 2^20 ≈ 1e6 on every axis",
+    });
+
+    // Light inside a closed box: nothing outside is lit (V = 0).
+    let (b, c) = box_mesh("closed box", Vec3::new(-0.7, 2.5, -0.7), Vec3::new(0.7, 3.5, 0.7), false);
+    out.push(Case {
+        family: "light inside a closed mesh",
+        scene: scene(vec![ground(3.0), b], cam.clone(), light.clone()),
+        oracle: Oracle::Constant { v: 0.0, exclude: c },
+        methods: vec![("hard", None), ("ssv", None), ("rt:256", Some(1e-6)), ("accum:256", None)],
+        note: "1 × 1 light inside a closed 1.4 box: V = 0 below",
+    });
+    out
+}
+
+/// Ray–convex-polytope test in f64 for the occluder in front of the ground (planar polygons:
+/// through their plane, inside the polygon's bounds).
+fn eye_ray_hits(verts: &[DVec3], e: DVec3, d: DVec3) -> bool {
+    let lo = verts.iter().fold(DVec3::INFINITY, |a, &c| a.min(c)) - DVec3::splat(1e-9);
+    let hi = verts.iter().fold(DVec3::NEG_INFINITY, |a, &c| a.max(c)) + DVec3::splat(1e-9);
+    let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+    for k in 0..3 {
+        let (a, b) = ((lo[k] - e[k]) / d[k], (hi[k] - e[k]) / d[k]);
+        t0 = t0.max(a.min(b));
+        t1 = t1.min(a.max(b));
+    }
+    t0 <= t1
+}
+
+/// (MAE, pixels compared) of `method` on `case`.
+fn measure(case: &Case, method: &str) -> (f64, usize) {
+    let f = render(&case.scene, &RenderOptions { method: Method::parse(method).unwrap(), ..Default::default() }).unwrap();
+    let got: Vec<f64> = f.vbuffers[0].iter().map(|v| v.x as f64).collect();
+    let (mut sum, mut n) = (0.0, 0usize);
+    match &case.oracle {
+        Oracle::Rt(samples) => {
+            let r = render(&case.scene, &RenderOptions { method: Method::parse(&format!("rt:{samples}")).unwrap(), ..Default::default() }).unwrap();
+            for (i, m) in f.receiver.iter().enumerate() {
+                if *m {
+                    sum += (got[i] - r.vbuffers[0][i].x as f64).abs();
+                    n += 1;
+                }
+            }
+        }
+        Oracle::Constant { v, exclude } => {
+            let view = View::new(&case.scene.camera);
+            for y in 0..SIZE {
+                for x in 0..SIZE {
+                    let i = (y * SIZE + x) as usize;
+                    let d = view.ray_col(x) + view.ray_row(y) + view.forward;
+                    let e = view.eye.as_dvec3();
+                    if f.receiver[i] && -e.y / d.y > 0.0 && !eye_ray_hits(exclude, e, d) {
+                        sum += (got[i] - v).abs();
+                        n += 1;
+                    }
+                }
+            }
+        }
+        Oracle::Convex { verts, ground } => {
+            let view = View::new(&case.scene.camera);
+            let l = &case.scene.lights[0];
+            let LightShape::Rect { u, v } = l.shape else { unreachable!() };
+            let (lo, hi) = (verts.iter().fold(DVec3::INFINITY, |a, &c| a.min(c)), verts.iter().fold(DVec3::NEG_INFINITY, |a, &c| a.max(c)));
+            for y in 0..SIZE {
+                for x in 0..SIZE {
+                    let i = (y * SIZE + x) as usize;
+                    let d = view.ray_col(x) + view.ray_row(y) + view.forward;
+                    let e = view.eye.as_dvec3();
+                    let t = (ground - e.y) / d.y;
+                    if !f.receiver[i] || !(t > 0.0) || eye_ray_hits(verts, e, d) {
+                        continue;
+                    }
+                    let p = e + d * t;
+                    if p.x >= lo.x - 1e-2 && p.x <= hi.x + 1e-2 && p.z >= lo.z - 1e-2 && p.z <= hi.z + 1e-2 && lo.y - ground < 1e-2 {
+                        continue; // the contact footprint
+                    }
+                    let Some(exact) = convex_visibility(l.center.as_dvec3(), u.as_dvec3(), v.as_dvec3(), verts, p) else { continue };
+                    sum += (got[i] - exact).abs();
+                    n += 1;
+                }
+            }
+        }
+    }
+    (sum / n.max(1) as f64, n)
+}
+
+/// Every case and method: (family, method, MAE, pixels, tolerance, note).
+fn table() -> Vec<(&'static str, &'static str, f64, usize, Option<f64>, &'static str)> {
+    let mut rows = Vec::new();
+    for c in cases() {
+        for &(m, tol) in &c.methods {
+            let (mae, n) = measure(&c, m);
+            rows.push((c.family, m, mae, n, tol, c.note));
+        }
+    }
+    rows
+}
+
+#[test]
+fn stiff_cases_are_within_their_tolerances() {
+    // Tolerances (MAE of V over the compared pixels, 48² images), each about 2× the value
+    // measured on the 2-core VM (README "Numerical stability") so that a real regression fails:
+    // rt:256's stratified noise is 1e-3..8e-3 depending on how much of the image is penumbra
+    // (it falls like N^-3/4); accum:256 adds its 256 hard-shadow banding; ssv's exact clipping
+    // coverage on one planar occluder measures <= 4e-8 (tolerance 1e-4: the receiver point's
+    // f32 reconstruction), on a box 1e-3 (the paper's §3.2.2 approximation where the wedges of
+    // a closed box's silhouette overlap), on edge-sharing boxes 9e-3 (two overlapping
+    // silhouettes: the same approximation, compared against rt:2048).
+    let rows = table();
+    let mut failures = Vec::new();
+    for (family, m, mae, n, tol, _) in &rows {
+        assert!(*n > 100, "{family}: only {n} pixels compared");
+        if let Some(t) = tol
+            && !(*mae <= *t)
+        {
+            failures.push(format!("{family} / {m}: MAE {mae:.3e} > {t:.0e}"));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// Prints the README's "Numerical stability" table:
+/// `cargo test --release --test stiff -- --ignored --nocapture table`.
+#[test]
+#[ignore]
+fn table_for_the_readme() {
+    println!("| family | case | method | MAE | tolerance | pixels |");
+    println!("|---|---|---|---:|---:|---:|");
+    for (family, m, mae, n, tol, note) in table() {
+        let t = tol.map_or("reported".to_string(), |t| format!("{t:.0e}"));
+        println!("| {family} | {note} | `{m}` | {mae:.2e} | {t} | {n} |");
+    }
+}
