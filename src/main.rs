@@ -102,6 +102,11 @@ struct RenderArgs {
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=4096))]
     threads: Option<u32>,
 
+    /// Memory budget in MiB for the ray tracer's BVH (`rt`): a scene whose BVH would need more
+    /// is refused with an error. Default: half the available memory.
+    #[arg(long, value_name = "MIB", value_parser = clap::value_parser!(u64).range(1..))]
+    max_memory: Option<u64>,
+
     /// Visibility method: `hard` (shadow volumes from the light centre), `ssv` (soft shadow
     /// volumes with exact clipping coverage, the paper's algorithm), `ssv-tex:N:FILTER` (with a
     /// coverage texture of N² subtextures of N², FILTER = nearest, bilinear or quad; default
@@ -207,6 +212,9 @@ fn load(args: &RenderArgs) -> Result<Scene> {
 
 fn run_render(args: &RenderArgs) -> Result<()> {
     let start = Instant::now();
+    if let Some(mib) = args.max_memory {
+        penumbra::reference::rt::set_memory_budget(mib.saturating_mul(1 << 20));
+    }
     let scene = load(args)?;
     if args.vbuffer.is_some() && scene.lights.is_empty() {
         let what = args.scene.as_deref().map_or("the default scene".to_string(), |p| p.display().to_string());

@@ -409,3 +409,24 @@ fn inconsistent_winding_is_reported_and_orient_auto_repairs_it() {
         eprintln!("{m}: half-flipped cube, {wrong} pixels off by more than 0.1 before repair");
     }
 }
+
+#[test]
+fn max_memory_refuses_an_rt_bvh_over_it() {
+    let d = tmp("maxmem");
+    let p = d.join("dense.toml");
+    std::fs::write(&p, SCENE_HEAD.to_string() + "[[object]]\nprimitive = \"sphere\"\nsegments = 256\nrings = 128\n").unwrap();
+    let run = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_penumbra"))
+            .args(["render", "-q", "--method", "rt:1", "-o"])
+            .arg(d.join("o.png"))
+            .args(extra)
+            .arg(&p)
+            .output()
+            .unwrap()
+    };
+    let o = run(&["--max-memory", "1"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("dense.toml") && e.contains("--max-memory") && e.contains("65024 caster triangles"), "{e}");
+    assert!(run(&["--max-memory", "64"]).status.success());
+}

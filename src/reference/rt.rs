@@ -82,9 +82,21 @@ pub fn estimated_bytes(triangles: usize) -> u64 {
     triangles as u64 * 320
 }
 
-/// Default memory budget of the BVH build: half the machine's available memory (Linux
-/// `/proc/meminfo`), else 16 GiB.
+static MEMORY_BUDGET: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// Sets the BVH memory budget for this process (the CLI's `--max-memory`); 0 restores the
+/// default ([`default_memory_budget`]).
+pub fn set_memory_budget(bytes: u64) {
+    MEMORY_BUDGET.store(bytes, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// The BVH memory budget: the one set by [`set_memory_budget`], else half the machine's
+/// available memory (Linux `/proc/meminfo`), else 16 GiB.
 pub fn default_memory_budget() -> u64 {
+    let set = MEMORY_BUDGET.load(std::sync::atomic::Ordering::Relaxed);
+    if set > 0 {
+        return set;
+    }
     let avail = std::fs::read_to_string("/proc/meminfo").ok().and_then(|s| {
         s.lines().find(|l| l.starts_with("MemAvailable:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
     });
@@ -102,7 +114,7 @@ pub fn check_memory(scene: &Scene, budget: u64) -> crate::error::Result<()> {
     let need = estimated_bytes(n);
     if need > budget {
         return Err(crate::error::Error::invalid(format!(
-            "method rt: the shadow-ray BVH over {n} caster triangles needs about {} MiB, over the memory budget of {} MiB \
+            "the shadow-ray BVH over {n} caster triangles needs about {} MiB, over the memory budget of {} MiB \
              (--max-memory, default half the available memory); use fewer or simpler casters or another method",
             need >> 20,
             budget >> 20
