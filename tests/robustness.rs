@@ -217,7 +217,7 @@ fn errors_quote_at_most_about_100_bytes_of_a_bad_value() {
 fn rt_refuses_a_bvh_over_the_memory_budget() {
     let sc = scene(vec![ground(1.0), Mesh::new("caster", vec![Vec3::ZERO, Vec3::X, Vec3::Z], None, vec![[0, 1, 2]], Mat4::IDENTITY, material(true)).unwrap()], camera(8, 8), down_light(Vec3::new(0.0, 3.0, 0.0), 1.0, 1.0));
     let e = penumbra::reference::rt::check_memory(&sc, 10).unwrap_err().to_string();
-    assert!(e.contains("rt") && e.contains("1 caster triangles") && e.contains("memory"), "{e}");
+    assert!(e.contains("BVH") && e.contains("1 caster triangles") && e.contains("memory"), "{e}");
     assert!(penumbra::reference::rt::check_memory(&sc, 1 << 20).is_ok());
     // ~95M instanced triangles (the case) need ~28 GiB by the estimate: refused under 4 GiB.
     assert!(penumbra::reference::rt::estimated_bytes(95_000_000) > 4 << 30);
