@@ -32,13 +32,96 @@ const SEED: u64 = 0x5EED_0F_F022;
 
 /// Tokens worth inserting: extremes, separators and keywords of the formats.
 const TOKENS: &[&str] = &[
-    "nan", "-nan", "inf", "-inf", "1e39", "-1e39", "1e15", "1e-45", "-0", "0", "-1", "1", "2", "3", "255", "256", "65535", "65536",
-    "2049", "16385", "4294967295", "4294967296", "99999999999999999999", "0.5", " ", "\n", "/", "//", "#", "\"", "'", "[", "]", "{",
-    "}", ",", ":", "=", "\\", "\0", "\u{feff}", "é", "f ", "v ", "vn ", "vt ", "o ", "g ", "usemtl ", "mtllib ", "newmtl ", "Kd ", "Ns ",
-    "d ", "true", "false", "null", "[]", "{}", "\"\"", "[[object]]\n", "[[light]]\n", "[camera]\n", "primitive = \"box\"\n",
-    "kind = \"sphere\"\n", "radius = ", "segments = ", "texture = \"tex.png\"\n", "mesh = \"cube.obj\"\n", "\"accessors\"",
-    "\"bufferView\"", "\"count\"", "\"byteOffset\"", "\"byteStride\"", "\"indices\"", "\"POSITION\"", "\"NORMAL\"", "\"mode\"",
-    "\"children\"", "\"matrix\"", "\"scale\"", "\"sparse\"", "5120", "5121", "5123", "5125", "5126", "\"VEC3\"", "\"SCALAR\"", "\"MAT4\"",
+    "nan",
+    "-nan",
+    "inf",
+    "-inf",
+    "1e39",
+    "-1e39",
+    "1e15",
+    "1e-45",
+    "-0",
+    "0",
+    "-1",
+    "1",
+    "2",
+    "3",
+    "255",
+    "256",
+    "65535",
+    "65536",
+    "2049",
+    "16385",
+    "4294967295",
+    "4294967296",
+    "99999999999999999999",
+    "0.5",
+    " ",
+    "\n",
+    "/",
+    "//",
+    "#",
+    "\"",
+    "'",
+    "[",
+    "]",
+    "{",
+    "}",
+    ",",
+    ":",
+    "=",
+    "\\",
+    "\0",
+    "\u{feff}",
+    "é",
+    "f ",
+    "v ",
+    "vn ",
+    "vt ",
+    "o ",
+    "g ",
+    "usemtl ",
+    "mtllib ",
+    "newmtl ",
+    "Kd ",
+    "Ns ",
+    "d ",
+    "true",
+    "false",
+    "null",
+    "[]",
+    "{}",
+    "\"\"",
+    "[[object]]\n",
+    "[[light]]\n",
+    "[camera]\n",
+    "primitive = \"box\"\n",
+    "kind = \"sphere\"\n",
+    "radius = ",
+    "segments = ",
+    "texture = \"tex.png\"\n",
+    "mesh = \"cube.obj\"\n",
+    "\"accessors\"",
+    "\"bufferView\"",
+    "\"count\"",
+    "\"byteOffset\"",
+    "\"byteStride\"",
+    "\"indices\"",
+    "\"POSITION\"",
+    "\"NORMAL\"",
+    "\"mode\"",
+    "\"children\"",
+    "\"matrix\"",
+    "\"scale\"",
+    "\"sparse\"",
+    "5120",
+    "5121",
+    "5123",
+    "5125",
+    "5126",
+    "\"VEC3\"",
+    "\"SCALAR\"",
+    "\"MAT4\"",
 ];
 
 /// 1 to 4 mutations of `seed`; half of them replace a number (keeping the structure, so that
@@ -49,7 +132,13 @@ fn mutate(rng: &mut Rng, seed: &[u8]) -> Vec<u8> {
         let len = d.len();
         let at = rng.below(len + 1);
         let op = rng.below(16);
-        let op = if op >= 8 { 6 } else if op == 7 && rng.below(3) > 0 { 2 } else { op };
+        let op = if op >= 8 {
+            6
+        } else if op == 7 && rng.below(3) > 0 {
+            2
+        } else {
+            op
+        };
         match op {
             0 if len > 0 => {
                 let i = rng.below(len);
@@ -76,7 +165,10 @@ fn mutate(rng: &mut Rng, seed: &[u8]) -> Vec<u8> {
             6 => {
                 // Replace the number at or after `at` with a token.
                 if let Some(s) = d[at..].iter().position(|b| b.is_ascii_digit()).map(|s| s + at) {
-                    let e = d[s..].iter().position(|b| !(b.is_ascii_digit() || *b == b'.' || *b == b'e' || *b == b'-')).map_or(d.len(), |e| e + s);
+                    let e = d[s..]
+                        .iter()
+                        .position(|b| !(b.is_ascii_digit() || *b == b'.' || *b == b'e' || *b == b'-'))
+                        .map_or(d.len(), |e| e + s);
                     let t = TOKENS[rng.below(23)].as_bytes();
                     d.splice(s..e, t.iter().copied());
                 }
@@ -230,10 +322,9 @@ fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
     out
 }
 
-
-
 const CUBE_OBJ: &str = "mtllib cube.mtl\no cube\nv -0.5 0 -0.5\nv 0.5 0 -0.5\nv 0.5 1 -0.5\nv -0.5 1 -0.5\nv -0.5 0 0.5\nv 0.5 0 0.5\nv 0.5 1 0.5\nv -0.5 1 0.5\nvn 0 0 1\nvt 0 0\nvt 1 1\nusemtl red\nf 1 4 3 2\nf 5 6 7 8\nf 1 5 8 4\ng side\nf 2 3 7 6\nf 4 8 7 3\nf 1/1 2/2 6/1 5/2\n";
-const CUBE_MTL: &str = "# material\nnewmtl red\nKa 0.1 0.1 0.1\nKd 0.8 0.1 0.1\nKs 0.5 0.5 0.5\nNs 32\nd 1.0\nillum 2\nnewmtl blue\nKd 0 0 1\n";
+const CUBE_MTL: &str =
+    "# material\nnewmtl red\nKa 0.1 0.1 0.1\nKd 0.8 0.1 0.1\nKs 0.5 0.5 0.5\nNs 32\nd 1.0\nillum 2\nnewmtl blue\nKd 0 0 1\n";
 const SCENE: &str = "ambient = [0.04, 0.04, 0.04]\nbackground = [0, 0, 0]\n[camera]\neye = [0, 3, 4.5]\ntarget = [0, 0.4, 0]\nfov_y = 40\nwidth = 16\nheight = 16\nnear = 0.01\n[[light]]\nkind = \"rect\"\ncenter = [0.5, 3, 0.5]\nu = [1, 0, 0]\nv = [0, 0, 1]\nintensity = 1\ntexture = \"tex.png\"\n[[light]]\nkind = \"sphere\"\ncenter = [-1, 2, 0]\nradius = 0.2\ncolor = [1, 0.5, 0.25]\n[[object]]\nprimitive = \"plane\"\nsize = [6, 6]\ncasts_shadow = false\n[[object]]\nprimitive = \"sphere\"\nradius = 0.4\nsegments = 8\nrings = 4\ntranslate = [0.2, 0.5, 0]\n[[object]]\nmesh = \"cube.obj\"\nscale = 0.5\nrotate = [0, 30, 0]\n[[object]]\nprimitive = \"torus\"\nradius = 0.5\ntube_radius = 0.1\nsegments = 6\nrings = 3\n";
 
 fn png_seed() -> Vec<u8> {
@@ -330,7 +421,10 @@ fn run_one(format: Format, input: &[u8], dir: &Path, render: bool) -> Result<boo
     }));
     match out {
         Ok(r) => r,
-        Err(p) => Err(format!("panic: {}", p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default())),
+        Err(p) => Err(format!(
+            "panic: {}",
+            p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default()
+        )),
     }
 }
 
@@ -388,7 +482,12 @@ fn mutated_inputs_give_an_error_or_a_valid_scene_never_a_panic() {
     eprintln!("{total} inputs, {loaded} loaded, {} failures", failures.len());
     assert!(total >= 10_000);
     assert!(loaded > total / 20, "the mutations should leave many inputs loadable ({loaded})");
-    assert!(failures.is_empty(), "{} of {total} inputs broke a promise:\n{}", failures.len(), failures.iter().take(8).cloned().collect::<Vec<_>>().join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {total} inputs broke a promise:\n{}",
+        failures.len(),
+        failures.iter().take(8).cloned().collect::<Vec<_>>().join("\n")
+    );
 }
 
 /// A value spanning what a scene may hold: sign × 10^[-30, 15] (MAX_COORDINATE is 1e15), or
@@ -467,6 +566,8 @@ fn geometry_kernels_hold_on_extreme_values() {
         assert!(moved.cmple(bound).all(), "case {case}: moved {moved} for error {err}: p {p32} o {o} tri {a} {b} {c3} n {n} w {w}");
         checked += 1;
     }
-    eprintln!("coverage: {f32_bad} of 20000 f32 evaluations outside [0, 1] (all with a magnitude > 1e6), {moderate_cases} moderate cases all fine");
+    eprintln!(
+        "coverage: {f32_bad} of 20000 f32 evaluations outside [0, 1] (all with a magnitude > 1e6), {moderate_cases} moderate cases all fine"
+    );
     assert!(checked > 5_000 && moderate_cases > 1_000, "{checked} {moderate_cases}");
 }

@@ -7,7 +7,6 @@ use glam::{Mat4, Vec3};
 use penumbra::scene::Mesh;
 use penumbra::{Method, RenderOptions, render};
 
-
 #[test]
 fn degenerate_and_enormous_triangles_render_with_every_method() {
     let p = vec![
@@ -91,7 +90,11 @@ fn grazing_rt_error(sc: &Scene, corners: &[DVec3], method: &str) -> (f64, usize)
     let view = View::new(&sc.camera);
     let l = &sc.lights[0];
     let penumbra::scene::LightShape::Rect { u, v } = l.shape else { unreachable!() };
-    let (gy, bmin, bmax) = (sc.meshes[0].positions[0].y as f64, corners.iter().fold(DVec3::INFINITY, |a, &c| a.min(c)), corners.iter().fold(DVec3::NEG_INFINITY, |a, &c| a.max(c)));
+    let (gy, bmin, bmax) = (
+        sc.meshes[0].positions[0].y as f64,
+        corners.iter().fold(DVec3::INFINITY, |a, &c| a.min(c)),
+        corners.iter().fold(DVec3::NEG_INFINITY, |a, &c| a.max(c)),
+    );
     let (mut sum, mut n, mut shadowed, mut skipped) = (0.0, 0usize, 0usize, 0usize);
     for y in 0..sc.camera.height {
         for x in 0..sc.camera.width {
@@ -169,6 +172,10 @@ fn mtl_colour_with_one_number_is_a_warning_not_a_panic() {
     let m = penumbra::scene::obj::load_obj(&obj).unwrap();
     assert_eq!(m.len(), 1);
     assert_eq!(m[0].base_color, None, "the broken material is not used");
+    // Three numbers, but not a colour: also a warning and the default colour.
+    std::fs::write(d.join("a.mtl"), "newmtl m\nKd inf nan -1\n").unwrap();
+    let m = penumbra::scene::obj::load_obj(&obj).unwrap();
+    assert_eq!(m[0].base_color, None);
     let e = penumbra::scene::obj::check_mtl("newmtl m\nKd 1\n").unwrap_err();
     assert!(e.contains("line 2") && e.contains("Kd"), "{e}");
     assert!(penumbra::scene::obj::check_mtl("newmtl m\nKd 1 0.5 0.25\nNs 10\n").is_ok());
@@ -177,11 +184,7 @@ fn mtl_colour_with_one_number_is_a_warning_not_a_panic() {
 #[test]
 fn fixed_size_arrays_refuse_extra_elements_naming_file_and_key() {
     let d = tmp("arrays");
-    for (bad, key) in [
-        ("eye = [0, 3, 4.5, \"junk\", [1], nan]", "eye"),
-        ("eye = [0, 3, 4.5, 7]", "eye"),
-        ("eye = [0, 3]", "eye"),
-    ] {
+    for (bad, key) in [("eye = [0, 3, 4.5, \"junk\", [1], nan]", "eye"), ("eye = [0, 3, 4.5, 7]", "eye"), ("eye = [0, 3]", "eye")] {
         let text = SCENE_HEAD.replace("eye = [0, 3, 4.5]", bad) + "[[object]]\nprimitive = \"box\"\n";
         let p = d.join("arrays.toml");
         std::fs::write(&p, &text).unwrap();
@@ -215,7 +218,14 @@ fn errors_quote_at_most_about_100_bytes_of_a_bad_value() {
 
 #[test]
 fn rt_refuses_a_bvh_over_the_memory_budget() {
-    let sc = scene(vec![ground(1.0), Mesh::new("caster", vec![Vec3::ZERO, Vec3::X, Vec3::Z], None, vec![[0, 1, 2]], Mat4::IDENTITY, material(true)).unwrap()], camera(8, 8), down_light(Vec3::new(0.0, 3.0, 0.0), 1.0, 1.0));
+    let sc = scene(
+        vec![
+            ground(1.0),
+            Mesh::new("caster", vec![Vec3::ZERO, Vec3::X, Vec3::Z], None, vec![[0, 1, 2]], Mat4::IDENTITY, material(true)).unwrap(),
+        ],
+        camera(8, 8),
+        down_light(Vec3::new(0.0, 3.0, 0.0), 1.0, 1.0),
+    );
     let e = penumbra::reference::rt::check_memory(&sc, 10).unwrap_err().to_string();
     assert!(e.contains("BVH") && e.contains("1 caster triangles") && e.contains("memory"), "{e}");
     assert!(penumbra::reference::rt::check_memory(&sc, 1 << 20).is_ok());
@@ -232,7 +242,8 @@ fn rt_on_many_identical_faces_keeps_one_in_the_bvh() {
     }
     let p = d.join("dups.obj");
     std::fs::write(&p, obj).unwrap();
-    let text = SCENE_HEAD.to_string() + "[[object]]\nprimitive = \"plane\"\nsize = 4\ncasts_shadow = false\n[[object]]\nmesh = \"dups.obj\"\n";
+    let text =
+        SCENE_HEAD.to_string() + "[[object]]\nprimitive = \"plane\"\nsize = 4\ncasts_shadow = false\n[[object]]\nmesh = \"dups.obj\"\n";
     let sp = d.join("dups.toml");
     std::fs::write(&sp, text).unwrap();
     let sc = penumbra::scene::file::load_scene(&sp).unwrap();
@@ -241,7 +252,6 @@ fn rt_on_many_identical_faces_keeps_one_in_the_bvh() {
     let f = render(&sc, &RenderOptions { method: Method::parse("rt:4").unwrap(), ..Default::default() }).unwrap();
     assert!(f.vbuffers[0].iter().any(|v| v.x < 0.5), "the triangle still casts");
 }
-
 
 #[test]
 fn a_method_error_names_the_scene_file_and_the_option() {
@@ -333,7 +343,12 @@ fn a_camera_too_far_for_f32_is_a_warning_naming_the_file() {
     // The quad at 1e7 with its camera and light is fine: no warning.
     let p2 = d.join("far_scene.toml");
     std::fs::write(&p2, moved_quad_scene([1e7, 0.0, 1e7], 8)).unwrap();
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_penumbra")).args(["render", "-q", "-o"]).arg(d.join("o2.png")).arg(&p2).output().unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_penumbra"))
+        .args(["render", "-q", "-o"])
+        .arg(d.join("o2.png"))
+        .arg(&p2)
+        .output()
+        .unwrap();
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success() && !e.contains("warning"), "{e}");
 }
@@ -382,11 +397,20 @@ fn inconsistent_winding_is_reported_and_orient_auto_repairs_it() {
         SCENE_HEAD.replace("width = 16\nheight = 16", "width = 40\nheight = 40")
             + &format!("[[object]]\nprimitive = \"plane\"\nsize = 6\ncasts_shadow = false\n[[object]]\nmesh = \"{mesh}\"\n{orient}")
     };
-    for (name, text) in [("bad.toml", scene_text("half_flipped.obj", "")), ("fixed.toml", scene_text("half_flipped.obj", "orient = \"auto\"\n")), ("good.toml", scene_text("good.obj", ""))] {
+    for (name, text) in [
+        ("bad.toml", scene_text("half_flipped.obj", "")),
+        ("fixed.toml", scene_text("half_flipped.obj", "orient = \"auto\"\n")),
+        ("good.toml", scene_text("good.obj", "")),
+    ] {
         std::fs::write(d.join(name), text).unwrap();
     }
     let run = |name: &str| {
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_penumbra")).args(["render", "-q", "-o"]).arg(d.join("o.png")).arg(d.join(name)).output().unwrap();
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_penumbra"))
+            .args(["render", "-q", "-o"])
+            .arg(d.join("o.png"))
+            .arg(d.join(name))
+            .output()
+            .unwrap();
         assert!(o.status.success());
         String::from_utf8_lossy(&o.stderr).to_string()
     };

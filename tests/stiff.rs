@@ -233,7 +233,8 @@ fn measure(case: &Case, method: &str) -> (f64, usize) {
     let (mut sum, mut n) = (0.0, 0usize);
     match &case.oracle {
         Oracle::Rt(samples) => {
-            let r = render(&case.scene, &RenderOptions { method: Method::parse(&format!("rt:{samples}")).unwrap(), ..Default::default() }).unwrap();
+            let r = render(&case.scene, &RenderOptions { method: Method::parse(&format!("rt:{samples}")).unwrap(), ..Default::default() })
+                .unwrap();
             for (i, m) in f.receiver.iter().enumerate() {
                 if *m {
                     sum += (got[i] - r.vbuffers[0][i].x as f64).abs();

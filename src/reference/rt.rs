@@ -97,9 +97,9 @@ pub fn default_memory_budget() -> u64 {
     if set > 0 {
         return set;
     }
-    let avail = std::fs::read_to_string("/proc/meminfo").ok().and_then(|s| {
-        s.lines().find(|l| l.starts_with("MemAvailable:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
-    });
+    let avail = std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("MemAvailable:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok()));
     avail.map_or(16 << 30, |kb| kb * 1024 / 2)
 }
 

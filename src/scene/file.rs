@@ -572,9 +572,13 @@ fn object_transform(file: &Path, i: usize, o: &ObjectDef) -> Result<(Mat4, DMat4
     let rotation =
         Mat4::from_rotation_z(r.z.to_radians()) * Mat4::from_rotation_y(r.y.to_radians()) * Mat4::from_rotation_x(r.x.to_radians());
     let r64 = r.as_dvec3();
-    let rotation64 =
-        DMat4::from_rotation_z(r64.z.to_radians()) * DMat4::from_rotation_y(r64.y.to_radians()) * DMat4::from_rotation_x(r64.x.to_radians());
-    Ok((Mat4::from_translation(t) * rotation * Mat4::from_scale(scale), DMat4::from_translation(t64) * rotation64 * DMat4::from_scale(scale.as_dvec3())))
+    let rotation64 = DMat4::from_rotation_z(r64.z.to_radians())
+        * DMat4::from_rotation_y(r64.y.to_radians())
+        * DMat4::from_rotation_x(r64.x.to_radians());
+    Ok((
+        Mat4::from_translation(t) * rotation * Mat4::from_scale(scale),
+        DMat4::from_translation(t64) * rotation64 * DMat4::from_scale(scale.as_dvec3()),
+    ))
 }
 
 /// The shape keys set on an object, by name.
@@ -701,7 +705,11 @@ impl Pending {
                     m.name,
                     o.flipped,
                     m.indices.len(),
-                    if o.skipped > 0 { format!("; {} of {} parts left as they were (non-manifold or non-orientable)", o.skipped, o.components) } else { String::new() }
+                    if o.skipped > 0 {
+                        format!("; {} of {} parts left as they were (non-manifold or non-orientable)", o.skipped, o.components)
+                    } else {
+                        String::new()
+                    }
                 );
             }
         }
@@ -771,7 +779,17 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
             let name = o.name.clone().unwrap_or_else(|| kind.name().to_string());
             let material = material(None, false)?;
             let orient = o.orient == Some(OrientDef::Auto);
-            out.push(Pending { name, positions, normals: Some(normals), indices: wind(indices), transform, transform64, material, by: None, orient });
+            out.push(Pending {
+                name,
+                positions,
+                normals: Some(normals),
+                indices: wind(indices),
+                transform,
+                transform64,
+                material,
+                by: None,
+                orient,
+            });
             Ok(())
         }
         (Some(rel), None) => {
@@ -786,7 +804,17 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
                 let mat = material(m.base_color, m.double_sided)?;
                 let by = Some(format!("object[{i}]"));
                 let orient = o.orient == Some(OrientDef::Auto);
-                out.push(Pending { name, positions: m.positions, normals: m.normals, indices: wind(m.indices), transform, transform64, material: mat, by, orient });
+                out.push(Pending {
+                    name,
+                    positions: m.positions,
+                    normals: m.normals,
+                    indices: wind(m.indices),
+                    transform,
+                    transform64,
+                    material: mat,
+                    by,
+                    orient,
+                });
             }
             Ok(())
         }

@@ -106,7 +106,12 @@ pub fn parse_obj(path: &Path, bytes: &[u8], read_mtl: &dyn Fn(&Path) -> std::res
     let options = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
     let mtl_loader = |p: &Path| -> tobj::MTLLoadResult {
         let data = read_mtl(p).map_err(|e| {
-            eprintln!("warning: {}: material library {} not read ({}); using default colours", path.display(), p.display(), crate::error::clip(&e, 100));
+            eprintln!(
+                "warning: {}: material library {} not read ({}); using default colours",
+                path.display(),
+                p.display(),
+                crate::error::clip(&e, 100)
+            );
             tobj::LoadError::OpenFileFailed
         })?;
         let text = String::from_utf8_lossy(&data);
@@ -138,7 +143,18 @@ pub fn parse_obj(path: &Path, bytes: &[u8], read_mtl: &dyn Fn(&Path) -> std::res
         let positions = to_vec3s(&m.positions);
         let normals = (!m.normals.is_empty() && m.normals.len() == m.positions.len()).then(|| to_vec3s(&m.normals));
         let indices: Vec<[u32; 3]> = m.indices.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-        let base_color = m.material_id.and_then(|id| materials.get(id)).and_then(|mat| mat.diffuse).map(Vec3::from_array);
+        let mut base_color = m.material_id.and_then(|id| materials.get(id)).and_then(|mat| mat.diffuse).map(Vec3::from_array);
+        if let Some(c) = base_color
+            && !(c.is_finite() && c.min_element() >= 0.0)
+        {
+            // A bad .mtl is a warning (the loader's promise), not an error.
+            eprintln!(
+                "warning: {}: object '{}': material colour Kd {c} is not a finite colour >= 0; using the default colour",
+                path.display(),
+                model.name
+            );
+            base_color = None;
+        }
         let mesh = LoadedMesh { name: model.name.clone(), positions, normals, indices, base_color, double_sided: false };
         mesh.check(path)?;
         if !mesh.indices.is_empty() {

@@ -47,11 +47,8 @@ pub fn rebased(scene: &Scene, origin: Vec3) -> Scene {
     if origin == Vec3::ZERO {
         return scene.clone();
     }
-    let meshes: Vec<Mesh> = scene
-        .meshes
-        .iter()
-        .map(|m| Mesh { positions: m.positions.iter().map(|&p| p - origin).collect(), ..m.clone() })
-        .collect();
+    let meshes: Vec<Mesh> =
+        scene.meshes.iter().map(|m| Mesh { positions: m.positions.iter().map(|&p| p - origin).collect(), ..m.clone() }).collect();
     Scene {
         meshes: Arc::new(meshes),
         camera: camera_rebased(&scene.camera, origin),

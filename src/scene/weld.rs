@@ -358,7 +358,8 @@ mod tests {
         assert!((signed_volume(&p, &t) - 1.0).abs() < 1e-6, "the test cube is outward");
         assert_eq!(same_direction_edges(&t), 0);
         for mask in [0b1010_1010_1010u32, 0b1111_1111_1111, 0b0000_0000_0001, 0b1100_0011_0101] {
-            let mut bad: Vec<[u32; 3]> = t.iter().enumerate().map(|(i, &tri)| if mask >> i & 1 == 1 { [tri[0], tri[2], tri[1]] } else { tri }).collect();
+            let mut bad: Vec<[u32; 3]> =
+                t.iter().enumerate().map(|(i, &tri)| if mask >> i & 1 == 1 { [tri[0], tri[2], tri[1]] } else { tri }).collect();
             let flipped = mask.count_ones() as usize;
             if flipped < 12 {
                 assert!(same_direction_edges(&bad) > 0, "{mask:b}");

@@ -201,4 +201,3 @@ pub fn convex_visibility(lc: DVec3, u: DVec3, v: DVec3, corners: &[DVec3], p: DV
     }
     Some(1.0 - poly_area(&rect) / (4.0 * hu * hv))
 }
-
