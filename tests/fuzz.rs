@@ -28,7 +28,7 @@ impl Rng {
     }
 }
 
-const SEED: u64 = 0x5EED_0F_F022;
+const SEED: u64 = 0x005E_ED0F_F022;
 
 /// Tokens worth inserting: extremes, separators and keywords of the formats.
 const TOKENS: &[&str] = &[
@@ -206,13 +206,11 @@ fn check_scene(sc: &penumbra::Scene, render: bool) -> Result<(), String> {
         sc.camera.height = 8;
         for m in ["hard", "ssv", "rt:2"] {
             let opts = RenderOptions { method: Method::parse(m).unwrap(), ..Default::default() };
-            match penumbra::render(&sc, &opts) {
-                Ok(f) => {
-                    if !f.vbuffers.iter().flatten().all(|v| v.is_finite() && v.min_element() >= 0.0 && v.max_element() <= 1.0) {
-                        return Err(format!("{m}: V-buffer outside [0, 1]"));
-                    }
-                }
-                Err(_) => {} // a clear error is fine
+            // An error is fine (a clear refusal); a frame must hold V in [0, 1].
+            if let Ok(f) = penumbra::render(&sc, &opts)
+                && !f.vbuffers.iter().flatten().all(|v| v.is_finite() && v.min_element() >= 0.0 && v.max_element() <= 1.0)
+            {
+                return Err(format!("{m}: V-buffer outside [0, 1]"));
             }
         }
     }

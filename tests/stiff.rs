@@ -267,7 +267,7 @@ fn measure(case: &Case, method: &str) -> (f64, usize) {
                     let d = view.ray_col(x) + view.ray_row(y) + view.forward;
                     let e = view.eye.as_dvec3();
                     let t = (ground - e.y) / d.y;
-                    if !f.receiver[i] || !(t > 0.0) || eye_ray_hits(verts, e, d) {
+                    if !f.receiver[i] || t.is_nan() || t <= 0.0 || eye_ray_hits(verts, e, d) {
                         continue;
                     }
                     let p = e + d * t;
@@ -285,7 +285,10 @@ fn measure(case: &Case, method: &str) -> (f64, usize) {
 }
 
 /// Every case and method: (family, method, MAE, pixels, tolerance, note).
-fn table() -> Vec<(&'static str, &'static str, f64, usize, Option<f64>, &'static str)> {
+/// One measured row: (family, method, MAE, pixels, tolerance, note).
+type Row = (&'static str, &'static str, f64, usize, Option<f64>, &'static str);
+
+fn table() -> Vec<Row> {
     let mut rows = Vec::new();
     for c in cases() {
         for &(m, tol) in &c.methods {
@@ -311,7 +314,7 @@ fn stiff_cases_are_within_their_tolerances() {
     for (family, m, mae, n, tol, _) in &rows {
         assert!(*n > 100, "{family}: only {n} pixels compared");
         if let Some(t) = tol
-            && !(*mae <= *t)
+            && (mae.is_nan() || *mae > *t)
         {
             failures.push(format!("{family} / {m}: MAE {mae:.3e} > {t:.0e}"));
         }
