@@ -7,7 +7,6 @@ use glam::{Mat4, Vec3};
 use penumbra::scene::Mesh;
 use penumbra::{Method, RenderOptions, render};
 
-
 #[test]
 fn degenerate_and_enormous_triangles_render_with_every_method() {
     let p = vec![
@@ -48,98 +47,9 @@ fn coordinates_beyond_range_are_refused_with_the_reason() {
 // The reference's shadow-ray offset (issue 13): a 0.03-tall box on a large non-casting ground,
 // under a grazing light, against an f64 analytic answer.
 
-use glam::{DVec2, DVec3};
+use glam::DVec3;
 use penumbra::raster::View;
 use penumbra::scene::{Light, Scene};
-
-/// Monotone-chain convex hull, CCW.
-fn hull(mut pts: Vec<DVec2>) -> Vec<DVec2> {
-    pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
-    let mut h: Vec<DVec2> = Vec::new();
-    for pass in 0..2 {
-        let start = h.len();
-        let it: Box<dyn Iterator<Item = &DVec2>> = if pass == 0 { Box::new(pts.iter()) } else { Box::new(pts.iter().rev()) };
-        for &p in it {
-            while h.len() >= start + 2 && (h[h.len() - 1] - h[h.len() - 2]).perp_dot(p - h[h.len() - 2]) <= 0.0 {
-                h.pop();
-            }
-            h.push(p);
-        }
-        h.pop();
-    }
-    h
-}
-
-fn clip_left(poly: &[DVec2], a: DVec2, b: DVec2) -> Vec<DVec2> {
-    let side = |p: DVec2| (b - a).perp_dot(p - a);
-    let mut out = Vec::new();
-    for i in 0..poly.len() {
-        let (p, q) = (poly[i], poly[(i + 1) % poly.len()]);
-        let (sp, sq) = (side(p), side(q));
-        if sp >= 0.0 {
-            out.push(p);
-        }
-        if (sp >= 0.0) != (sq >= 0.0) {
-            out.push(p + (q - p) * (sp / (sp - sq)));
-        }
-    }
-    out
-}
-
-fn poly_area(p: &[DVec2]) -> f64 {
-    (0..p.len()).map(|i| p[i].perp_dot(p[(i + 1) % p.len()])).sum::<f64>().abs() * 0.5
-}
-
-/// Exact (f64) visible fraction of a rect light from `p` under a convex solid given by its
-/// vertices, all strictly between `p`'s side and the light plane: the light rectangle minus the
-/// convex hull of the vertices projected from `p` onto the light plane.
-/// For an axis-aligned box given by its corners; the part of it within 1e-7 of the plane
-/// through `p` parallel to the light is left out (rays cross it within ~1e-7 of `p`).
-fn convex_visibility(lc: DVec3, u: DVec3, v: DVec3, corners: &[DVec3], p: DVec3) -> Option<f64> {
-    let n = u.cross(v).normalize();
-    let (uh, vh) = (u.normalize(), v.normalize());
-    let hp = n.dot(p - lc);
-    let (lo, hi) = (corners.iter().fold(DVec3::INFINITY, |a, &c| a.min(c)), corners.iter().fold(DVec3::NEG_INFINITY, |a, &c| a.max(c)));
-    let box8: Vec<DVec3> = (0..8).map(|i| DVec3::new([lo.x, hi.x][i & 1], [lo.y, hi.y][(i >> 1) & 1], [lo.z, hi.z][i >> 2])).collect();
-    // The box clipped to the half-space nearer the light than hp - δ.
-    let cut = hp - 1e-7;
-    let h = |e: DVec3| n.dot(e - lc);
-    let mut verts: Vec<DVec3> = box8.iter().copied().filter(|&e| h(e) < cut).collect();
-    for i in 0..8 {
-        for k in 0..3 {
-            let j = i ^ (1 << k);
-            if j > i {
-                let (a, b) = (box8[i], box8[j]);
-                let (ha, hb) = (h(a), h(b));
-                if (ha < cut) != (hb < cut) {
-                    verts.push(a + (b - a) * ((cut - ha) / (hb - ha)));
-                }
-            }
-        }
-    }
-    if verts.is_empty() {
-        return Some(1.0);
-    }
-    let proj: Vec<DVec2> = verts
-        .iter()
-        .map(|&e| {
-            let he = n.dot(e - lc);
-            assert!(he > 0.0);
-            let x = p + (e - p) * (hp / (hp - he));
-            DVec2::new(uh.dot(x - lc), vh.dot(x - lc))
-        })
-        .collect();
-    let hl = hull(proj);
-    let (hu, hv) = (u.length() * 0.5, v.length() * 0.5);
-    let mut rect = vec![DVec2::new(-hu, -hv), DVec2::new(hu, -hv), DVec2::new(hu, hv), DVec2::new(-hu, hv)];
-    for i in 0..hl.len() {
-        rect = clip_left(&rect, hl[i], hl[(i + 1) % hl.len()]);
-        if rect.is_empty() {
-            break;
-        }
-    }
-    Some(1.0 - poly_area(&rect) / (4.0 * hu * hv))
-}
 
 /// The grazing low-box scene: ground of side `ground` (non-casting) at y = 0, a 0.25 × 0.03 ×
 /// 0.25 box on it, a 0.5 × 0.5 light 5 away at 8° elevation facing the box, a camera looking
@@ -180,7 +90,11 @@ fn grazing_rt_error(sc: &Scene, corners: &[DVec3], method: &str) -> (f64, usize)
     let view = View::new(&sc.camera);
     let l = &sc.lights[0];
     let penumbra::scene::LightShape::Rect { u, v } = l.shape else { unreachable!() };
-    let (gy, bmin, bmax) = (sc.meshes[0].positions[0].y as f64, corners.iter().fold(DVec3::INFINITY, |a, &c| a.min(c)), corners.iter().fold(DVec3::NEG_INFINITY, |a, &c| a.max(c)));
+    let (gy, bmin, bmax) = (
+        sc.meshes[0].positions[0].y as f64,
+        corners.iter().fold(DVec3::INFINITY, |a, &c| a.min(c)),
+        corners.iter().fold(DVec3::NEG_INFINITY, |a, &c| a.max(c)),
+    );
     let (mut sum, mut n, mut shadowed, mut skipped) = (0.0, 0usize, 0usize, 0usize);
     for y in 0..sc.camera.height {
         for x in 0..sc.camera.width {
@@ -258,6 +172,10 @@ fn mtl_colour_with_one_number_is_a_warning_not_a_panic() {
     let m = penumbra::scene::obj::load_obj(&obj).unwrap();
     assert_eq!(m.len(), 1);
     assert_eq!(m[0].base_color, None, "the broken material is not used");
+    // Three numbers, but not a colour: also a warning and the default colour.
+    std::fs::write(d.join("a.mtl"), "newmtl m\nKd inf nan -1\n").unwrap();
+    let m = penumbra::scene::obj::load_obj(&obj).unwrap();
+    assert_eq!(m[0].base_color, None);
     let e = penumbra::scene::obj::check_mtl("newmtl m\nKd 1\n").unwrap_err();
     assert!(e.contains("line 2") && e.contains("Kd"), "{e}");
     assert!(penumbra::scene::obj::check_mtl("newmtl m\nKd 1 0.5 0.25\nNs 10\n").is_ok());
@@ -266,11 +184,7 @@ fn mtl_colour_with_one_number_is_a_warning_not_a_panic() {
 #[test]
 fn fixed_size_arrays_refuse_extra_elements_naming_file_and_key() {
     let d = tmp("arrays");
-    for (bad, key) in [
-        ("eye = [0, 3, 4.5, \"junk\", [1], nan]", "eye"),
-        ("eye = [0, 3, 4.5, 7]", "eye"),
-        ("eye = [0, 3]", "eye"),
-    ] {
+    for (bad, key) in [("eye = [0, 3, 4.5, \"junk\", [1], nan]", "eye"), ("eye = [0, 3, 4.5, 7]", "eye"), ("eye = [0, 3]", "eye")] {
         let text = SCENE_HEAD.replace("eye = [0, 3, 4.5]", bad) + "[[object]]\nprimitive = \"box\"\n";
         let p = d.join("arrays.toml");
         std::fs::write(&p, &text).unwrap();
@@ -304,9 +218,16 @@ fn errors_quote_at_most_about_100_bytes_of_a_bad_value() {
 
 #[test]
 fn rt_refuses_a_bvh_over_the_memory_budget() {
-    let sc = scene(vec![ground(1.0), Mesh::new("caster", vec![Vec3::ZERO, Vec3::X, Vec3::Z], None, vec![[0, 1, 2]], Mat4::IDENTITY, material(true)).unwrap()], camera(8, 8), down_light(Vec3::new(0.0, 3.0, 0.0), 1.0, 1.0));
+    let sc = scene(
+        vec![
+            ground(1.0),
+            Mesh::new("caster", vec![Vec3::ZERO, Vec3::X, Vec3::Z], None, vec![[0, 1, 2]], Mat4::IDENTITY, material(true)).unwrap(),
+        ],
+        camera(8, 8),
+        down_light(Vec3::new(0.0, 3.0, 0.0), 1.0, 1.0),
+    );
     let e = penumbra::reference::rt::check_memory(&sc, 10).unwrap_err().to_string();
-    assert!(e.contains("rt") && e.contains("1 caster triangles") && e.contains("memory"), "{e}");
+    assert!(e.contains("BVH") && e.contains("1 caster triangles") && e.contains("memory"), "{e}");
     assert!(penumbra::reference::rt::check_memory(&sc, 1 << 20).is_ok());
     // ~95M instanced triangles (the issue's case) need ~28 GiB by the estimate: refused under 4 GiB.
     assert!(penumbra::reference::rt::estimated_bytes(95_000_000) > 4 << 30);
@@ -321,7 +242,8 @@ fn rt_on_many_identical_faces_keeps_one_in_the_bvh() {
     }
     let p = d.join("dups.obj");
     std::fs::write(&p, obj).unwrap();
-    let text = SCENE_HEAD.to_string() + "[[object]]\nprimitive = \"plane\"\nsize = 4\ncasts_shadow = false\n[[object]]\nmesh = \"dups.obj\"\n";
+    let text =
+        SCENE_HEAD.to_string() + "[[object]]\nprimitive = \"plane\"\nsize = 4\ncasts_shadow = false\n[[object]]\nmesh = \"dups.obj\"\n";
     let sp = d.join("dups.toml");
     std::fs::write(&sp, text).unwrap();
     let sc = penumbra::scene::file::load_scene(&sp).unwrap();
@@ -330,7 +252,6 @@ fn rt_on_many_identical_faces_keeps_one_in_the_bvh() {
     let f = render(&sc, &RenderOptions { method: Method::parse("rt:4").unwrap(), ..Default::default() }).unwrap();
     assert!(f.vbuffers[0].iter().any(|v| v.x < 0.5), "the triangle still casts");
 }
-
 
 #[test]
 fn a_method_error_names_the_scene_file_and_the_option() {
@@ -422,7 +343,12 @@ fn a_camera_too_far_for_f32_is_a_warning_naming_the_file() {
     // The quad at 1e7 with its camera and light is fine: no warning.
     let p2 = d.join("far_scene.toml");
     std::fs::write(&p2, moved_quad_scene([1e7, 0.0, 1e7], 8)).unwrap();
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_penumbra")).args(["render", "-q", "-o"]).arg(d.join("o2.png")).arg(&p2).output().unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_penumbra"))
+        .args(["render", "-q", "-o"])
+        .arg(d.join("o2.png"))
+        .arg(&p2)
+        .output()
+        .unwrap();
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success() && !e.contains("warning"), "{e}");
 }
@@ -471,11 +397,20 @@ fn inconsistent_winding_is_reported_and_orient_auto_repairs_it() {
         SCENE_HEAD.replace("width = 16\nheight = 16", "width = 40\nheight = 40")
             + &format!("[[object]]\nprimitive = \"plane\"\nsize = 6\ncasts_shadow = false\n[[object]]\nmesh = \"{mesh}\"\n{orient}")
     };
-    for (name, text) in [("bad.toml", scene_text("half_flipped.obj", "")), ("fixed.toml", scene_text("half_flipped.obj", "orient = \"auto\"\n")), ("good.toml", scene_text("good.obj", ""))] {
+    for (name, text) in [
+        ("bad.toml", scene_text("half_flipped.obj", "")),
+        ("fixed.toml", scene_text("half_flipped.obj", "orient = \"auto\"\n")),
+        ("good.toml", scene_text("good.obj", "")),
+    ] {
         std::fs::write(d.join(name), text).unwrap();
     }
     let run = |name: &str| {
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_penumbra")).args(["render", "-q", "-o"]).arg(d.join("o.png")).arg(d.join(name)).output().unwrap();
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_penumbra"))
+            .args(["render", "-q", "-o"])
+            .arg(d.join("o.png"))
+            .arg(d.join(name))
+            .output()
+            .unwrap();
         assert!(o.status.success());
         String::from_utf8_lossy(&o.stderr).to_string()
     };
@@ -497,4 +432,25 @@ fn inconsistent_winding_is_reported_and_orient_auto_repairs_it() {
         let wrong = g.iter().zip(&b).filter(|(a, b)| (*a - *b).abs() > 0.1).count();
         eprintln!("{m}: half-flipped cube, {wrong} pixels off by more than 0.1 before repair");
     }
+}
+
+#[test]
+fn max_memory_refuses_an_rt_bvh_over_it() {
+    let d = tmp("maxmem");
+    let p = d.join("dense.toml");
+    std::fs::write(&p, SCENE_HEAD.to_string() + "[[object]]\nprimitive = \"sphere\"\nsegments = 256\nrings = 128\n").unwrap();
+    let run = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_penumbra"))
+            .args(["render", "-q", "--method", "rt:1", "-o"])
+            .arg(d.join("o.png"))
+            .args(extra)
+            .arg(&p)
+            .output()
+            .unwrap()
+    };
+    let o = run(&["--max-memory", "1"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("dense.toml") && e.contains("--max-memory") && e.contains("65024 caster triangles"), "{e}");
+    assert!(run(&["--max-memory", "64"]).status.success());
 }
