@@ -12,6 +12,8 @@
 
 pub mod coverage;
 pub mod error;
+#[cfg(feature = "gpu")]
+pub mod gpu;
 pub mod metrics;
 pub mod output;
 pub mod pass1;

@@ -121,6 +121,11 @@ struct RenderArgs {
     #[arg(long, value_name = "KERNEL", default_value = "packet", value_parser = parse_kernel)]
     kernel: penumbra::pass2::Kernel,
 
+    /// Where the depth and shadow passes run: `cpu` (default) or `gpu` (the wgpu backend, built
+    /// with `--features gpu`; covers hard and ssv on untextured rect and sphere lights).
+    #[arg(long, value_name = "BACKEND", default_value = "cpu", value_parser = penumbra::pipeline::Backend::parse)]
+    backend: penumbra::pipeline::Backend,
+
     /// Render an animation: frames A..B (half-open; A..=B inclusive) of a scene with a
     /// video-textured light, at `--fps` (default: the first video's rate). The output paths
     /// (-o, --exr, --vbuffer) must contain a printf-style frame number, e.g. out_%04d.png.
@@ -221,6 +226,7 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         progress,
         vbuffer_bits: args.vbuffer_bits,
         kernel: args.kernel,
+        backend: args.backend,
     };
     if args.plan {
         print!("{}", penumbra::plan(&scene, &opts));

@@ -107,6 +107,63 @@ impl Method {
     }
 }
 
+/// Where a frame's depth pass and shadow passes run: the CPU rasterizer (default) or the wgpu
+/// backend (`crate::gpu`, cargo feature `gpu`; see its module doc for what it covers).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Backend {
+    #[default]
+    Cpu,
+    Gpu,
+}
+
+impl Backend {
+    /// Parses `cpu` or `gpu`.
+    pub fn parse(s: &str) -> std::result::Result<Backend, String> {
+        match s {
+            "cpu" => Ok(Backend::Cpu),
+            "gpu" => Ok(Backend::Gpu),
+            _ => Err(format!("unknown backend '{s}': expected cpu or gpu")),
+        }
+    }
+    pub fn label(&self) -> &'static str {
+        match self {
+            Backend::Cpu => "cpu",
+            Backend::Gpu => "gpu",
+        }
+    }
+}
+
+/// The method of `opts` on the GPU backend (or, built without the `gpu` feature, one whose
+/// frames fail with an error saying so).
+fn gpu_method(opts: &RenderOptions) -> Arc<dyn Visibility> {
+    #[cfg(feature = "gpu")]
+    {
+        Arc::new(crate::gpu::GpuShadows::new(opts.method.clone(), opts.vbuffer_bits))
+    }
+    #[cfg(not(feature = "gpu"))]
+    {
+        let _ = opts;
+        Arc::new(NoGpu)
+    }
+}
+
+#[cfg(not(feature = "gpu"))]
+const NO_GPU: &str = "--backend gpu: this build has no GPU backend (rebuild with `cargo build --release --features gpu`)";
+
+/// Stand-in for the GPU backend in a build without the `gpu` feature.
+#[cfg(not(feature = "gpu"))]
+struct NoGpu;
+
+#[cfg(not(feature = "gpu"))]
+impl Visibility for NoGpu {
+    fn plan_light(&self, _: &Scene, _: usize, p: &mut Plan) {
+        p.left_out.push(NO_GPU.into());
+    }
+    fn light(&self, _: &FrameContext, _: usize, _: &mut Stats) -> Result<Vec<Vec3>> {
+        Err(crate::Error::invalid(NO_GPU))
+    }
+}
+
 /// A method together with its V-buffer precision, as the comparison report lists them:
 /// `METHOD` or `METHOD+8bit` (e.g. `ssv+8bit`).
 #[derive(Clone, Debug, PartialEq)]
@@ -148,11 +205,20 @@ pub struct RenderOptions {
     pub vbuffer_bits: u8,
     /// Pass 2's exact rect coverage kernel: SIMD packets (default) or the scalar gold path.
     pub kernel: crate::pass2::Kernel,
+    /// Where the depth and shadow passes run (CPU, or the `gpu` feature's wgpu backend).
+    pub backend: Backend,
 }
 
 impl Default for RenderOptions {
     fn default() -> Self {
-        RenderOptions { method: Method::Ssv, sequential: false, progress: false, vbuffer_bits: 32, kernel: Default::default() }
+        RenderOptions {
+            method: Method::Ssv,
+            sequential: false,
+            progress: false,
+            vbuffer_bits: 32,
+            kernel: Default::default(),
+            backend: Backend::Cpu,
+        }
     }
 }
 
@@ -178,7 +244,7 @@ pub fn padded_pixels(camera: &Camera) -> u64 {
 }
 
 /// A created method with the options it was created for: (method, V-buffer bits, kernel).
-type MethodEntry = (Method, u8, Kernel, Arc<dyn Visibility>);
+type MethodEntry = (Method, u8, Kernel, Arc<dyn Visibility>, Backend);
 
 /// What changes between frames of a prepared scene: the camera, the lights, the time (a video
 /// light's frame). Geometry does not.
@@ -219,11 +285,14 @@ impl Renderer {
     /// coverage textures) for later frames.
     pub fn method(&self, opts: &RenderOptions) -> Arc<dyn Visibility> {
         let mut m = self.methods.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(e) = m.iter().find(|e| e.0 == opts.method && e.1 == opts.vbuffer_bits && e.2 == opts.kernel) {
+        if let Some(e) = m.iter().find(|e| e.0 == opts.method && e.1 == opts.vbuffer_bits && e.2 == opts.kernel && e.4 == opts.backend) {
             return e.3.clone();
         }
-        let v = opts.method.instantiate(opts.vbuffer_bits, opts.kernel, Some(&self.bvh));
-        m.push((opts.method.clone(), opts.vbuffer_bits, opts.kernel, v.clone()));
+        let v = match opts.backend {
+            Backend::Cpu => opts.method.instantiate(opts.vbuffer_bits, opts.kernel, Some(&self.bvh)),
+            Backend::Gpu => gpu_method(opts),
+        };
+        m.push((opts.method.clone(), opts.vbuffer_bits, opts.kernel, v.clone(), opts.backend));
         v
     }
     /// The casters' adjacency, built on first call; the second value is the build time when
@@ -275,7 +344,11 @@ fn render_with(r: &Renderer, scene: &Scene, method: &dyn Visibility, opts: &Rend
 
     // Raster: depth (the eye view every later stage reads).
     let t = Instant::now();
-    let (gbuf, depth_px) = raster::rasterize(scene, &view, seq);
+    let (gbuf, depth_px) = match opts.backend {
+        #[cfg(feature = "gpu")]
+        Backend::Gpu => crate::gpu::rasterize(scene, &view)?,
+        _ => raster::rasterize(scene, &view, seq),
+    };
     stats.pixels_depth = depth_px;
     stats.time("depth", t.elapsed());
     let receiver = gbuf.receiver_mask();
@@ -343,7 +416,11 @@ fn emits_away(light: &Light, bounds: &crate::scene::Aabb) -> bool {
 
 /// The plan `render` follows for `scene` and `opts` (cheap: no rendering).
 pub fn plan(scene: &Scene, opts: &RenderOptions) -> Plan {
-    plan_with(scene, &*opts.method.instantiate(opts.vbuffer_bits, opts.kernel, None))
+    let method = match opts.backend {
+        Backend::Cpu => opts.method.instantiate(opts.vbuffer_bits, opts.kernel, None),
+        Backend::Gpu => gpu_method(opts),
+    };
+    plan_with(scene, &*method)
 }
 
 fn plan_with(scene: &Scene, method: &dyn Visibility) -> Plan {

@@ -311,6 +311,18 @@ fn crossings_row(
     tested
 }
 
+/// Pass 1's screen setup and binning: each quad's [`QuadRaster`] (`None`: off screen) and the
+/// per-tile quad lists (tile-culled against the receivers' bounds), as [`render`] uses them
+/// (and the GPU backend uploads). `None` when no tile sees a surface.
+pub fn bin(quads: &[ShadowQuad], view: &View, tile_bounds: &[Option<Aabb>], grid: &crate::raster::tiles::TileGrid) -> Option<(Vec<Option<QuadRaster>>, Bins)> {
+    let receivers = crate::raster::union_of(tile_bounds)?;
+    let setups: Vec<Option<QuadRaster>> = quads.iter().map(|q| setup_quad(view, q, &receivers)).collect();
+    let rects: Vec<Option<PixelRect>> = setups.iter().map(|s| s.map(|s| s.rect)).collect();
+    let bins =
+        Bins::build_with(grid, &rects, |i, t| quad_may_touch(setups[i].as_ref().unwrap(), &quads[i], &tile_bounds[t], &grid.rect(t)));
+    Some((setups, bins))
+}
+
 /// Pass 1 over all tiles: `vbuf` must hold `1 − eye_count` on entry. Returns the number of
 /// pixels whose footprint test ran.
 pub fn render(
@@ -321,12 +333,8 @@ pub fn render(
     vbuf: &mut TiledBuffer<f32>,
     sequential: bool,
 ) -> u64 {
-    let Some(receivers) = crate::raster::union_of(tile_bounds) else { return 0 };
-    let setups: Vec<Option<QuadRaster>> = quads.iter().map(|q| setup_quad(view, q, &receivers)).collect();
-    let rects: Vec<Option<PixelRect>> = setups.iter().map(|s| s.map(|s| s.rect)).collect();
     let grid = vbuf.grid;
-    let bins =
-        Bins::build_with(&grid, &rects, |i, t| quad_may_touch(setups[i].as_ref().unwrap(), &quads[i], &tile_bounds[t], &grid.rect(t)));
+    let Some((setups, bins)) = bin(quads, view, tile_bounds, &grid) else { return 0 };
     let tested = std::sync::atomic::AtomicU64::new(0);
     vbuf.for_each_tile(sequential, |c, tile| {
         let list = &bins.lists[c.index];

@@ -328,6 +328,31 @@ pub enum Kernel {
     Scalar,
 }
 
+/// Pass 2's coarse raster: each wedge's screen rectangle ([`wedge_rect`]; `None`: off screen)
+/// and the per-tile wedge lists (tile-culled against the receivers' bounds), as [`render`] uses
+/// them (and the GPU backend uploads). `None` when no tile sees a surface.
+pub fn bin(
+    wedges: &[Wedge],
+    view: &View,
+    tile_bounds: &[Option<Aabb>],
+    grid: &crate::raster::tiles::TileGrid,
+    sequential: bool,
+) -> Option<(Vec<Option<PixelRect>>, Bins)> {
+    use rayon::prelude::*;
+    let bounds = &crate::raster::union_of(tile_bounds)?;
+    let rects: Vec<Option<PixelRect>> = if sequential {
+        wedges.iter().map(|w| wedge_rect(view, w, bounds)).collect()
+    } else {
+        wedges.par_iter().map(|w| wedge_rect(view, w, bounds)).collect()
+    };
+    // Tile culling: the tile's receivers must reach inside every plane of the wedge.
+    let bins = Bins::build_with(grid, &rects, |i, t| {
+        let Some(b) = &tile_bounds[t] else { return false };
+        wedges[i].planes().iter().all(|pl| crate::pass1::plane_range(pl.truncate(), pl.w, b).1 >= 0.0)
+    });
+    Some((rects, bins))
+}
+
 /// Pass 2 over all tiles. For each receiver point inside a wedge, `apply(v, −m·s, coverage)`
 /// accumulates into the V-buffer (which holds pass 1's `1 − H` for the f32 path).
 ///
@@ -346,18 +371,7 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
     apply: impl Fn(&mut T, f32, C::Out) + Sync + Send,
     sequential: bool,
 ) -> Pass2Counts {
-    use rayon::prelude::*;
-    let Some(bounds) = &crate::raster::union_of(tile_bounds) else { return Pass2Counts::default() };
-    let rects: Vec<Option<PixelRect>> = if sequential {
-        wedges.iter().map(|w| wedge_rect(view, w, bounds)).collect()
-    } else {
-        wedges.par_iter().map(|w| wedge_rect(view, w, bounds)).collect()
-    };
-    // Tile culling: the tile's receivers must reach inside every plane of the wedge.
-    let bins = Bins::build_with(&vbuf.grid, &rects, |i, t| {
-        let Some(b) = &tile_bounds[t] else { return false };
-        wedges[i].planes().iter().all(|pl| crate::pass1::plane_range(pl.truncate(), pl.w, b).1 >= 0.0)
-    });
+    let Some((rects, bins)) = bin(wedges, view, tile_bounds, &vbuf.grid, sequential) else { return Pass2Counts::default() };
     let packets: Vec<Option<PacketEdge>> = wedges.iter().map(|w| PacketEdge::new(w.e0l, w.e1l)).collect();
     let tested = std::sync::atomic::AtomicU64::new(0);
     let evals = std::sync::atomic::AtomicU64::new(0);

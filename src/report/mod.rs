@@ -54,6 +54,11 @@ pub struct CompareArgs {
     /// Image height in pixels; overrides the scene camera's.
     #[arg(long, value_name = "H")]
     pub height: Option<u32>,
+
+    /// Where the measured methods' depth and shadow passes run: cpu or gpu (feature `gpu`;
+    /// hard and ssv). The reference always runs on the CPU.
+    #[arg(long, default_value = "cpu", value_parser = crate::pipeline::Backend::parse)]
+    pub backend: crate::pipeline::Backend,
 }
 
 /// The machine the timings come from.
@@ -258,7 +263,7 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
         let mut last = None;
         for _ in 0..args.runs {
             let t = Instant::now();
-            let f = renderer.render(&params, &m.options(false))?;
+            let f = renderer.render(&params, &RenderOptions { backend: args.backend, ..m.options(false) })?;
             times.push(ms(t.elapsed()));
             if let Some(s) = setup_time(&f) {
                 setups.push(ms(s));

@@ -1,0 +1,203 @@
+//! GPU backend (cargo feature `gpu`, wgpu): takes a frame's scene and camera (depth pass) or its
+//! G-buffer and a light (shadow passes), produces the same buffers as the CPU stages — the
+//! G-buffer ([`rasterize`]) and one light's V-buffer ([`GpuShadows`], a
+//! [`crate::visibility::Visibility`]) — so that each stage can be diffed against the CPU's.
+//!
+//! Design (paper §4 maps the algorithm onto 2003 hardware; this maps it onto compute shaders):
+//! * **Depth** (`shaders/depth.wgsl`): a render pipeline rasterizes every triangle with the CPU
+//!   rasterizer's pixel mapping, infinite reversed-Z and a Greater depth test, writing the view
+//!   depth `t` and the (mesh, triangle) id; the result is read back as a [`GBuffer`], so the
+//!   CPU shading reads it unchanged.
+//! * **Silhouettes, shadow quads, wedges and their tile bins stay on the CPU**
+//!   ([`crate::silhouette`], [`crate::pass1::bin`], [`crate::pass2::bin`]) and are uploaded as
+//!   plain structs: they are per-edge work, a small fraction of a frame (bunny, 3,184 edges:
+//!   silhouettes 1.3 ms, wedges + bins < 1 ms against 20 ms of CPU pass 2; see the README's
+//!   GPU section for the lavapipe numbers).
+//! * **Pass 1 and pass 2** (`shaders/pass1.wgsl`, `shaders/pass2.wgsl`) are compute shaders
+//!   over the receiver points, one workgroup per 16×16 tile walking the tile's CPU bin list in
+//!   order. This was chosen over rasterizing the quads and wedges: the per-pixel decisions are
+//!   then the CPU's expressions on the same inputs (the pass-1 crossing rule with its exact tie
+//!   rule, the in-wedge plane tests, the side test shared by both passes, the exact coverage
+//!   kernels), and each pixel sums its own contributions in the CPU's order — no blending or
+//!   atomics, hence deterministic and equal to the CPU path to f32 rounding (the shader
+//!   compiler may fuse a multiply-add). The V-buffer starts at the CPU's eye count, so the eye
+//!   inside a volume needs nothing else.
+//! * **Resolve** (clamp, modulate the CPU's shading) runs on the CPU after the read-back.
+//!
+//! Covered: methods `hard` and `ssv` (exact coverage, the scalar kernel), rect and sphere
+//! lights, the 32-bit and the 8-bit (§4.2) V-buffer. Not covered (a clear error): textured and
+//! video lights and `ssv-tex` (the 4D coverage texture), `rt`/`accum`. A machine without a GPU
+//! adapter gets `no GPU adapter found: ...`.
+
+mod depth;
+mod shadows;
+
+pub use depth::rasterize;
+pub use shadows::{GpuShadows, PassTimes};
+
+use crate::error::{Error, Result};
+use std::sync::{Arc, Mutex, OnceLock};
+
+/// The device and the compiled pipelines, created once per process.
+pub struct Gpu {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    /// Timestamp queries are available (GPU time per pass).
+    pub timestamps: bool,
+    depth: wgpu::RenderPipeline,
+    pass1: wgpu::ComputePipeline,
+    pass2: wgpu::ComputePipeline,
+    errors: Arc<Mutex<Vec<String>>>,
+}
+
+static GPU: OnceLock<std::result::Result<Gpu, String>> = OnceLock::new();
+
+/// The process's GPU context, created on first use; `Err("no GPU adapter found: ...")` on a
+/// machine without one (never a panic).
+pub fn context() -> Result<&'static Gpu> {
+    GPU.get_or_init(|| std::panic::catch_unwind(Gpu::new).unwrap_or_else(|_| Err("no GPU adapter found: wgpu panicked while starting".into())))
+        .as_ref()
+        .map_err(|e| Error::invalid(e.clone()))
+}
+
+/// Whether a GPU adapter can be opened (for tests that skip without one).
+pub fn available() -> bool {
+    context().is_ok()
+}
+
+impl Gpu {
+    fn new() -> std::result::Result<Gpu, String> {
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+        desc.backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY);
+        let instance = wgpu::Instance::new(desc);
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: None,
+            ..Default::default()
+        }))
+        .map_err(|e| {
+            format!("no GPU adapter found: {e} (install a Vulkan driver, e.g. Mesa's lavapipe: apt-get install mesa-vulkan-drivers)")
+        })?;
+        let info = adapter.get_info();
+        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let features = if timestamps { wgpu::Features::TIMESTAMP_QUERY } else { wgpu::Features::empty() };
+        let al = adapter.limits();
+        let limits = wgpu::Limits {
+            max_storage_buffer_binding_size: al.max_storage_buffer_binding_size,
+            max_buffer_size: al.max_buffer_size,
+            max_storage_buffers_per_shader_stage: al.max_storage_buffers_per_shader_stage.min(16),
+            ..wgpu::Limits::default()
+        };
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("penumbra"),
+            required_features: features,
+            required_limits: limits,
+            ..Default::default()
+        }))
+        .map_err(|e| format!("no GPU adapter found: {} ({:?}) cannot open a device: {e}", info.name, info.backend))?;
+        let errors: Arc<Mutex<Vec<String>>> = Arc::default();
+        let sink = errors.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            sink.lock().unwrap_or_else(|p| p.into_inner()).push(e.to_string());
+        }));
+        let module = |name: &str, src: &str| {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(name), source: wgpu::ShaderSource::Wgsl(src.into()) })
+        };
+        let compute = |name: &str, src: &str| {
+            let m = module(name, src);
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(name),
+                layout: None,
+                module: &m,
+                entry_point: Some("main"),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        let pass1 = compute("pass1", include_str!("shaders/pass1.wgsl"));
+        let pass2 = compute("pass2", include_str!("shaders/pass2.wgsl"));
+        let depth = depth::pipeline(&device, &module("depth", include_str!("shaders/depth.wgsl")));
+        let gpu = Gpu { device, queue, info, timestamps, depth, pass1, pass2, errors };
+        gpu.check().map_err(|e| format!("GPU backend: the shaders do not build on {}: {e}", gpu.info.name))?;
+        Ok(gpu)
+    }
+
+    /// Errors wgpu reported since the last check (validation, out of memory) as one error.
+    fn check(&self) -> Result<()> {
+        let mut e = self.errors.lock().unwrap_or_else(|p| p.into_inner());
+        if e.is_empty() {
+            return Ok(());
+        }
+        let msg = e.join("; ");
+        e.clear();
+        Err(Error::invalid(format!("GPU backend: {msg}")))
+    }
+
+    /// Adapter name and backend, e.g. `llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan)`.
+    pub fn name(&self) -> String {
+        format!("{} ({:?})", self.info.name, self.info.backend)
+    }
+
+    fn storage(&self, label: &str, bytes: &[u8]) -> wgpu::Buffer {
+        use wgpu::util::DeviceExt;
+        // wgpu rejects empty bindings: pad to 16 bytes.
+        let pad = [0u8; 16];
+        let contents = if bytes.len() < 16 { &pad[..] } else { bytes };
+        self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+        })
+    }
+
+    fn uniform(&self, label: &str, bytes: &[u8]) -> wgpu::Buffer {
+        use wgpu::util::DeviceExt;
+        self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents: bytes,
+            usage: wgpu::BufferUsages::UNIFORM,
+        })
+    }
+
+    /// Maps `buf` (MAP_READ) after the submitted work and returns its bytes.
+    fn read(&self, buf: &wgpu::Buffer) -> Result<Vec<u8>> {
+        let slice = buf.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::invalid(format!("GPU backend: {e}")))?;
+        self.check()?;
+        match rx.recv() {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => return Err(Error::invalid(format!("GPU backend: read-back failed: {e}"))),
+            Err(_) => return Err(Error::invalid("GPU backend: read-back never completed")),
+        }
+        let out = slice.get_mapped_range().map_err(|e| Error::invalid(format!("GPU backend: read-back failed: {e}")))?.to_vec();
+        buf.unmap();
+        Ok(out)
+    }
+
+    fn readback_buffer(&self, size: u64) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: size.max(16),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+}
+
+/// Per-tile lists as the shaders read them: `offsets` (tile count + 1) and the items.
+fn csr(bins: &crate::raster::tiles::Bins) -> (Vec<u32>, Vec<u32>) {
+    let mut offsets = Vec::with_capacity(bins.lists.len() + 1);
+    let mut items = Vec::with_capacity(bins.entries());
+    offsets.push(0);
+    for l in &bins.lists {
+        items.extend_from_slice(l);
+        offsets.push(items.len() as u32);
+    }
+    (offsets, items)
+}

@@ -1,0 +1,365 @@
+//! GPU shadow passes: takes a frame's [`FrameContext`] (G-buffer, tile bounds, adjacency) and a
+//! light, produces the light's V-buffer like [`crate::volumes`] does — silhouettes, shadow quads,
+//! wedges and their tile bins on the CPU, then pass 1 (`shaders/pass1.wgsl`) and pass 2
+//! (`shaders/pass2.wgsl`) as compute shaders over the receiver points, read back and clamped.
+
+use super::{Gpu, context, csr};
+use crate::error::{Error, Result};
+use crate::pass2::{Emitter, LightFrame};
+use crate::pipeline::Method;
+use crate::raster::tiles::{TILE, TILE_PIXELS, TiledBuffer};
+use crate::raster::receiver_point;
+use crate::scene::{LightShape, Scene};
+use crate::visibility::{FrameContext, Plan, Stats, Visibility, light_texture};
+use crate::{pass1, pass2, resolve, silhouette};
+use glam::Vec3;
+use std::time::{Duration, Instant};
+
+/// The shadow volume methods on the GPU: `hard` (pass 1) and `ssv` (both passes, exact
+/// coverage), with a 32-bit or an 8-bit (§4.2) V-buffer.
+pub struct GpuShadows {
+    pub method: Method,
+    pub vbuffer_bits: u8,
+}
+
+/// GPU time of each shadow pass of one light (timestamp queries; `None` where the adapter has
+/// none), and the CPU time of what stays on the CPU.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PassTimes {
+    pub silhouettes: Duration,
+    /// Quad setup, wedge construction, binning and upload.
+    pub setup: Duration,
+    pub pass1: Option<Duration>,
+    pub pass2: Option<Duration>,
+    /// Submission to read-back, wall clock (both passes, transfers included).
+    pub gpu_wall: Duration,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct QuadG {
+    n_delta: [f32; 4],
+    lc_eye: [f32; 4],
+    ea: [f32; 4],
+    eb: [f32; 4],
+    ec: [f32; 4],
+    ties: [u32; 4],
+    rect: [u32; 4],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct WedgeG {
+    planes: [[f32; 4]; 7],
+    n_mult: [f32; 4],
+    lc: [f32; 4],
+    e0l: [f32; 4],
+    e1l: [f32; 4],
+    e0: [f32; 4],
+    e1: [f32; 4],
+    rect: [u32; 4],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params1 {
+    width: u32,
+    height: u32,
+    tiles_x: u32,
+    pad: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params2 {
+    width: u32,
+    height: u32,
+    tiles_x: u32,
+    kind: u32,
+    bits8: u32,
+    pad: [u32; 3],
+    lc: [f32; 4],
+    u_hat: [f32; 4],
+    v_hat: [f32; 4],
+    n: [f32; 4],
+    size: [f32; 4],
+}
+
+fn v4(v: Vec3, w: f32) -> [f32; 4] {
+    [v.x, v.y, v.z, w]
+}
+
+impl GpuShadows {
+    pub fn new(method: Method, vbuffer_bits: u8) -> GpuShadows {
+        GpuShadows { method, vbuffer_bits }
+    }
+
+    /// What the GPU path does not cover for light `li` of `scene` (an error message), if any.
+    pub fn unsupported(&self, scene: &Scene, li: usize, frame_time: f64) -> Option<String> {
+        let soft = match self.method {
+            Method::Hard => false,
+            Method::Ssv => true,
+            ref m => {
+                return Some(format!(
+                    "--backend gpu covers the methods hard and ssv; {} runs on the CPU backend only (--backend cpu)",
+                    m.label()
+                ));
+            }
+        };
+        let l = &scene.lights[li];
+        if soft && (light_texture(l, frame_time).is_some() || l.video.is_some()) {
+            return Some(format!(
+                "--backend gpu: light {li} is textured; the GPU path has no coverage textures yet (use --backend cpu)"
+            ));
+        }
+        None
+    }
+
+    /// Light `li`'s V-buffer (row-major, clamped, 1 off receivers) and the time per pass.
+    pub fn run(&self, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Result<(Vec<Vec3>, PassTimes)> {
+        if let Some(e) = self.unsupported(ctx.scene, li, ctx.frame_time) {
+            return Err(Error::invalid(e));
+        }
+        let gpu = context()?;
+        let mut times = PassTimes::default();
+        let light = &ctx.scene.lights[li];
+        let view = ctx.view;
+        let t = Instant::now();
+        let sil = silhouette::find(ctx.scene, ctx.adjacency, light.center, view.eye);
+        stats.silhouette_edges += sil.edges.len();
+        stats.eye_volume_count += sil.eye_count as i64;
+        times.silhouettes = t.elapsed();
+        stats.time("silhouettes", times.silhouettes);
+        if sil.edges.is_empty() && sil.eye_count == 0 {
+            return Ok((vec![Vec3::ONE; ctx.receiver.len()], times));
+        }
+        let t = Instant::now();
+        let grid = crate::raster::tiles::TileGrid::new(view.width, view.height);
+        let quads: Vec<pass1::ShadowQuad> = sil.edges.iter().map(|e| pass1::ShadowQuad::new(e, light.center)).collect();
+        let (setups, qbins) = pass1::bin(&quads, view, ctx.tile_bounds, &grid)
+            .unwrap_or_else(|| (vec![None; quads.len()], crate::raster::tiles::Bins { lists: vec![Vec::new(); grid.tile_count()] }));
+        let qg: Vec<QuadG> = quads
+            .iter()
+            .zip(&setups)
+            .map(|(q, s)| match s {
+                None => QuadG::default(),
+                Some(s) => QuadG {
+                    n_delta: v4(q.n, s.delta),
+                    lc_eye: v4(q.lc, if s.eye_positive { 1.0 } else { 0.0 }),
+                    ea: s.edges.map(|e| e.a),
+                    eb: s.edges.map(|e| e.b),
+                    ec: s.edges.map(|e| e.c),
+                    ties: std::array::from_fn(|k| s.tie_pos[k] as u32 | (s.tie_neg[k] as u32) << 1),
+                    rect: [s.rect.x0, s.rect.y0, s.rect.x1, s.rect.y1],
+                },
+            })
+            .collect();
+        // Receiver points, tile-major, exactly as the CPU passes compute them.
+        let mut points = vec![[0.0f32; 4]; grid.tile_count() * TILE_PIXELS];
+        for ti in 0..grid.tile_count() {
+            let c = grid.coord(ti);
+            let g = ctx.gbuf.pixels.tile(ti);
+            for y in c.y0..c.y1 {
+                for x in c.x0..c.x1 {
+                    let gp = g[c.local(x, y)];
+                    if gp.is_hit() {
+                        points[ti * TILE_PIXELS + c.local(x, y)] = v4(receiver_point(view, x, y, gp.t), 1.0);
+                    }
+                }
+            }
+        }
+        let soft = self.method == Method::Ssv;
+        let emitter = match &light.shape {
+            LightShape::Rect { u, v } => Emitter::Rect(LightFrame::rect(light.center, *u, *v)),
+            LightShape::Sphere { radius } => Emitter::Sphere { c: light.center, r: *radius },
+        };
+        let mut wedge_data = None;
+        if soft {
+            let tw = Instant::now();
+            let wedges = pass2::build_wedges(&quads, &emitter);
+            stats.wedges += wedges.len();
+            stats.wedge_fallback_planes += wedges.iter().map(|w| w.missing as usize).sum::<usize>();
+            stats.time("wedges", tw.elapsed());
+            let (rects, wbins) = pass2::bin(&wedges, view, ctx.tile_bounds, &grid, ctx.sequential)
+                .unwrap_or_else(|| (vec![None; wedges.len()], crate::raster::tiles::Bins { lists: vec![Vec::new(); grid.tile_count()] }));
+            let wg: Vec<WedgeG> = wedges
+                .iter()
+                .zip(&rects)
+                .map(|(w, r)| match r {
+                    None => WedgeG::default(),
+                    Some(r) => WedgeG {
+                        planes: w.planes.map(|p| p.to_array()),
+                        n_mult: v4(w.quad.n, w.quad.mult as f32),
+                        lc: v4(w.quad.lc, 0.0),
+                        e0l: [w.e0l[0], w.e0l[1], w.e0l[2], 0.0],
+                        e1l: [w.e1l[0], w.e1l[1], w.e1l[2], 0.0],
+                        e0: v4(w.quad.e0, 0.0),
+                        e1: v4(w.quad.e1, 0.0),
+                        rect: [r.x0, r.y0, r.x1, r.y1],
+                    },
+                })
+                .collect();
+            wedge_data = Some((wg, wbins));
+        }
+        let mut p2 = Params2 { width: view.width, height: view.height, tiles_x: grid.tiles_x, bits8: (self.vbuffer_bits == 8) as u32, ..Default::default() };
+        match emitter {
+            Emitter::Rect(f) => {
+                p2.kind = 0;
+                (p2.lc, p2.u_hat, p2.v_hat, p2.n) = (v4(f.lc, 0.0), v4(f.u_hat, 0.0), v4(f.v_hat, 0.0), v4(f.n, 0.0));
+                p2.size = [f.hu, f.hv, 0.0, 0.0];
+            }
+            Emitter::Sphere { c, r } => {
+                // The per-point frame is built in the shader; this one only feeds `pl`, unused.
+                p2.kind = 1;
+                (p2.lc, p2.u_hat, p2.v_hat, p2.n) = (v4(c, 0.0), [1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]);
+                p2.size = [0.0, 0.0, r, 0.0];
+            }
+        }
+        let start = vec![1.0 - sil.eye_count as f32; grid.tile_count() * TILE_PIXELS];
+        let p1 = Params1 { width: view.width, height: view.height, tiles_x: grid.tiles_x, pad: 0 };
+        let (v, counts, gpu_times) = dispatch(gpu, &p1, &points, &start, &qg, &qbins, wedge_data.as_ref().map(|(w, b)| (&p2, &w[..], b)), &mut times, t)?;
+        stats.pixels_pass1 += counts[0] as u64;
+        stats.shadow_bandwidth_bytes += counts[0] as u64 * 12;
+        stats.time("setup+upload", times.setup);
+        times.pass1 = gpu_times[0];
+        times.pass2 = gpu_times[1];
+        match gpu_times[0] {
+            Some(d) => stats.time("pass1", d),
+            None => stats.time("pass1+pass2 (GPU wall)", times.gpu_wall),
+        }
+        if soft {
+            stats.pixels_pass2 += counts[2] as u64;
+            stats.pixel_wedge_evaluations += counts[3] as u64;
+            let vb = if self.vbuffer_bits == 8 { 2 } else { 4 };
+            stats.shadow_bandwidth_bytes += counts[2] as u64 * 4 + counts[3] as u64 * 2 * vb;
+            if let Some(d) = gpu_times[1] {
+                stats.time("pass2", d);
+            }
+        }
+        let vb = TiledBuffer { grid, data: v };
+        Ok((resolve::scalar_to_rgb(&vb, ctx.receiver), times))
+    }
+}
+
+/// Uploads, runs pass 1 (and pass 2 when `soft` is given), reads the V-buffer and the counters
+/// back. Returns V (tile-major), [pass-1 tested, −, pass-2 tested, evaluations] and the GPU
+/// times of the passes.
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn dispatch(
+    gpu: &Gpu,
+    p1: &Params1,
+    points: &[[f32; 4]],
+    start: &[f32],
+    quads: &[QuadG],
+    qbins: &crate::raster::tiles::Bins,
+    soft: Option<(&Params2, &[WedgeG], &crate::raster::tiles::Bins)>,
+    times: &mut PassTimes,
+    setup_start: Instant,
+) -> Result<(Vec<f32>, [u32; 4], [Option<Duration>; 2])> {
+    let dev = &gpu.device;
+    let pts = gpu.storage("points", bytemuck::cast_slice(points));
+    let vbuf = gpu.storage("vbuffer", bytemuck::cast_slice(start));
+    let groups = (p1.tiles_x, (points.len() / TILE_PIXELS) as u32 / p1.tiles_x.max(1));
+    let counters: Vec<wgpu::Buffer> = (0..2).map(|_| gpu.storage("counters", &[0u8; 16])).collect();
+    let bind = |pipe: &wgpu::ComputePipeline, u: &wgpu::Buffer, prims: &wgpu::Buffer, off: &wgpu::Buffer, items: &wgpu::Buffer, cnt: &wgpu::Buffer| {
+        fn e(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+            wgpu::BindGroupEntry { binding, resource: b.as_entire_binding() }
+        }
+        dev.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &pipe.get_bind_group_layout(0),
+            entries: &[e(0, u), e(1, &pts), e(2, prims), e(3, off), e(4, items), e(5, &vbuf), e(6, cnt)],
+        })
+    };
+    let (qo, qi) = csr(qbins);
+    let u1 = gpu.uniform("pass1 params", bytemuck::bytes_of(p1));
+    let (qb, qob, qib) = (gpu.storage("quads", bytemuck::cast_slice(quads)), gpu.storage("offsets", bytemuck::cast_slice(&qo)), gpu.storage("items", bytemuck::cast_slice(&qi)));
+    let bg1 = bind(&gpu.pass1, &u1, &qb, &qob, &qib, &counters[0]);
+    let bg2 = soft.map(|(p2, wedges, wbins)| {
+        let (wo, wi) = csr(wbins);
+        let u2 = gpu.uniform("pass2 params", bytemuck::bytes_of(p2));
+        let (wb, wob, wib) = (gpu.storage("wedges", bytemuck::cast_slice(wedges)), gpu.storage("offsets", bytemuck::cast_slice(&wo)), gpu.storage("items", bytemuck::cast_slice(&wi)));
+        bind(&gpu.pass2, &u2, &wb, &wob, &wib, &counters[1])
+    });
+    let queries = gpu.timestamps.then(|| {
+        dev.create_query_set(&wgpu::QuerySetDescriptor { label: Some("pass times"), ty: wgpu::QueryType::Timestamp, count: 4 })
+    });
+    let mut enc = dev.create_command_encoder(&Default::default());
+    let passes: Vec<(&wgpu::ComputePipeline, &wgpu::BindGroup)> =
+        std::iter::once((&gpu.pass1, &bg1)).chain(bg2.as_ref().map(|b| (&gpu.pass2, b))).collect();
+    for (k, (pipe, bg)) in passes.iter().enumerate() {
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(if k == 0 { "pass1" } else { "pass2" }),
+            timestamp_writes: queries.as_ref().map(|q| wgpu::ComputePassTimestampWrites {
+                query_set: q,
+                beginning_of_pass_write_index: Some(2 * k as u32),
+                end_of_pass_write_index: Some(2 * k as u32 + 1),
+            }),
+        });
+        pass.set_pipeline(pipe);
+        pass.set_bind_group(0, *bg, &[]);
+        pass.dispatch_workgroups(groups.0, groups.1, 1);
+    }
+    let vsize = (start.len() * 4) as u64;
+    let vread = gpu.readback_buffer(vsize);
+    enc.copy_buffer_to_buffer(&vbuf, 0, &vread, 0, vsize);
+    let cread = gpu.readback_buffer(32);
+    enc.copy_buffer_to_buffer(&counters[0], 0, &cread, 0, 16);
+    enc.copy_buffer_to_buffer(&counters[1], 0, &cread, 16, 16);
+    let tread = queries.as_ref().map(|q| {
+        let resolve = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("timestamps"),
+            size: 32,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let n = 2 * passes.len() as u32;
+        enc.resolve_query_set(q, 0..n, &resolve, 0);
+        let read = gpu.readback_buffer(32);
+        enc.copy_buffer_to_buffer(&resolve, 0, &read, 0, 32);
+        read
+    });
+    times.setup = setup_start.elapsed();
+    let t = Instant::now();
+    gpu.queue.submit([enc.finish()]);
+    let v: Vec<f32> = bytemuck::pod_collect_to_vec(&gpu.read(&vread)?);
+    times.gpu_wall = t.elapsed();
+    let c: Vec<u32> = bytemuck::pod_collect_to_vec(&gpu.read(&cread)?);
+    let mut gpu_times = [None, None];
+    if let Some(r) = tread {
+        let ts: Vec<u64> = bytemuck::pod_collect_to_vec(&gpu.read(&r)?);
+        let period = gpu.queue.get_timestamp_period() as f64;
+        for k in 0..passes.len() {
+            let ticks = ts[2 * k + 1].saturating_sub(ts[2 * k]);
+            gpu_times[k] = Some(Duration::from_nanos((ticks as f64 * period) as u64));
+        }
+    }
+    Ok((v, [c[0], 0, c[4], c[5]], gpu_times))
+}
+
+impl Visibility for GpuShadows {
+    fn needs_adjacency(&self) -> bool {
+        true
+    }
+    fn plan_light(&self, scene: &Scene, i: usize, p: &mut Plan) {
+        if let Some(e) = self.unsupported(scene, i, 0.0) {
+            p.left_out.push(format!("light {i}: {e}"));
+            return;
+        }
+        p.stages.push((format!("light {i}: silhouettes (CPU)"), "from the light centre".into()));
+        p.stages.push((format!("light {i}: pass 1 (GPU)"), "compute shader over the receiver points, CPU tile bins".into()));
+        if self.method == Method::Ssv {
+            p.stages.push((format!("light {i}: wedges (CPU)"), "one per silhouette edge".into()));
+            p.stages.push((format!("light {i}: pass 2 (GPU)"), "compute shader: in-wedge test and exact coverage".into()));
+        }
+        let px = crate::pipeline::padded_pixels(&scene.camera);
+        p.buffers.push((format!("light {i}: receiver points (GPU, vec4 f32)"), px * 16));
+        p.buffers.push((format!("light {i}: V-buffer (GPU, f32)"), px * 4));
+    }
+    fn light(&self, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Result<Vec<Vec3>> {
+        self.run(ctx, li, stats).map(|r| r.0)
+    }
+}
+
+#[allow(dead_code)]
+const _: () = assert!(TILE == 16, "the shaders' workgroups are 16x16 tiles");
