@@ -1,2 +1,102 @@
-//! placeholder
-fn main() {}
+//! GPU backend benchmarks (feature `gpu`): takes the benchmark scenes of
+//! [`penumbra::scene::bench`] at 512×512 (`default`, `sphere_grid`, and `bunny` when
+//! `../shared/assets` is present), produces criterion timings of each GPU pass and of whole
+//! frames on the GPU backend.
+//!
+//! `cargo bench --features gpu --bench gpu`, group `gpu`:
+//! - `<scene>/depth`, `<scene>/pass1`, `<scene>/pass2`: GPU time of the pass from timestamp
+//!   queries (where the adapter has none: the submission's wall clock, transfers included);
+//! - `<scene>/pass1+pass2-wall`: submission to read-back of both shadow passes, wall clock;
+//! - `<scene>/cpu-side`: what stays on the CPU per light (silhouettes, quad and wedge setup,
+//!   binning, upload);
+//! - `<scene>/frame-ssv`: a whole `ssv` frame on the GPU backend (light moved between frames),
+//!   wall clock (depth read-back, CPU shading, shadow passes, resolve).
+//!
+//! Without an adapter it prints why and measures nothing.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use penumbra::gpu::{GpuShadows, PassTimes};
+use penumbra::pipeline::Backend;
+use penumbra::raster::{View, rasterize};
+use penumbra::scene::bench;
+use penumbra::visibility::{FrameContext, Stats};
+use penumbra::{Method, RenderOptions, Renderer, Scene};
+use std::time::{Duration, Instant};
+
+/// Runs `f` on the CPU frame context of `scene` (CPU depth, so only the GPU shadow passes are
+/// timed by the callers).
+fn with_context<R>(scene: &Scene, f: impl FnOnce(&FrameContext) -> R) -> R {
+    let view = View::new(&scene.camera);
+    let (gbuf, _) = rasterize(scene, &view, false);
+    let tile_bounds = gbuf.tile_bounds(&view);
+    let receiver = gbuf.receiver_mask();
+    let adjacency = penumbra::silhouette::adjacency_for(scene);
+    let ctx = FrameContext {
+        scene,
+        view: &view,
+        gbuf: &gbuf,
+        tile_bounds: &tile_bounds,
+        receiver: &receiver,
+        adjacency: &adjacency,
+        frame_time: 0.0,
+        sequential: false,
+        progress: false,
+    };
+    f(&ctx)
+}
+
+fn gpu(c: &mut Criterion) {
+    let g = match penumbra::gpu::context() {
+        Ok(g) => g,
+        Err(e) => {
+            eprintln!("gpu bench: nothing to measure: {e}");
+            return;
+        }
+    };
+    eprintln!("gpu bench on {} (timestamp queries: {})", g.name(), g.timestamps);
+    let scenes = bench::all().expect("benchmark scenes load");
+    let mut group = c.benchmark_group("gpu");
+    group.sample_size(10);
+    group.measurement_time(Duration::from_secs(4));
+    group.warm_up_time(Duration::from_secs(1));
+    for (name, scene) in scenes.iter().filter(|(n, _)| ["default", "sphere_grid", "bunny"].contains(n)) {
+        let view = View::new(&scene.camera);
+        group.bench_function(format!("{name}/depth"), |b| {
+            b.iter_custom(|n| {
+                let mut total = Duration::ZERO;
+                for _ in 0..n {
+                    let t = Instant::now();
+                    let (_, _, d) = penumbra::gpu::rasterize_timed(scene, &view).expect("GPU depth");
+                    total += d.unwrap_or_else(|| t.elapsed());
+                }
+                total
+            })
+        });
+        with_context(scene, |ctx| {
+            let hard = GpuShadows::new(Method::Hard, 32);
+            let ssv = GpuShadows::new(Method::Ssv, 32);
+            let run = |m: &GpuShadows| -> PassTimes { m.run(ctx, 0, &mut Stats::default()).expect("GPU passes").1 };
+            let pick = |n: u64, m: &GpuShadows, f: &dyn Fn(&PassTimes) -> Duration| -> Duration { (0..n).map(|_| f(&run(m))).sum() };
+            group.bench_function(format!("{name}/pass1"), |b| b.iter_custom(|n| pick(n, &hard, &|t| t.pass1.unwrap_or(t.gpu_wall))));
+            group.bench_function(format!("{name}/pass2"), |b| {
+                b.iter_custom(|n| pick(n, &ssv, &|t| t.pass2.unwrap_or(t.gpu_wall)))
+            });
+            group.bench_function(format!("{name}/pass1+pass2-wall"), |b| b.iter_custom(|n| pick(n, &ssv, &|t| t.gpu_wall)));
+            group.bench_function(format!("{name}/cpu-side"), |b| b.iter_custom(|n| pick(n, &ssv, &|t| t.silhouettes + t.setup)));
+        });
+        let r = Renderer::new(scene).expect("valid scene");
+        let opts = RenderOptions { method: Method::Ssv, backend: Backend::Gpu, ..RenderOptions::default() };
+        r.render(&r.params(), &opts).expect("GPU frame");
+        let mut i = 0u64;
+        group.bench_function(format!("{name}/frame-ssv"), |b| {
+            b.iter(|| {
+                i += 1;
+                r.render(std::hint::black_box(&bench::jittered(scene, i)), &opts).expect("GPU frame")
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, gpu);
+criterion_main!(benches);

@@ -54,8 +54,14 @@ struct CameraU {
 /// covered, as the CPU pass reports it: here the pixels hit, since the GPU does not count
 /// fragments).
 pub fn rasterize(scene: &Scene, view: &View) -> Result<(GBuffer, u64)> {
+    rasterize_timed(scene, view).map(|(g, n, _)| (g, n))
+}
+
+/// [`rasterize`], also returning the pass's GPU time (timestamp queries; `None` where the
+/// adapter has none).
+pub fn rasterize_timed(scene: &Scene, view: &View) -> Result<(GBuffer, u64, Option<std::time::Duration>)> {
     let gpu = context()?;
-    let (t, ids) = render(gpu, scene, view, None)?;
+    let (t, ids, time) = render(gpu, scene, view)?;
     let (w, h) = (view.width, view.height);
     let mut pixels = TiledBuffer::new(w, h, GPixel::EMPTY);
     let mut hits = 0u64;
@@ -70,12 +76,11 @@ pub fn rasterize(scene: &Scene, view: &View) -> Result<(GBuffer, u64)> {
             }
         }
     }
-    Ok((GBuffer { width: w, height: h, pixels }, hits))
+    Ok((GBuffer { width: w, height: h, pixels }, hits, time))
 }
 
-/// Renders the depth pass; returns row-major `t` and `(mesh, tri)` pairs. `timer`: a query set
-/// and the index of its first of two timestamps, written at the pass's start and end.
-pub(super) fn render(gpu: &Gpu, scene: &Scene, view: &View, timer: Option<(&wgpu::QuerySet, u32)>) -> Result<(Vec<f32>, Vec<u32>)> {
+/// Renders the depth pass; returns row-major `t`, `(mesh, tri)` pairs and the GPU time.
+fn render(gpu: &Gpu, scene: &Scene, view: &View) -> Result<(Vec<f32>, Vec<u32>, Option<std::time::Duration>)> {
     let (w, h) = (view.width, view.height);
     let dev = &gpu.device;
     let lim = dev.limits().max_texture_dimension_2d;
@@ -131,6 +136,9 @@ pub(super) fn render(gpu: &Gpu, scene: &Scene, view: &View, timer: Option<(&wgpu
             wgpu::BindGroupEntry { binding: 2, resource: ibuf.as_entire_binding() },
         ],
     });
+    let queries = gpu.timestamps.then(|| {
+        dev.create_query_set(&wgpu::QuerySetDescriptor { label: Some("depth time"), ty: wgpu::QueryType::Timestamp, count: 2 })
+    });
     let mut enc = dev.create_command_encoder(&Default::default());
     {
         let color = |view, clear: wgpu::Color| {
@@ -153,10 +161,10 @@ pub(super) fn render(gpu: &Gpu, scene: &Scene, view: &View, timer: Option<(&wgpu
                 depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(0.0), store: wgpu::StoreOp::Discard }),
                 stencil_ops: None,
             }),
-            timestamp_writes: timer.map(|(q, i)| wgpu::RenderPassTimestampWrites {
+            timestamp_writes: queries.as_ref().map(|q| wgpu::RenderPassTimestampWrites {
                 query_set: q,
-                beginning_of_pass_write_index: Some(i),
-                end_of_pass_write_index: Some(i + 1),
+                beginning_of_pass_write_index: Some(0),
+                end_of_pass_write_index: Some(1),
             }),
             occlusion_query_set: None,
             multiview_mask: None,
@@ -183,13 +191,18 @@ pub(super) fn render(gpu: &Gpu, scene: &Scene, view: &View, timer: Option<(&wgpu
     };
     let (tb, trow) = copy(&mut enc, &t_tex, 4);
     let (ib, irow) = copy(&mut enc, &id_tex, 8);
+    let tread = queries.as_ref().map(|q| super::resolve_timestamps(gpu, &mut enc, q, 2));
     gpu.queue.submit([enc.finish()]);
     let (tbytes, ibytes) = (gpu.read(&tb)?, gpu.read(&ib)?);
+    let time = match tread {
+        Some(r) => super::read_timestamps(gpu, &r)?.first().copied(),
+        None => None,
+    };
     let mut t = Vec::with_capacity((w * h) as usize);
     let mut id = Vec::with_capacity((w * h) as usize * 2);
     for y in 0..h as usize {
         t.extend(bytemuck::pod_collect_to_vec::<u8, f32>(&tbytes[y * trow..y * trow + w as usize * 4]));
         id.extend(bytemuck::pod_collect_to_vec::<u8, u32>(&ibytes[y * irow..y * irow + w as usize * 8]));
     }
-    Ok((t, id))
+    Ok((t, id, time))
 }

@@ -32,7 +32,7 @@
 mod depth;
 mod shadows;
 
-pub use depth::rasterize;
+pub use depth::{rasterize, rasterize_timed};
 pub use shadows::{GpuShadows, PassTimes};
 
 use crate::error::{Error, Result};
@@ -47,7 +47,9 @@ pub struct Gpu {
     pub timestamps: bool,
     depth: wgpu::RenderPipeline,
     pass1: wgpu::ComputePipeline,
-    pass2: wgpu::ComputePipeline,
+    pass2_module: wgpu::ShaderModule,
+    /// Pass-2 pipelines per mode (kind, 8-bit, channels, filter), compiled on first use.
+    pass2: Mutex<Vec<([u32; 4], wgpu::ComputePipeline)>>,
     errors: Arc<Mutex<Vec<String>>>,
 }
 
@@ -105,23 +107,27 @@ impl Gpu {
         let module = |name: &str, src: &str| {
             device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(name), source: wgpu::ShaderSource::Wgsl(src.into()) })
         };
-        let compute = |name: &str, src: &str| {
-            let m = module(name, src);
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(name),
-                layout: None,
-                module: &m,
-                entry_point: Some("main"),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        };
-        let pass1 = compute("pass1", include_str!("shaders/pass1.wgsl"));
-        let pass2 = compute("pass2", include_str!("shaders/pass2.wgsl"));
+        let pass1 = compute_pipeline(&device, &module("pass1", include_str!("shaders/pass1.wgsl")), &[]);
+        let pass2_module = module("pass2", include_str!("shaders/pass2.wgsl"));
         let depth = depth::pipeline(&device, &module("depth", include_str!("shaders/depth.wgsl")));
-        let gpu = Gpu { device, queue, info, timestamps, depth, pass1, pass2, errors };
+        let gpu = Gpu { device, queue, info, timestamps, depth, pass1, pass2_module, pass2: Mutex::new(Vec::new()), errors };
+        // The common mode compiled now, so a shader that does not build fails here.
+        gpu.pass2_pipeline([0, 0, 1, 2]);
         gpu.check().map_err(|e| format!("GPU backend: the shaders do not build on {}: {e}", gpu.info.name))?;
         Ok(gpu)
+    }
+
+    /// The pass-2 pipeline for mode `[kind, 8-bit, channels, filter]` (`shaders/pass2.wgsl`'s
+    /// pipeline constants).
+    fn pass2_pipeline(&self, mode: [u32; 4]) -> wgpu::ComputePipeline {
+        let mut cache = self.pass2.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(e) = cache.iter().find(|e| e.0 == mode) {
+            return e.1.clone();
+        }
+        let constants = [("KIND", mode[0] as f64), ("BITS8", mode[1] as f64), ("CHANNELS", mode[2] as f64), ("TEX_FILTER", mode[3] as f64)];
+        let p = compute_pipeline(&self.device, &self.pass2_module, &constants);
+        cache.push((mode, p.clone()));
+        p
     }
 
     /// Errors wgpu reported since the last check (validation, out of memory) as one error.
@@ -190,6 +196,17 @@ impl Gpu {
     }
 }
 
+fn compute_pipeline(device: &wgpu::Device, module: &wgpu::ShaderModule, constants: &[(&str, f64)]) -> wgpu::ComputePipeline {
+    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: None,
+        layout: None,
+        module,
+        entry_point: Some("main"),
+        compilation_options: wgpu::PipelineCompilationOptions { constants, ..Default::default() },
+        cache: None,
+    })
+}
+
 /// Per-tile lists as the shaders read them: `offsets` (tile count + 1) and the items.
 fn csr(bins: &crate::raster::tiles::Bins) -> (Vec<u32>, Vec<u32>) {
     let mut offsets = Vec::with_capacity(bins.lists.len() + 1);
@@ -200,4 +217,26 @@ fn csr(bins: &crate::raster::tiles::Bins) -> (Vec<u32>, Vec<u32>) {
         offsets.push(items.len() as u32);
     }
     (offsets, items)
+}
+
+/// Resolves the first `n` timestamps of `q` into a new read-back buffer.
+fn resolve_timestamps(gpu: &Gpu, enc: &mut wgpu::CommandEncoder, q: &wgpu::QuerySet, n: u32) -> wgpu::Buffer {
+    let size = 8 * n as u64;
+    let resolve = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("timestamps"),
+        size,
+        usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    enc.resolve_query_set(q, 0..n, &resolve, 0);
+    let read = gpu.readback_buffer(size);
+    enc.copy_buffer_to_buffer(&resolve, 0, &read, 0, size);
+    read
+}
+
+/// The durations between timestamp pairs (0, 1), (2, 3), ... of a resolved buffer.
+fn read_timestamps(gpu: &Gpu, buf: &wgpu::Buffer) -> Result<Vec<std::time::Duration>> {
+    let ts: Vec<u64> = bytemuck::pod_collect_to_vec(&gpu.read(buf)?);
+    let period = gpu.queue.get_timestamp_period() as f64;
+    Ok(ts.chunks_exact(2).map(|p| std::time::Duration::from_nanos((p[1].saturating_sub(p[0]) as f64 * period) as u64)).collect())
 }

@@ -9,18 +9,36 @@
 // blending), so the sum is the CPU's, in the CPU's order. The 8-bit mode (§4.2) quantizes each
 // contribution to 1/63 and adds it with saturation to an additive or a subtractive 8-bit
 // counter, then adds their difference / 63 to V, as the CPU does.
+//
+// With a coverage texture (§3.3, kind 2: `ssv-tex`, and textured lights) the projected edge is
+// clipped to the light (`texture::clip_projected_edge`) and looked up in the 4D table with
+// nearest, bilinear or quadrilinear filtering (`CoverageTexture::lookup`); within
+// `FALLBACK_TEXELS` of the light centre's line the exact value is used instead (`Textured`):
+// the rect kernel for an untextured light; for a textured one the pixel, the clipped endpoints
+// and the weight are appended to `fallbacks`, and the CPU adds the exact textured coverage.
 
 struct Params {
     width: u32,
     height: u32,
     tiles_x: u32,
-    // 0: rect light, 1: sphere light.
+    // 0: rect light, 1: sphere light, 2: rect light through the coverage texture.
     kind: u32,
     // 1: the 8-bit V-buffer (§4.2).
     bits8: u32,
+    // Coverage texture: n, channels (1 or 3), filter (0 nearest, 1 bilinear, 2 quadrilinear)
+    // and sampling (0 texel centres, 1 grid nodes).
+    tex_n: u32,
+    channels: u32,
+    tex_filter: u32,
+    sampling: u32,
+    // Capacity of `fallbacks`.
+    max_fallbacks: u32,
     pad0: u32,
     pad1: u32,
     pad2: u32,
+    pad3: u32,
+    pad4: u32,
+    pad5: u32,
     // Rect light frame (centre, û, v̂, n) and half sizes; sphere: centre and radius.
     lc: vec4<f32>,
     u_hat: vec4<f32>,
@@ -49,9 +67,37 @@ struct Wedge {
 @group(0) @binding(2) var<storage, read> wedges: array<Wedge>;
 @group(0) @binding(3) var<storage, read> offsets: array<u32>;
 @group(0) @binding(4) var<storage, read> items: array<u32>;
-@group(0) @binding(5) var<storage, read_write> vbuf: array<f32>;
-// [0]: pixels tested, [1]: coverage evaluations (points inside a wedge).
+// Pass 1's V-buffer (1 − H).
+@group(0) @binding(5) var<storage, read> vbuf: array<f32>;
+// [0]: pixels tested, [1]: coverage evaluations (points inside a wedge), [2]: fallbacks.
 @group(0) @binding(6) var<storage, read_write> counters: array<atomic<u32>, 4>;
+// The resolved V-buffer, `channels` floats per pixel.
+@group(0) @binding(7) var<storage, read_write> vout: array<f32>;
+// The coverage texture, layout of `CoverageTexture`: data[(((j1·n + i1)·n + j2)·n + i2)·channels + c].
+@group(0) @binding(8) var<storage, read> table: array<f32>;
+
+struct Fallback {
+    // Pixel index (tile-major), position in the tile's wedge list.
+    idx: u32,
+    order: u32,
+    pad: vec2<u32>,
+    // Clipped endpoints in lookup order (a, b) and the weight −m·s.
+    ab: vec4<f32>,
+    weight: vec4<f32>,
+};
+@group(0) @binding(9) var<storage, read_write> fallbacks: array<Fallback>;
+
+const FALLBACK_TEXELS: f32 = 1.5;
+
+// The mode, as pipeline constants (one pipeline per mode): lavapipe runs the code of a branch
+// on a uniform value even when no lane takes it, so the modes are compiled apart.
+// 0: rect light, 1: sphere light, 2: rect light through the coverage texture.
+override KIND: u32 = 0u;
+// 1: the 8-bit V-buffer (§4.2).
+override BITS8: u32 = 0u;
+// Coverage texture channels (1 or 3) and filter (0 nearest, 1 bilinear, 2 quadrilinear).
+override CHANNELS: u32 = 1u;
+override TEX_FILTER: u32 = 2u;
 
 const PI: f32 = 3.14159265358979323846;
 
@@ -332,6 +378,136 @@ fn round_away(x: f32) -> f32 {
     return select(f, f + 1.0, x - f >= 0.5);
 }
 
+struct Clipped {
+    ok: bool,
+    a: vec2<f32>,
+    b: vec2<f32>,
+};
+
+fn clampt(v: f32, h: f32) -> f32 {
+    if v < -h {
+        return -h;
+    }
+    if v > h {
+        return h;
+    }
+    return v;
+}
+
+// texture::clip_projected_edge: the projected edge clipped to the light, in light coordinates.
+fn clip_projected_edge(hu: f32, hv: f32, p: vec3<f32>, e0: vec3<f32>, e1: vec3<f32>) -> Clipped {
+    var c: Clipped;
+    c.ok = false;
+    var s = projected_edge(p, e0, e1);
+    if !s.ok {
+        return c;
+    }
+    // Sides l·(X, Y, W) ≥ 0 for l = (−1, 0, hu), (1, 0, hu), (0, −1, hv), (0, 1, hv).
+    s = clip_segment(s, -s.a.x + hu * s.a.z, -s.b.x + hu * s.b.z);
+    if !s.ok {
+        return c;
+    }
+    s = clip_segment(s, s.a.x + hu * s.a.z, s.b.x + hu * s.b.z);
+    if !s.ok {
+        return c;
+    }
+    s = clip_segment(s, -s.a.y + hv * s.a.z, -s.b.y + hv * s.b.z);
+    if !s.ok {
+        return c;
+    }
+    s = clip_segment(s, s.a.y + hv * s.a.z, s.b.y + hv * s.b.z);
+    if !s.ok {
+        return c;
+    }
+    if !(s.a.z > 0.0 && s.b.z > 0.0) {
+        return c;
+    }
+    c.ok = true;
+    c.a = vec2<f32>(clampt(s.a.x / s.a.z, hu), clampt(s.a.y / s.a.z, hv));
+    c.b = vec2<f32>(clampt(s.b.x / s.b.z, hu), clampt(s.b.y / s.b.z, hv));
+    return c;
+}
+
+// CoverageTexture::coords: continuous texel coordinates, clamped to [0, n − 1] (NaN → 0).
+fn tex_coord(x: f32, h: f32) -> f32 {
+    let m = f32(params.tex_n - 1u);
+    var k = m;
+    var o = 0.0;
+    if params.sampling == 0u {
+        k = f32(params.tex_n);
+        o = 0.5;
+    }
+    let u = (x + h) / (2.0 * h) * k - o;
+    if u != u {
+        return 0.0;
+    }
+    return clamp(u, 0.0, m);
+}
+
+fn tex_get(i1: u32, j1: u32, i2: u32, j2: u32) -> vec3<f32> {
+    let n = params.tex_n;
+    let k = (((j1 * n + i1) * n + j2) * n + i2) * CHANNELS;
+    if CHANNELS == 1u {
+        return vec3<f32>(table[k]);
+    }
+    return vec3<f32>(table[k], table[k + 1u], table[k + 2u]);
+}
+
+struct Lin {
+    i0: u32,
+    i1: u32,
+    t: f32,
+};
+
+// CoverageTexture::lin.
+fn lin(u: f32) -> Lin {
+    let n = params.tex_n;
+    var l: Lin;
+    l.i0 = min(u32(floor(u)), select(0u, n - 2u, n >= 2u));
+    l.i1 = min(l.i0 + 1u, n - 1u);
+    l.t = clamp(u - f32(l.i0), 0.0, 1.0);
+    return l;
+}
+
+fn mix3(a: vec3<f32>, b: vec3<f32>, t: f32) -> vec3<f32> {
+    return vec3<f32>(a.x + (b.x - a.x) * t, a.y + (b.y - a.y) * t, a.z + (b.z - a.z) * t);
+}
+
+fn bilinear_b(i1: u32, j1: u32, ub: f32, vb: f32) -> vec3<f32> {
+    let x = lin(ub);
+    let y = lin(vb);
+    let lo = mix3(tex_get(i1, j1, x.i0, y.i0), tex_get(i1, j1, x.i1, y.i0), x.t);
+    let hi = mix3(tex_get(i1, j1, x.i0, y.i1), tex_get(i1, j1, x.i1, y.i1), x.t);
+    return mix3(lo, hi, y.t);
+}
+
+fn near_texel(u: f32) -> u32 {
+    return min(u32(round_away(u)), params.tex_n - 1u);
+}
+
+// CoverageTexture::lookup of the clipped edge a → b.
+fn tex_lookup(a: vec2<f32>, b: vec2<f32>, hu: f32, hv: f32) -> vec3<f32> {
+    let ua = tex_coord(a.x, hu);
+    let va = tex_coord(a.y, hv);
+    let ub = tex_coord(b.x, hu);
+    let vb = tex_coord(b.y, hv);
+    if TEX_FILTER == 0u {
+        return tex_get(near_texel(ua), near_texel(va), near_texel(ub), near_texel(vb));
+    }
+    if TEX_FILTER == 1u {
+        return bilinear_b(near_texel(ua), near_texel(va), ub, vb);
+    }
+    let x = lin(ua);
+    let y = lin(va);
+    let lo = mix3(bilinear_b(x.i0, y.i0, ub, vb), bilinear_b(x.i1, y.i0, ub, vb), x.t);
+    let hi = mix3(bilinear_b(x.i0, y.i1, ub, vb), bilinear_b(x.i1, y.i1, ub, vb), x.t);
+    return mix3(lo, hi, y.t);
+}
+
+fn in_plane(pn: vec4<f32>, p: vec3<f32>) -> bool {
+    return pn.x * p.x + pn.y * p.y + pn.z * p.z + pn.w >= 0.0;
+}
+
 @compute @workgroup_size(16, 16, 1)
 fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     let x = wg.x * 16u + lid.x;
@@ -347,39 +523,83 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid:
     }
     let p = p4.xyz;
     let pl = to_frame(params.lc.xyz, params.u_hat.xyz, params.v_hat.xyz, params.n.xyz, p);
-    var v = vbuf[idx];
+    let v1 = vbuf[idx];
+    var v = v1;
+    var rgb = vec3<f32>(v1);
     var add8 = 0u;
     var sub8 = 0u;
     var tested = 0u;
     var evals = 0u;
     let end = offsets[tile + 1u];
     for (var i = offsets[tile]; i < end; i = i + 1u) {
-        let w = wedges[items[i]];
-        if x < w.rect.x || x >= w.rect.z || y < w.rect.y || y >= w.rect.w {
+        // Fields are read from the storage buffer one at a time (copying the whole struct,
+        // plane array included, into a local costs lavapipe ~3 µs per wedge and pixel).
+        let wi = items[i];
+        let rect = wedges[wi].rect;
+        if x < rect.x || x >= rect.z || y < rect.y || y >= rect.w {
             continue;
         }
         tested = tested + 1u;
-        var ok = true;
-        for (var k = 0u; k < 7u; k = k + 1u) {
-            let pn = w.planes[k];
-            ok = ok && (pn.x * p.x + pn.y * p.y + pn.z * p.z + pn.w >= 0.0);
-        }
-        if !ok {
+        if !(in_plane(wedges[wi].planes[0], p) && in_plane(wedges[wi].planes[1], p) && in_plane(wedges[wi].planes[2], p)
+            && in_plane(wedges[wi].planes[3], p) && in_plane(wedges[wi].planes[4], p) && in_plane(wedges[wi].planes[5], p)
+            && in_plane(wedges[wi].planes[6], p)) {
             continue;
         }
         evals = evals + 1u;
-        let n = w.n_mult.xyz;
-        let lc = w.lc.xyz;
+        let w_nm = wedges[wi].n_mult;
+        let n = w_nm.xyz;
+        let lc = wedges[wi].lc.xyz;
         let side = n.x * (p.x - lc.x) + n.y * (p.y - lc.y) + n.z * (p.z - lc.z);
         let s = select(-1.0, 1.0, side >= 0.0);
         var cov = 0.0;
-        if params.kind == 0u {
-            cov = rect_edge_coverage(params.size.x, params.size.y, pl, w.e0l.xyz, w.e1l.xyz, s);
+        let weight = -w_nm.w * s;
+        if KIND == 0u {
+            cov = rect_edge_coverage(params.size.x, params.size.y, pl, wedges[wi].e0l.xyz, wedges[wi].e1l.xyz, s);
+        } else if KIND == 1u {
+            cov = sphere_coverage(params.lc.xyz, params.size.z, p, wedges[wi].e0.xyz, wedges[wi].e1.xyz, s);
         } else {
-            cov = sphere_coverage(params.lc.xyz, params.size.z, p, w.e0.xyz, w.e1.xyz, s);
+            // pass2::Textured::eval.
+            let hu = params.size.x;
+            let hv = params.size.y;
+            var c3 = vec3<f32>(0.0);
+            let cl = clip_projected_edge(hu, hv, pl, wedges[wi].e0l.xyz, wedges[wi].e1l.xyz);
+            if cl.ok {
+                let dx = cl.b.x - cl.a.x;
+                let dy = cl.b.y - cl.a.y;
+                let texel = 2.0 * max(hu, hv) / f32(params.tex_n);
+                let dist = abs(cl.a.x * cl.b.y - cl.a.y * cl.b.x);
+                if dist < FALLBACK_TEXELS * texel * sqrt(dx * dx + dy * dy) {
+                    if CHANNELS == 1u {
+                        c3 = vec3<f32>(rect_edge_coverage(hu, hv, pl, wedges[wi].e0l.xyz, wedges[wi].e1l.xyz, s));
+                    } else {
+                        // Exact textured coverage on the CPU: record it.
+                        let k = atomicAdd(&counters[2], 1u);
+                        if k < params.max_fallbacks {
+                            var f: Fallback;
+                            f.idx = idx;
+                            f.order = i;
+                            if s > 0.0 {
+                                f.ab = vec4<f32>(cl.a, cl.b);
+                            } else {
+                                f.ab = vec4<f32>(cl.b, cl.a);
+                            }
+                            f.weight = vec4<f32>(weight);
+                            fallbacks[k] = f;
+                        }
+                    }
+                } else if s > 0.0 {
+                    c3 = tex_lookup(cl.a, cl.b, hu, hv);
+                } else {
+                    c3 = tex_lookup(cl.b, cl.a, hu, hv);
+                }
+            }
+            cov = c3.x;
+            if CHANNELS == 3u {
+                rgb = vec3<f32>(rgb.x + c3.x * weight, rgb.y + c3.y * weight, rgb.z + c3.z * weight);
+                continue;
+            }
         }
-        let weight = -w.n_mult.w * s;
-        if params.bits8 == 0u {
+        if BITS8 == 0u {
             v = v + weight * cov;
         } else {
             let c = weight * cov;
@@ -391,10 +611,16 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid:
             }
         }
     }
-    if params.bits8 != 0u {
+    if BITS8 != 0u {
         v = v + (f32(add8) - f32(sub8)) / 63.0;
     }
-    vbuf[idx] = v;
+    if CHANNELS == 3u {
+        vout[3u * idx] = rgb.x;
+        vout[3u * idx + 1u] = rgb.y;
+        vout[3u * idx + 2u] = rgb.z;
+    } else {
+        vout[idx] = v;
+    }
     atomicAdd(&counters[0], tested);
     atomicAdd(&counters[1], evals);
 }
