@@ -138,7 +138,7 @@ impl Backend {
 fn gpu_method(opts: &RenderOptions) -> Arc<dyn Visibility> {
     #[cfg(feature = "gpu")]
     {
-        Arc::new(crate::gpu::GpuShadows::new(opts.method.clone(), opts.vbuffer_bits))
+        Arc::new(crate::gpu::GpuShadows::new(opts.method.clone(), opts.vbuffer_bits).with_kernel(opts.kernel))
     }
     #[cfg(not(feature = "gpu"))]
     {

@@ -157,19 +157,36 @@ fn shadow_passes_on_the_cpu_g_buffer_match_the_cpu() {
     if !gpu() {
         return;
     }
-    let kernel = penumbra::pass2::Kernel::Scalar;
-    for name in SCENES {
+    use penumbra::coverage::texture::Filter;
+    use penumbra::pass2::Kernel;
+    let scenes = SCENES.iter().copied().chain(["fig13_sixteen_lights.toml"]);
+    for name in scenes {
         let sc = shipped(name, 160, 120);
         let textured = sc.lights[0].texture.is_some() || sc.lights[0].video.is_some();
+        let rect = matches!(sc.lights[0].shape, penumbra::scene::LightShape::Rect { .. });
         with_context(&sc, |ctx| {
-            // Pass 1 alone (hard), both passes (ssv), both with the 8-bit V-buffer.
-            let mut cases: Vec<(&str, Box<dyn Visibility>, Method, u8)> = vec![("hard", Box::new(HardShadows), Method::Hard, 32)];
-            if !textured {
-                cases.push(("ssv", Box::new(SoftShadowVolumes::new(CoverageMode::Exact, 32, kernel)), Method::Ssv, 32));
-                cases.push(("ssv+8bit", Box::new(SoftShadowVolumes::new(CoverageMode::Exact, 8, kernel)), Method::Ssv, 8));
+            // Pass 1 alone (hard); both passes (ssv) with either rect kernel and the 8-bit
+            // V-buffer; the coverage texture with each filter (ssv-tex; a textured light's ssv).
+            let mut cases: Vec<(String, Box<dyn Visibility>, Method, u8, Kernel)> =
+                vec![("hard".into(), Box::new(HardShadows), Method::Hard, 32, Kernel::Packet)];
+            let exact = |bits, k| Box::new(SoftShadowVolumes::new(CoverageMode::Exact, bits, k));
+            for k in [Kernel::Packet, Kernel::Scalar] {
+                cases.push((format!("ssv {k:?}"), exact(32, k), Method::Ssv, 32, k));
+                if !textured {
+                    cases.push((format!("ssv+8bit {k:?}"), exact(8, k), Method::Ssv, 8, k));
+                }
             }
-            for (label, cpu_m, method, bits) in cases {
-                let g = penumbra::gpu::GpuShadows::new(method, bits);
+            if rect && !textured {
+                for (n, filter) in [(16, Filter::Quadrilinear), (8, Filter::Bilinear), (8, Filter::Nearest)] {
+                    let m = Method::SsvTex { n, filter };
+                    for bits in [32, 8] {
+                        let cpu = Box::new(SoftShadowVolumes::new(CoverageMode::Texture { n, filter }, bits, Kernel::Packet));
+                        cases.push((format!("{}/{bits}", m.label()), cpu, m.clone(), bits, Kernel::Packet));
+                    }
+                }
+            }
+            for (label, cpu_m, method, bits, kernel) in cases {
+                let g = penumbra::gpu::GpuShadows::new(method, bits).with_kernel(kernel);
                 let (mut s_cpu, mut s_gpu) = (Stats::default(), Stats::default());
                 let cpu = cpu_m.light(ctx, 0, &mut s_cpu).unwrap();
                 let gpu = g.light(ctx, 0, &mut s_gpu).unwrap();
@@ -201,9 +218,9 @@ fn whole_gpu_frames_match_the_cpu_outside_silhouettes() {
         let r = Renderer::new(&sc).unwrap();
         let view = View::new(&sc.camera);
         let mask = silhouette_mask(&rasterize(&sc, &view, false).0);
-        let methods: &[(Method, u8)] = if textured { &[(Method::Hard, 32)] } else { &[(Method::Hard, 32), (Method::Ssv, 32), (Method::Ssv, 8)] };
+        let methods: &[(Method, u8)] = if textured { &[(Method::Hard, 32), (Method::Ssv, 32)] } else { &[(Method::Hard, 32), (Method::Ssv, 32), (Method::Ssv, 8)] };
         for (m, bits) in methods {
-            let opts = RenderOptions { method: m.clone(), vbuffer_bits: *bits, kernel: penumbra::pass2::Kernel::Scalar, ..Default::default() };
+            let opts = RenderOptions { method: m.clone(), vbuffer_bits: *bits, ..Default::default() };
             let cpu = r.render(&r.params(), &opts).unwrap();
             let gpu = r.render(&r.params(), &RenderOptions { backend: Backend::Gpu, ..opts.clone() }).unwrap();
             let keep = |i: usize| cpu.receiver[i] && !mask[i];
@@ -326,14 +343,20 @@ fn what_the_gpu_does_not_cover_is_a_clear_error() {
     if !gpu() {
         return;
     }
+    // As on the CPU: a textured light needs the 32-bit V-buffer, a coverage texture a rect light.
     let sc = shipped("fig12_two_colour.toml", 32, 32);
-    let e = penumbra::render(&sc, &RenderOptions { backend: Backend::Gpu, ..Default::default() }).unwrap_err().to_string();
-    assert!(e.contains("textured") && e.contains("--backend cpu"), "{e}");
+    let e = penumbra::render(&sc, &RenderOptions { backend: Backend::Gpu, vbuffer_bits: 8, ..Default::default() }).unwrap_err().to_string();
+    assert!(e.contains("textured lights need 32 bits"), "{e}");
+    let sc = shipped("sphere_light.toml", 32, 32);
+    let opts = RenderOptions { backend: Backend::Gpu, method: Method::parse("ssv-tex:8").unwrap(), ..Default::default() };
+    let e = penumbra::render(&sc, &opts).unwrap_err().to_string();
+    assert!(e.contains("need a rect light"), "{e}");
+    // Methods the GPU path does not run.
     let sc = shipped("quad.toml", 32, 32);
-    for m in ["rt:4", "accum:4", "ssv-tex:8:quad"] {
+    for m in ["rt:4", "accum:4"] {
         let opts = RenderOptions { backend: Backend::Gpu, method: Method::parse(m).unwrap(), ..Default::default() };
         let e = penumbra::render(&sc, &opts).unwrap_err().to_string();
-        assert!(e.contains("covers the methods hard and ssv"), "{m}: {e}");
+        assert!(e.contains("covers the methods hard, ssv and ssv-tex") && e.contains("--backend cpu"), "{m}: {e}");
     }
 }
 

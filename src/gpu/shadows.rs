@@ -23,6 +23,9 @@ use std::time::{Duration, Instant};
 pub struct GpuShadows {
     pub method: Method,
     pub vbuffer_bits: u8,
+    /// Pass 2's rect kernel: the packet kernel's Green's-theorem form (default) or the scalar
+    /// polygon clipping, each the CPU kernel of that name.
+    pub kernel: crate::pass2::Kernel,
     /// Coverage textures built and uploaded: (n, light half sizes, light texture identity).
     textures: Mutex<Vec<TextureEntry>>,
 }
@@ -64,6 +67,8 @@ struct WedgeG {
     e1l: [f32; 4],
     e0: [f32; 4],
     e1: [f32; 4],
+    pe0: [f32; 4],
+    pe1: [f32; 4],
     rect: [u32; 4],
 }
 
@@ -115,7 +120,12 @@ fn v4(v: Vec3, w: f32) -> [f32; 4] {
 
 impl GpuShadows {
     pub fn new(method: Method, vbuffer_bits: u8) -> GpuShadows {
-        GpuShadows { method, vbuffer_bits, textures: Mutex::new(Vec::new()) }
+        GpuShadows { method, vbuffer_bits, kernel: Default::default(), textures: Mutex::new(Vec::new()) }
+    }
+
+    /// The same with pass 2's rect kernel `kernel`.
+    pub fn with_kernel(self, kernel: crate::pass2::Kernel) -> GpuShadows {
+        GpuShadows { kernel, ..self }
     }
 
     /// The coverage texture size and filter for a light, if any (as [`crate::volumes`]).
@@ -253,7 +263,9 @@ impl GpuShadows {
                 .zip(&rects)
                 .map(|(w, r)| match r {
                     None => WedgeG::default(),
-                    Some(r) => WedgeG {
+                    Some(r) => {
+                        let pe = crate::coverage::packet::PacketEdge::new(w.e0l, w.e1l);
+                        WedgeG {
                         planes: w.planes.map(|p| p.to_array()),
                         n_mult: v4(w.quad.n, w.quad.mult as f32),
                         lc: v4(w.quad.lc, 0.0),
@@ -261,8 +273,11 @@ impl GpuShadows {
                         e1l: [w.e1l[0], w.e1l[1], w.e1l[2], 0.0],
                         e0: v4(w.quad.e0, 0.0),
                         e1: v4(w.quad.e1, 0.0),
+                        pe0: pe.map_or([0.0; 4], |e| [e.e0[0], e.e0[1], e.e0[2], 1.0]),
+                        pe1: pe.map_or([0.0; 4], |e| [e.e1[0], e.e1[1], e.e1[2], 0.0]),
                         rect: [r.x0, r.y0, r.x1, r.y1],
-                    },
+                        }
+                    }
                 })
                 .collect();
             wedge_data = Some((wg, wbins));
@@ -278,15 +293,15 @@ impl GpuShadows {
         };
         match emitter {
             Emitter::Rect(f) => {
-                p2.kind = 0;
+                p2.kind = if self.kernel == crate::pass2::Kernel::Packet { 3 } else { 0 };
                 (p2.lc, p2.u_hat, p2.v_hat, p2.n) = (v4(f.lc, 0.0), v4(f.u_hat, 0.0), v4(f.v_hat, 0.0), v4(f.n, 0.0));
-                p2.size = [f.hu, f.hv, 0.0, 0.0];
+                p2.size = [f.hu, f.hv, 0.0, f32::INFINITY];
             }
             Emitter::Sphere { c, r } => {
                 // The per-point frame is built in the shader; this one only feeds `pl`, unused.
                 p2.kind = 1;
                 (p2.lc, p2.u_hat, p2.v_hat, p2.n) = (v4(c, 0.0), [1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]);
-                p2.size = [0.0, 0.0, r, 0.0];
+                p2.size = [0.0, 0.0, r, f32::INFINITY];
             }
         }
         // The coverage texture, if this light's pass 2 uses one.

@@ -59,6 +59,10 @@ struct Wedge {
     // Edge endpoints in world space (sphere lights).
     e0: vec4<f32>,
     e1: vec4<f32>,
+    // The packet kernel's edge (`PacketEdge`: the part on the emitting side, light frame);
+    // pe0.w = 0 when there is none.
+    pe0: vec4<f32>,
+    pe1: vec4<f32>,
     rect: vec4<u32>,
 };
 
@@ -91,7 +95,8 @@ const FALLBACK_TEXELS: f32 = 1.5;
 
 // The mode, as pipeline constants (one pipeline per mode): lavapipe runs the code of a branch
 // on a uniform value even when no lane takes it, so the modes are compiled apart.
-// 0: rect light, 1: sphere light, 2: rect light through the coverage texture.
+// 0: rect light (scalar kernel), 1: sphere light, 2: rect light through the coverage texture,
+// 3: rect light (packet kernel).
 override KIND: u32 = 0u;
 // 1: the 8-bit V-buffer (§4.2).
 override BITS8: u32 = 0u;
@@ -504,6 +509,107 @@ fn tex_lookup(a: vec2<f32>, b: vec2<f32>, hu: f32, hv: f32) -> vec3<f32> {
     return mix3(lo, hi, y.t);
 }
 
+// coverage::packet's `clip_root`: the interval (lo, hi) clipped by a line zero at t = r,
+// keeping t ≥ r when dir > 0, else t ≤ r (a NaN root changes nothing).
+fn clip_root(lh: vec2<f32>, r: f32, dir: f32) -> vec2<f32> {
+    if dir > 0.0 {
+        return vec2<f32>(select(lh.x, r, r > lh.x), lh.y);
+    }
+    return vec2<f32>(lh.x, select(lh.y, r, r < lh.y));
+}
+
+// coverage::packet's `side_length`.
+fn side_length(h: f32, r0: f32, r1: f32, r2: f32, d0: f32, d1: f32, d2: f32) -> f32 {
+    var lh = vec2<f32>(-h, h);
+    lh = clip_root(lh, r0, d0);
+    lh = clip_root(lh, r1, d1);
+    lh = clip_root(lh, r2, d2);
+    let len = lh.y - lh.x;
+    return select(0.0, len, len > 0.0);
+}
+
+// coverage::packet's kernel for one lane (`project`, then `area`): the area of
+// L ∩ H1 ∩ H2 ∩ H3 by Green's theorem over the boundary lines, each clipped to an interval by
+// the others — no polygon, no per-lane vertex count. `inf`: +∞ (from the uniforms: WGSL has
+// no infinite literal).
+fn packet_coverage(hu: f32, hv: f32, e0: vec3<f32>, e1: vec3<f32>, p: vec3<f32>, s: f32, inf: f32) -> f32 {
+    let px = p.x;
+    let py = p.y;
+    let hp = p.z;
+    let a0 = vec3<f32>(hp * e0.x - e0.z * px, hp * e0.y - e0.z * py, hp - e0.z);
+    let b0 = vec3<f32>(hp * e1.x - e1.z * px, hp * e1.y - e1.z * py, hp - e1.z);
+    let wa = a0.z;
+    let wb = b0.z;
+    let nothing = (wa < 0.0 && wb < 0.0) || !(hp > 0.0);
+    let iw = 1.0 / (wa - wb);
+    let ta = wa * iw;
+    let tb = -wb * iw;
+    var a = a0;
+    var b = b0;
+    if wa < 0.0 {
+        a = vec3<f32>(a0.x + (b0.x - a0.x) * ta, a0.y + (b0.y - a0.y) * ta, a0.z + (b0.z - a0.z) * ta);
+    }
+    if wa >= 0.0 && wb < 0.0 {
+        b = vec3<f32>(b0.x + (a0.x - b0.x) * tb, b0.y + (a0.y - b0.y) * tb, b0.z + (a0.z - b0.z) * tb);
+    }
+    // f32::max(x, 0): 0 for NaN too.
+    a.z = select(0.0, a.z, a.z > 0.0);
+    b.z = select(0.0, b.z, b.z > 0.0);
+    let beyond_u = (a.x > hu * a.z && b.x > hu * b.z) || (-a.x > hu * a.z && -b.x > hu * b.z);
+    let beyond_v = (a.y > hv * a.z && b.y > hv * b.z) || (-a.y > hv * a.z && -b.y > hv * b.z);
+    if nothing || beyond_u || beyond_v {
+        return 0.0;
+    }
+    let l1 = vec2<f32>(-a.y * s, a.x * s);
+    let l2 = vec2<f32>(b.y * s, -b.x * s);
+    let l3 = vec3<f32>(-(a.y * b.z - a.z * b.y) * s, -(a.z * b.x - a.x * b.z) * s, -(a.x * b.y - a.y * b.x) * s);
+    let m = abs(l3.x) + abs(l3.y);
+    let k = select(1.0, 1.0 / m, m > 0.0);
+    let la = l3.x * k;
+    let lb = l3.y * k;
+    let lc = l3.z * k;
+    let i1x = 1.0 / l1.x;
+    let i1y = 1.0 / l1.y;
+    let i2x = 1.0 / l2.x;
+    let i2y = 1.0 / l2.y;
+    let i3x = 1.0 / la;
+    let i3y = 1.0 / lb;
+    let u1 = l1.y * i1x * hv;
+    let u2 = l2.y * i2x * hv;
+    let w1 = l1.x * i1y * hu;
+    let w2 = l2.x * i2y * hu;
+    let bottom = side_length(hu, u1, u2, (lb * hv - lc) * i3x, i1x, i2x, i3x);
+    let top = side_length(hu, -u1, -u2, -(lb * hv + lc) * i3x, i1x, i2x, i3x);
+    let left = side_length(hv, w1, w2, (la * hu - lc) * i3y, i1y, i2y, i3y);
+    let right = side_length(hv, -w1, -w2, -(la * hu + lc) * i3y, i1y, i2y, i3y);
+    let n2 = la * la + lb * lb;
+    let inv_n2 = 1.0 / n2;
+    let qx = -lc * la * inv_n2;
+    let qy = -lc * lb * inv_n2;
+    var lh = vec2<f32>(-inf, inf);
+    lh = clip_root(lh, -(qx + hu) * i3y, i3y);
+    lh = clip_root(lh, (hu - qx) * i3y, -i3y);
+    lh = clip_root(lh, (qy + hv) * i3x, -i3x);
+    lh = clip_root(lh, (qy - hv) * i3x, i3x);
+    let ig1 = 1.0 / (l1.x * lb - l1.y * la);
+    lh = clip_root(lh, -(l1.x * qx + l1.y * qy) * ig1, ig1);
+    let ig2 = 1.0 / (l2.x * lb - l2.y * la);
+    lh = clip_root(lh, -(l2.x * qx + l2.y * qy) * ig2, ig2);
+    let edge_len = lh.y - lh.x;
+    let edge_term = select(0.0, lc * edge_len, n2 > 0.0 && edge_len > 0.0 && edge_len < inf);
+    let area = 0.5 * (hv * (bottom + top) + hu * (left + right) + edge_term);
+    let inv_area = 1.0 / (4.0 * hu * hv);
+    let c0 = area * inv_area;
+    // clamp(0, 1), NaN kept, then `c > 0 ? c : 0`.
+    var c = c0;
+    if c0 < 0.0 {
+        c = 0.0;
+    } else if c0 > 1.0 {
+        c = 1.0;
+    }
+    return select(0.0, c, c > 0.0);
+}
+
 fn in_plane(pn: vec4<f32>, p: vec3<f32>) -> bool {
     return pn.x * p.x + pn.y * p.y + pn.z * p.z + pn.w >= 0.0;
 }
@@ -555,6 +661,11 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid:
         let weight = -w_nm.w * s;
         if KIND == 0u {
             cov = rect_edge_coverage(params.size.x, params.size.y, pl, wedges[wi].e0l.xyz, wedges[wi].e1l.xyz, s);
+        } else if KIND == 3u {
+            let pe0 = wedges[wi].pe0;
+            if pe0.w != 0.0 {
+                cov = packet_coverage(params.size.x, params.size.y, pe0.xyz, wedges[wi].pe1.xyz, pl, s, params.size.w);
+            }
         } else if KIND == 1u {
             cov = sphere_coverage(params.lc.xyz, params.size.z, p, wedges[wi].e0.xyz, wedges[wi].e1.xyz, s);
         } else {
