@@ -5,10 +5,14 @@
 //!
 //! `cargo bench --features gpu --bench gpu`, group `gpu`:
 //! - `<scene>/depth`, `<scene>/pass1`, `<scene>/pass2`: GPU time of the pass from timestamp
-//!   queries (where the adapter has none: the submission's wall clock, transfers included);
-//! - `<scene>/pass1+pass2-wall`: submission to read-back of both shadow passes, wall clock;
-//! - `<scene>/cpu-side`: what stays on the CPU per light (silhouettes, quad and wedge setup,
-//!   binning, upload);
+//!   queries (where the adapter has none: wall clock). On lavapipe the compute passes'
+//!   timestamps do not measure their execution (they read ~0.01 ms for seconds of work), so
+//!   there the wall clock entries are the ones to read;
+//! - `<scene>/depth-wall`: the GPU depth pass from upload to the re-tiled G-buffer;
+//! - `<scene>/pass1-wall`, `<scene>/pass1+pass2-wall`: submission to read-back of pass 1
+//!   alone (`hard`) and of both passes (`ssv`), wall clock;
+//! - `<scene>/silhouettes`, `<scene>/setup+upload`: what stays on the CPU per light
+//!   (silhouettes; quad and wedge setup, binning, receiver points, upload);
 //! - `<scene>/frame-ssv`: a whole `ssv` frame on the GPU backend (light moved between frames),
 //!   wall clock (depth read-back, CPU shading, shadow passes, resolve).
 //!
@@ -72,6 +76,7 @@ fn gpu(c: &mut Criterion) {
                 total
             })
         });
+        group.bench_function(format!("{name}/depth-wall"), |b| b.iter(|| penumbra::gpu::rasterize(scene, &view).expect("GPU depth")));
         with_context(scene, |ctx| {
             let hard = GpuShadows::new(Method::Hard, 32);
             let ssv = GpuShadows::new(Method::Ssv, 32);
@@ -81,8 +86,10 @@ fn gpu(c: &mut Criterion) {
             group.bench_function(format!("{name}/pass2"), |b| {
                 b.iter_custom(|n| pick(n, &ssv, &|t| t.pass2.unwrap_or(t.gpu_wall)))
             });
+            group.bench_function(format!("{name}/pass1-wall"), |b| b.iter_custom(|n| pick(n, &hard, &|t| t.gpu_wall)));
             group.bench_function(format!("{name}/pass1+pass2-wall"), |b| b.iter_custom(|n| pick(n, &ssv, &|t| t.gpu_wall)));
-            group.bench_function(format!("{name}/cpu-side"), |b| b.iter_custom(|n| pick(n, &ssv, &|t| t.silhouettes + t.setup)));
+            group.bench_function(format!("{name}/silhouettes"), |b| b.iter_custom(|n| pick(n, &ssv, &|t| t.silhouettes)));
+            group.bench_function(format!("{name}/setup+upload"), |b| b.iter_custom(|n| pick(n, &ssv, &|t| t.setup)));
         });
         let r = Renderer::new(scene).expect("valid scene");
         let opts = RenderOptions { method: Method::Ssv, backend: Backend::Gpu, ..RenderOptions::default() };
