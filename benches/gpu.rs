@@ -83,9 +83,7 @@ fn gpu(c: &mut Criterion) {
             let run = |m: &GpuShadows| -> PassTimes { m.run(ctx, 0, &mut Stats::default()).expect("GPU passes").1 };
             let pick = |n: u64, m: &GpuShadows, f: &dyn Fn(&PassTimes) -> Duration| -> Duration { (0..n).map(|_| f(&run(m))).sum() };
             group.bench_function(format!("{name}/pass1"), |b| b.iter_custom(|n| pick(n, &hard, &|t| t.pass1.unwrap_or(t.gpu_wall))));
-            group.bench_function(format!("{name}/pass2"), |b| {
-                b.iter_custom(|n| pick(n, &ssv, &|t| t.pass2.unwrap_or(t.gpu_wall)))
-            });
+            group.bench_function(format!("{name}/pass2"), |b| b.iter_custom(|n| pick(n, &ssv, &|t| t.pass2.unwrap_or(t.gpu_wall))));
             group.bench_function(format!("{name}/pass1-wall"), |b| b.iter_custom(|n| pick(n, &hard, &|t| t.gpu_wall)));
             group.bench_function(format!("{name}/pass1+pass2-wall"), |b| b.iter_custom(|n| pick(n, &ssv, &|t| t.gpu_wall)));
             group.bench_function(format!("{name}/silhouettes"), |b| b.iter_custom(|n| pick(n, &ssv, &|t| t.silhouettes)));

@@ -152,6 +152,9 @@ fn with_context<R>(sc: &Scene, f: impl FnOnce(&FrameContext) -> R) -> R {
     f(&ctx)
 }
 
+/// (label, CPU method, GPU method, V-buffer bits, rect kernel).
+type Case = (String, Box<dyn Visibility>, Method, u8, penumbra::pass2::Kernel);
+
 #[test]
 fn shadow_passes_on_the_cpu_g_buffer_match_the_cpu() {
     if !gpu() {
@@ -167,8 +170,7 @@ fn shadow_passes_on_the_cpu_g_buffer_match_the_cpu() {
         with_context(&sc, |ctx| {
             // Pass 1 alone (hard); both passes (ssv) with either rect kernel and the 8-bit
             // V-buffer; the coverage texture with each filter (ssv-tex; a textured light's ssv).
-            let mut cases: Vec<(String, Box<dyn Visibility>, Method, u8, Kernel)> =
-                vec![("hard".into(), Box::new(HardShadows), Method::Hard, 32, Kernel::Packet)];
+            let mut cases: Vec<Case> = vec![("hard".into(), Box::new(HardShadows), Method::Hard, 32, Kernel::Packet)];
             let exact = |bits, k| Box::new(SoftShadowVolumes::new(CoverageMode::Exact, bits, k));
             for k in [Kernel::Packet, Kernel::Scalar] {
                 cases.push((format!("ssv {k:?}"), exact(32, k), Method::Ssv, 32, k));
@@ -201,7 +203,10 @@ fn shadow_passes_on_the_cpu_g_buffer_match_the_cpu() {
                 assert!(cpu.iter().filter(|v| v.x < 0.5).count() > 100, "{name} {label}: no shadow in view");
                 // Deterministic: a second GPU run gives the same bits.
                 let again = g.light(ctx, 0, &mut Stats::default()).unwrap();
-                assert!(gpu.iter().zip(&again).all(|(a, b)| a.to_array().map(f32::to_bits) == b.to_array().map(f32::to_bits)), "{name} {label}: GPU run not deterministic");
+                assert!(
+                    gpu.iter().zip(&again).all(|(a, b)| a.to_array().map(f32::to_bits) == b.to_array().map(f32::to_bits)),
+                    "{name} {label}: GPU run not deterministic"
+                );
             }
         });
     }
@@ -218,7 +223,8 @@ fn whole_gpu_frames_match_the_cpu_outside_silhouettes() {
         let r = Renderer::new(&sc).unwrap();
         let view = View::new(&sc.camera);
         let mask = silhouette_mask(&rasterize(&sc, &view, false).0);
-        let methods: &[(Method, u8)] = if textured { &[(Method::Hard, 32), (Method::Ssv, 32)] } else { &[(Method::Hard, 32), (Method::Ssv, 32), (Method::Ssv, 8)] };
+        let methods: &[(Method, u8)] =
+            if textured { &[(Method::Hard, 32), (Method::Ssv, 32)] } else { &[(Method::Hard, 32), (Method::Ssv, 32), (Method::Ssv, 8)] };
         for (m, bits) in methods {
             let opts = RenderOptions { method: m.clone(), vbuffer_bits: *bits, ..Default::default() };
             let cpu = r.render(&r.params(), &opts).unwrap();

@@ -126,7 +126,8 @@ fn render(gpu: &Gpu, scene: &Scene, view: &View) -> Result<(Vec<f32>, Vec<u32>, 
         })
     };
     let (t_tex, id_tex, d_tex) = (tex("t", T_FORMAT), tex("id", ID_FORMAT), tex("depth", DEPTH_FORMAT));
-    let (t_view, id_view, d_view) = (t_tex.create_view(&Default::default()), id_tex.create_view(&Default::default()), d_tex.create_view(&Default::default()));
+    let (t_view, id_view, d_view) =
+        (t_tex.create_view(&Default::default()), id_tex.create_view(&Default::default()), d_tex.create_view(&Default::default()));
     let bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("depth"),
         layout: &gpu.depth.get_bind_group_layout(0),
@@ -136,9 +137,9 @@ fn render(gpu: &Gpu, scene: &Scene, view: &View) -> Result<(Vec<f32>, Vec<u32>, 
             wgpu::BindGroupEntry { binding: 2, resource: ibuf.as_entire_binding() },
         ],
     });
-    let queries = gpu.timestamps.then(|| {
-        dev.create_query_set(&wgpu::QuerySetDescriptor { label: Some("depth time"), ty: wgpu::QueryType::Timestamp, count: 2 })
-    });
+    let queries = gpu
+        .timestamps
+        .then(|| dev.create_query_set(&wgpu::QuerySetDescriptor { label: Some("depth time"), ty: wgpu::QueryType::Timestamp, count: 2 }));
     let mut enc = dev.create_command_encoder(&Default::default());
     {
         let color = |view, clear: wgpu::Color| {

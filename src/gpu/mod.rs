@@ -58,9 +58,11 @@ static GPU: OnceLock<std::result::Result<Gpu, String>> = OnceLock::new();
 /// The process's GPU context, created on first use; `Err("no GPU adapter found: ...")` on a
 /// machine without one (never a panic).
 pub fn context() -> Result<&'static Gpu> {
-    GPU.get_or_init(|| std::panic::catch_unwind(Gpu::new).unwrap_or_else(|_| Err("no GPU adapter found: wgpu panicked while starting".into())))
-        .as_ref()
-        .map_err(|e| Error::invalid(e.clone()))
+    GPU.get_or_init(|| {
+        std::panic::catch_unwind(Gpu::new).unwrap_or_else(|_| Err("no GPU adapter found: wgpu panicked while starting".into()))
+    })
+    .as_ref()
+    .map_err(|e| Error::invalid(e.clone()))
 }
 
 /// Whether a GPU adapter can be opened (for tests that skip without one).

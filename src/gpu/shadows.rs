@@ -8,8 +8,8 @@ use crate::coverage::texture::{CoverageTexture, Filter, Sampling};
 use crate::error::{Error, Result};
 use crate::pass2::{Emitter, LightFrame};
 use crate::pipeline::Method;
-use crate::raster::tiles::{TILE, TILE_PIXELS, TiledBuffer};
 use crate::raster::receiver_point;
+use crate::raster::tiles::{TILE, TILE_PIXELS, TiledBuffer};
 use crate::scene::{LightShape, LightTexture, Scene};
 use crate::visibility::{FrameContext, Plan, Stats, Visibility, light_texture, texture_mean};
 use crate::{pass1, pass2, resolve, silhouette};
@@ -139,7 +139,14 @@ impl GpuShadows {
 
     /// The coverage texture of `frame` (and light texture `tex`) with its GPU copy, built and
     /// uploaded on first use.
-    fn texture(&self, gpu: &Gpu, n: usize, frame: &LightFrame, tex: Option<&Arc<LightTexture>>, stats: &mut Stats) -> Result<(Arc<CoverageTexture>, Arc<wgpu::Buffer>)> {
+    fn texture(
+        &self,
+        gpu: &Gpu,
+        n: usize,
+        frame: &LightFrame,
+        tex: Option<&Arc<LightTexture>>,
+        stats: &mut Stats,
+    ) -> Result<(Arc<CoverageTexture>, Arc<wgpu::Buffer>)> {
         let key = (n, [frame.hu.to_bits(), frame.hv.to_bits()], tex.map_or(0, |t| Arc::as_ptr(t) as usize));
         let mut cache = self.textures.lock().map_err(|_| Error::invalid("GPU coverage texture cache poisoned"))?;
         if let Some(e) = cache.iter().find(|e| e.0 == key) {
@@ -147,7 +154,7 @@ impl GpuShadows {
         }
         let channels = if tex.is_some() { 3 } else { 1 };
         let bytes = (n as u64).pow(4) * channels * 4;
-        let limit = gpu.device.limits().max_storage_buffer_binding_size as u64;
+        let limit = gpu.device.limits().max_storage_buffer_binding_size;
         if bytes > limit {
             return Err(Error::invalid(format!(
                 "--backend gpu: a {n}^4 x {channels} coverage texture is {:.0} MB, more than the adapter binds ({:.0} MB); use a smaller N",
@@ -266,16 +273,16 @@ impl GpuShadows {
                     Some(r) => {
                         let pe = crate::coverage::packet::PacketEdge::new(w.e0l, w.e1l);
                         WedgeG {
-                        planes: w.planes.map(|p| p.to_array()),
-                        n_mult: v4(w.quad.n, w.quad.mult as f32),
-                        lc: v4(w.quad.lc, 0.0),
-                        e0l: [w.e0l[0], w.e0l[1], w.e0l[2], 0.0],
-                        e1l: [w.e1l[0], w.e1l[1], w.e1l[2], 0.0],
-                        e0: v4(w.quad.e0, 0.0),
-                        e1: v4(w.quad.e1, 0.0),
-                        pe0: pe.map_or([0.0; 4], |e| [e.e0[0], e.e0[1], e.e0[2], 1.0]),
-                        pe1: pe.map_or([0.0; 4], |e| [e.e1[0], e.e1[1], e.e1[2], 0.0]),
-                        rect: [r.x0, r.y0, r.x1, r.y1],
+                            planes: w.planes.map(|p| p.to_array()),
+                            n_mult: v4(w.quad.n, w.quad.mult as f32),
+                            lc: v4(w.quad.lc, 0.0),
+                            e0l: [w.e0l[0], w.e0l[1], w.e0l[2], 0.0],
+                            e1l: [w.e1l[0], w.e1l[1], w.e1l[2], 0.0],
+                            e0: v4(w.quad.e0, 0.0),
+                            e1: v4(w.quad.e1, 0.0),
+                            pe0: pe.map_or([0.0; 4], |e| [e.e0[0], e.e0[1], e.e0[2], 1.0]),
+                            pe1: pe.map_or([0.0; 4], |e| [e.e1[0], e.e1[1], e.e1[2], 0.0]),
+                            rect: [r.x0, r.y0, r.x1, r.y1],
                         }
                     }
                 })
@@ -329,7 +336,8 @@ impl GpuShadows {
         let mut capacity = 1u32 << 14;
         let (v, counts, gpu_times, fallbacks) = loop {
             p2.max_fallbacks = capacity;
-            let pass2_in = wedge_data.as_ref().map(|(w, b)| Pass2In { params: &p2, wedges: &w[..], bins: b, table: table.as_ref().map(|t| &*t.1) });
+            let pass2_in =
+                wedge_data.as_ref().map(|(w, b)| Pass2In { params: &p2, wedges: &w[..], bins: b, table: table.as_ref().map(|t| &*t.1) });
             let r = dispatch(gpu, &p1, &points, &start, &qg, &qbins, pass2_in, &mut times, t)?;
             if r.1[1] <= capacity {
                 break r;
@@ -419,14 +427,24 @@ fn dispatch(
     fn e(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
         wgpu::BindGroupEntry { binding, resource: b.as_entire_binding() }
     }
-    let bind = |pipe: &wgpu::ComputePipeline, u: &wgpu::Buffer, prims: &wgpu::Buffer, off: &wgpu::Buffer, items: &wgpu::Buffer, cnt: &wgpu::Buffer, extra: &[wgpu::BindGroupEntry]| {
+    let bind = |pipe: &wgpu::ComputePipeline,
+                u: &wgpu::Buffer,
+                prims: &wgpu::Buffer,
+                off: &wgpu::Buffer,
+                items: &wgpu::Buffer,
+                cnt: &wgpu::Buffer,
+                extra: &[wgpu::BindGroupEntry]| {
         let mut entries = vec![e(0, u), e(1, &pts), e(2, prims), e(3, off), e(4, items), e(5, &vbuf), e(6, cnt)];
         entries.extend_from_slice(extra);
         dev.create_bind_group(&wgpu::BindGroupDescriptor { label: None, layout: &pipe.get_bind_group_layout(0), entries: &entries })
     };
     let (qo, qi) = csr(qbins);
     let u1 = gpu.uniform("pass1 params", bytemuck::bytes_of(p1));
-    let (qb, qob, qib) = (gpu.storage("quads", bytemuck::cast_slice(quads)), gpu.storage("offsets", bytemuck::cast_slice(&qo)), gpu.storage("items", bytemuck::cast_slice(&qi)));
+    let (qb, qob, qib) = (
+        gpu.storage("quads", bytemuck::cast_slice(quads)),
+        gpu.storage("offsets", bytemuck::cast_slice(&qo)),
+        gpu.storage("items", bytemuck::cast_slice(&qi)),
+    );
     let bg1 = bind(&gpu.pass1, &u1, &qb, &qob, &qib, &counters[0], &[]);
     let channels = soft.as_ref().map_or(1, |s| s.params.channels as usize);
     let vout_size = (start.len() * channels * 4) as u64;
@@ -449,12 +467,24 @@ fn dispatch(
     let bg2 = soft.as_ref().map(|s| {
         let (wo, wi) = csr(s.bins);
         let u2 = gpu.uniform("pass2 params", bytemuck::bytes_of(s.params));
-        let (wb, wob, wib) = (gpu.storage("wedges", bytemuck::cast_slice(s.wedges)), gpu.storage("offsets", bytemuck::cast_slice(&wo)), gpu.storage("items", bytemuck::cast_slice(&wi)));
-        bind(pass2.as_ref().expect("pass 2 pipeline"), &u2, &wb, &wob, &wib, &counters[1], &[e(7, &vout), e(8, s.table.unwrap_or(&dummy)), e(9, &fbuf)])
+        let (wb, wob, wib) = (
+            gpu.storage("wedges", bytemuck::cast_slice(s.wedges)),
+            gpu.storage("offsets", bytemuck::cast_slice(&wo)),
+            gpu.storage("items", bytemuck::cast_slice(&wi)),
+        );
+        bind(
+            pass2.as_ref().expect("pass 2 pipeline"),
+            &u2,
+            &wb,
+            &wob,
+            &wib,
+            &counters[1],
+            &[e(7, &vout), e(8, s.table.unwrap_or(&dummy)), e(9, &fbuf)],
+        )
     });
-    let queries = gpu.timestamps.then(|| {
-        dev.create_query_set(&wgpu::QuerySetDescriptor { label: Some("pass times"), ty: wgpu::QueryType::Timestamp, count: 4 })
-    });
+    let queries = gpu
+        .timestamps
+        .then(|| dev.create_query_set(&wgpu::QuerySetDescriptor { label: Some("pass times"), ty: wgpu::QueryType::Timestamp, count: 4 }));
     let mut enc = dev.create_command_encoder(&Default::default());
     let passes: Vec<(&wgpu::ComputePipeline, &wgpu::BindGroup)> =
         std::iter::once((&gpu.pass1, &bg1)).chain(bg2.as_ref().zip(pass2.as_ref()).map(|(b, p)| (p, b))).collect();

@@ -314,7 +314,12 @@ fn crossings_row(
 /// Pass 1's screen setup and binning: each quad's [`QuadRaster`] (`None`: off screen) and the
 /// per-tile quad lists (tile-culled against the receivers' bounds), as [`render`] uses them
 /// (and the GPU backend uploads). `None` when no tile sees a surface.
-pub fn bin(quads: &[ShadowQuad], view: &View, tile_bounds: &[Option<Aabb>], grid: &crate::raster::tiles::TileGrid) -> Option<(Vec<Option<QuadRaster>>, Bins)> {
+pub fn bin(
+    quads: &[ShadowQuad],
+    view: &View,
+    tile_bounds: &[Option<Aabb>],
+    grid: &crate::raster::tiles::TileGrid,
+) -> Option<(Vec<Option<QuadRaster>>, Bins)> {
     let receivers = crate::raster::union_of(tile_bounds)?;
     let setups: Vec<Option<QuadRaster>> = quads.iter().map(|q| setup_quad(view, q, &receivers)).collect();
     let rects: Vec<Option<PixelRect>> = setups.iter().map(|s| s.map(|s| s.rect)).collect();
