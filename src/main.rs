@@ -12,7 +12,8 @@ use std::time::{Duration, Instant};
 const MAIN_EXAMPLES: &str = "\
 Examples:
   penumbra render                              built-in default scene -> penumbra.png
-  penumbra render scenes/box.toml -o box.png   render a scene file
+  penumbra render scenes/fig6_simple.toml -o fig6.png
+                                               render a scene file
   penumbra render --method rt:1024 -o ref.png  ray-traced ground truth, 1024 rays per pixel
   penumbra compare --out report                methods vs. the ray-traced reference
   penumbra render --help                       all render options";
@@ -21,7 +22,7 @@ const RENDER_EXAMPLES: &str = "\
 Examples:
   penumbra render
       The built-in default scene with soft shadow volumes, to penumbra.png.
-  penumbra render scene.toml -o out.png --exr out.exr --width 1280 --height 720
+  penumbra render scenes/fig6_simple.toml -o out.png --exr out.exr --width 1280 --height 720
       A scene file at 1280x720, as an sRGB PNG and a linear float32 EXR.
   penumbra render --method hard --stats
       Hard shadows from the light centres, then a table of counts and per-pass times.
@@ -34,13 +35,14 @@ Examples:
   penumbra render --method ssv-tex:64:bilinear --plan
       Soft shadows through a 64^4 coverage texture, after printing the plan.
 
-Errors name the file at fault and exit with status 1.";
+Errors name the file at fault and exit with status 1; usage errors (an unknown option or a bad
+value) exit with status 2.";
 
 const COMPARE_EXAMPLES: &str = "\
 Examples:
   penumbra compare --out report
       The default scene: every default method against rt:4096, into report/.
-  penumbra compare scene.toml --methods hard,ssv,accum:64 --reference rt:1024 --runs 5 --out r
+  penumbra compare scenes/fig6_simple.toml --methods hard,ssv,ssv-dc:64,accum:64 --reference rt:1024 --runs 5 --out r
       Chosen methods and reference, median of 5 runs each.";
 
 /// Soft shadow volumes (Assarsson & Akenine-Möller 2003) on a CPU software rasterizer,
@@ -76,7 +78,8 @@ struct RenderArgs {
     #[arg(value_name = "SCENE.toml")]
     scene: Option<PathBuf>,
 
-    /// Output image: 8-bit sRGB PNG.
+    /// Output image, format from the extension: .png (8-bit sRGB), .jpg (8-bit sRGB, quality
+    /// 95) or .exr (linear float32). Its folder must exist.
     #[arg(short = 'o', long = "output", value_name = "OUT.png", default_value = "penumbra.png")]
     output: PathBuf,
 
@@ -222,6 +225,15 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     if let Some(mib) = args.max_memory {
         penumbra::reference::rt::set_memory_budget(mib.saturating_mul(1 << 20));
     }
+    // Output names are checked before anything is loaded or rendered: the format from the
+    // extension, the folder must exist (frame patterns: with the first frame's number).
+    let first = |p: &Path| -> Result<PathBuf> { if args.frames.is_some() { frame_path(p, 0) } else { Ok(p.to_path_buf()) } };
+    let out = first(&args.output)?;
+    penumbra::output::format_of(&out)?;
+    penumbra::output::check_writable(&out)?;
+    for p in [&args.exr, &args.vbuffer].into_iter().flatten() {
+        penumbra::output::check_writable(&first(p)?)?;
+    }
     let scene = load(args)?;
     if args.vbuffer.is_some() && scene.lights.is_empty() {
         let what = args.scene.as_deref().map_or("the default scene".to_string(), |p| p.display().to_string());
@@ -295,7 +307,7 @@ fn run_render(args: &RenderArgs) -> Result<()> {
 }
 
 fn write_outputs(args: &RenderArgs, frame: &Frame) -> Result<()> {
-    penumbra::output::write_png(&args.output, frame.width, frame.height, &frame.color)?;
+    penumbra::output::write_image(&args.output, frame.width, frame.height, &frame.color)?;
     if let Some(p) = &args.exr {
         penumbra::output::write_exr(p, frame.width, frame.height, &frame.color)?;
     }
@@ -449,7 +461,7 @@ fn run_frames(args: &RenderArgs, scene: &penumbra::Scene, opts: &RenderOptions, 
         let frame = renderer.render(&params, opts).map_err(|e| render_error(e, args))?;
         times.push(t.elapsed());
         builds += frame.stats.times.iter().filter(|(n, _)| n == "setup").count();
-        penumbra::output::write_png(&frame_path(&args.output, f)?, frame.width, frame.height, &frame.color)?;
+        penumbra::output::write_image(&frame_path(&args.output, f)?, frame.width, frame.height, &frame.color)?;
         if let Some(p) = &args.exr {
             penumbra::output::write_exr(&frame_path(p, f)?, frame.width, frame.height, &frame.color)?;
         }

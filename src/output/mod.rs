@@ -1,5 +1,6 @@
 //! Image output: takes linear RGB pixel buffers (row-major, `width * height`, (0,0) top-left),
-//! produces 8-bit sRGB PNG files and linear float32 RGB OpenEXR files (and reads EXR back).
+//! produces 8-bit sRGB PNG and JPEG files and linear float32 RGB OpenEXR files (and reads EXR
+//! back); the format follows the file's extension ([`write_image`]).
 
 use crate::error::{Error, Result};
 use glam::Vec3;
@@ -35,6 +36,65 @@ fn check_size(path: &Path, width: u32, height: u32, len: usize) -> Result<()> {
     Ok(())
 }
 
+/// An output image format, chosen by the file's extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// `.png`: 8-bit sRGB, lossless.
+    Png,
+    /// `.jpg` / `.jpeg`: 8-bit sRGB, quality 95.
+    Jpeg,
+    /// `.exr`: linear float32 RGB.
+    Exr,
+}
+
+/// The format `path`'s extension names (case-insensitive), or an error naming the path.
+pub fn format_of(path: &Path) -> Result<Format> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
+    match ext.as_deref() {
+        Some("png") => Ok(Format::Png),
+        Some("jpg" | "jpeg") => Ok(Format::Jpeg),
+        Some("exr") => Ok(Format::Exr),
+        Some(e) => Err(Error::invalid_in(path, format!("unknown image extension '.{e}': use .png, .jpg or .exr"))),
+        None => Err(Error::invalid_in(path, "no file extension: use .png, .jpg or .exr")),
+    }
+}
+
+/// Checks, before any work, that `path` can be written: its folder exists and it is not a
+/// folder itself.
+pub fn check_writable(path: &Path) -> Result<()> {
+    if path.is_dir() {
+        return Err(Error::invalid_in(path, "is a directory, not an image file name"));
+    }
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() && !dir.is_dir() => {
+            Err(Error::invalid_in(path, format!("the folder '{}' does not exist", dir.display())))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Writes `linear_rgb` in the format of `path`'s extension ([`format_of`]).
+pub fn write_image(path: &Path, width: u32, height: u32, linear_rgb: &[Vec3]) -> Result<()> {
+    match format_of(path)? {
+        Format::Png => write_png(path, width, height, linear_rgb),
+        Format::Jpeg => write_jpeg(path, width, height, linear_rgb),
+        Format::Exr => write_exr(path, width, height, linear_rgb),
+    }
+}
+
+/// Writes `linear_rgb` as an 8-bit sRGB JPEG (quality 95).
+pub fn write_jpeg(path: &Path, width: u32, height: u32, linear_rgb: &[Vec3]) -> Result<()> {
+    check_size(path, width, height, linear_rgb.len())?;
+    let bytes: Vec<u8> = linear_rgb.iter().flat_map(|c| [linear_to_srgb8(c.x), linear_to_srgb8(c.y), linear_to_srgb8(c.z)]).collect();
+    let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+    let mut w = std::io::BufWriter::new(file);
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut w, 95)
+        .encode(&bytes, width, height, image::ExtendedColorType::Rgb8)
+        .map_err(|e| image_error(path, e))?;
+    use std::io::Write;
+    w.flush().map_err(|e| Error::io(path, e))
+}
+
 /// Writes `linear_rgb` as an 8-bit sRGB PNG (values clamped to [0, 1]).
 pub fn write_png(path: &Path, width: u32, height: u32, linear_rgb: &[Vec3]) -> Result<()> {
     check_size(path, width, height, linear_rgb.len())?;
@@ -46,7 +106,7 @@ pub fn write_png(path: &Path, width: u32, height: u32, linear_rgb: &[Vec3]) -> R
 fn image_error(path: &Path, e: image::ImageError) -> Error {
     match e {
         image::ImageError::IoError(io) => Error::io(path, io),
-        other => Error::invalid_in(path, format!("cannot write PNG: {other}")),
+        other => Error::invalid_in(path, format!("cannot write the image: {other}")),
     }
 }
 
