@@ -257,7 +257,11 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
 
     let mut results = Vec::new();
     let mut vs = Vec::new();
+    // One bar over every run of every method, with the time left (on a terminal only; the
+    // per-method lines print above it either way).
+    let bar = crate::reference::rt::progress_bar(true, (methods.len() * args.runs as usize) as u64, "compare");
     for (i, m) in methods.iter().enumerate() {
+        bar.set_message(m.label());
         let mut times = Vec::new();
         let mut setups = Vec::new();
         let mut last = None;
@@ -265,6 +269,7 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
             let t = Instant::now();
             let f = renderer.render(&params, &RenderOptions { backend: args.backend, ..m.options(false) })?;
             times.push(ms(t.elapsed()));
+            bar.inc(1);
             if let Some(s) = setup_time(&f) {
                 setups.push(ms(s));
             }
@@ -292,7 +297,7 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
             err_png: format!("{}_err.png", file_stem(&name)),
             name,
         };
-        eprintln!(
+        bar.suspend(|| eprintln!(
             "compare [{}/{}] {}: median {:.1} ms (min {:.1}{}), V MAE {}, penumbra MAE {}, max {}",
             i + 1,
             methods.len(),
@@ -303,10 +308,11 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
             fmt_err(r.vbuffer.mae),
             fmt_err(r.vbuffer.penumbra_mae),
             fmt_err(r.vbuffer.max_abs)
-        );
+        ));
         results.push(r);
         vs.push(v);
     }
+    bar.finish_and_clear();
     let report = Report {
         machine,
         scene: scene_name(args),
