@@ -23,6 +23,8 @@ pub mod report;
 pub mod resolve;
 pub mod scene;
 pub mod shading;
+#[cfg(feature = "viewer")]
+pub mod viewer;
 pub mod silhouette;
 pub mod visibility;
 pub mod volumes;

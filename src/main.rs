@@ -68,6 +68,32 @@ enum Command {
         after_help = "Examples:\n  penumbra bench --out bench\n      Every benchmark scene and sweep, 7 frames per point.\n  penumbra bench --out b --quick --frames 3\n      A quick look."
     )]
     Bench(penumbra::report::bench::BenchArgs),
+    /// Open the interactive viewer: panes side by side, each with its own method and display
+    /// (shaded, V-buffer, error against a reference pane), one camera and light to move by hand.
+    #[command(
+        after_help = "Examples:\n  penumbra view\n      The default scene: ssv on the left, rt:256 (refining while still) on the right.\n  penumbra view scenes/bunny.toml --methods hard,ssv,rt:1024\n      Three panes.\n  penumbra view --orbit-times 20\n      No window: orbit 20 steps through the viewer's render worker and print per-pane frame times.\n\nIn the window, F1 lists the keyboard shortcuts."
+    )]
+    View(ViewArgs),
+}
+
+#[derive(Args, Debug)]
+struct ViewArgs {
+    /// Scene file (TOML) or mesh (.obj, .gltf, .glb). Without it, the built-in default scene.
+    #[arg(value_name = "SCENE.toml")]
+    scene: Option<PathBuf>,
+    /// Methods of the panes, left to right (1 to 4), comma-separated.
+    #[arg(long, default_value = "ssv,rt:256", value_name = "A,B,...")]
+    methods: String,
+    /// Render resolution as a fraction of the scene camera's (0.25 to 2).
+    #[arg(long, default_value_t = 1.0)]
+    scale: f32,
+    /// Once every pane has its final frame, save the window as this PNG and close it.
+    #[arg(long, value_name = "OUT.png")]
+    screenshot: Option<PathBuf>,
+    /// Open no window: orbit the camera N steps through the viewer's render worker and print
+    /// each pane's frame times.
+    #[arg(long, value_name = "N")]
+    orbit_times: Option<usize>,
 }
 
 #[derive(Args, Debug)]
@@ -168,6 +194,7 @@ fn main() -> ExitCode {
         Command::Render(args) => run_render(args),
         Command::Compare(args) => penumbra::report::run_compare(args),
         Command::Bench(args) => penumbra::report::bench::run_bench(args),
+        Command::View(args) => run_view(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -176,6 +203,45 @@ fn main() -> ExitCode {
             ExitCode::from(1)
         }
     }
+}
+
+#[cfg(not(feature = "viewer"))]
+fn run_view(_args: &ViewArgs) -> Result<()> {
+    Err(Error::invalid("this penumbra was built without the viewer (cargo feature `viewer`, on by default): rebuild without --no-default-features"))
+}
+
+#[cfg(feature = "viewer")]
+fn run_view(args: &ViewArgs) -> Result<()> {
+    use penumbra::viewer;
+    let (scene, name) = match &args.scene {
+        Some(path) => (viewer::app::load_path(path)?, path.display().to_string()),
+        None => (penumbra::scene::file::default_scene(), "default scene".to_string()),
+    };
+    let methods = args
+        .methods
+        .split(',')
+        .map(|m| penumbra::MethodSpec::parse(m).map_err(|e| Error::invalid(format!("--methods: {e}"))))
+        .collect::<Result<Vec<_>>>()?;
+    if methods.is_empty() || methods.len() > viewer::state::MAX_PANES {
+        return Err(Error::invalid(format!("--methods: between 1 and {} methods", viewer::state::MAX_PANES)));
+    }
+    if !(0.25..=2.0).contains(&args.scale) {
+        return Err(Error::invalid(format!("--scale {}: must be between 0.25 and 2", args.scale)));
+    }
+    let opts = viewer::ViewOptions { methods, scale: args.scale };
+    if let Some(steps) = args.orbit_times {
+        let (w, h) = ((scene.camera.width as f32 * args.scale).round(), (scene.camera.height as f32 * args.scale).round());
+        println!("{name}, {w}x{h}, {steps} orbit steps, {} rayon threads", rayon::current_num_threads());
+        for t in viewer::orbit_times(&scene, opts, steps, 12.0)? {
+            let mut v = t.frames_ms.clone();
+            v.sort_by(f64::total_cmp);
+            let med = if v.is_empty() { f64::NAN } else { v[v.len() / 2] };
+            let (lo, hi) = (v.first().copied().unwrap_or(f64::NAN), v.last().copied().unwrap_or(f64::NAN));
+            println!("  {:<20} frames {:>3}  median {med:>8.1} ms  min {lo:>8.1}  max {hi:>8.1}  ({:.1} fps)", t.pane, v.len(), 1e3 / med);
+        }
+        return Ok(());
+    }
+    viewer::run(&scene, &name, opts, args.screenshot.clone())
 }
 
 fn check_side(flag: &str, value: u32) -> Result<()> {
