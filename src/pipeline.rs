@@ -226,6 +226,11 @@ impl Renderer {
         m.push((opts.method.clone(), opts.vbuffer_bits, opts.kernel, v.clone()));
         v
     }
+    /// The casters' edge adjacency (built on first call and kept, shared with the shadow volume
+    /// methods): for drawing silhouettes of this scene without building it again.
+    pub fn caster_adjacency(&self) -> &[Option<Adjacency>] {
+        self.adjacency().0
+    }
     /// The casters' adjacency, built on first call; the second value is the build time when
     /// this call built it.
     fn adjacency(&self) -> (&[Option<Adjacency>], Option<Duration>) {

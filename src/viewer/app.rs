@@ -31,6 +31,10 @@ pub const SHORTCUTS: [(&str, &str); 13] = [
     ("Esc", "close help, dialogs and messages"),
 ];
 
+/// Pane images: magnified with nearest-neighbour (rendered pixels stay visible for comparing),
+/// minified linearly.
+const PANE_TEXTURE: TextureOptions = TextureOptions { magnification: egui::TextureFilter::Nearest, ..TextureOptions::LINEAR };
+
 /// What the current drag in a pane does.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum DragMode {
@@ -64,7 +68,6 @@ pub struct ViewerApp {
     drag: Option<DragMode>,
     /// Set on the first frame: the worker's repaint hook reads it.
     ctx_slot: Arc<OnceLock<egui::Context>>,
-    opts: ViewOptions,
     /// Window screenshot: where to write it, and whether to close the window after.
     screenshot: Option<(PathBuf, bool)>,
     screenshot_done: Arc<Mutex<Option<String>>>,
@@ -72,6 +75,11 @@ pub struct ViewerApp {
     pub screenshot_when_idle: Option<PathBuf>,
     /// Seconds of `time` a video light has played (advanced while `play` is on).
     pub play: bool,
+    /// Algorithm overlays: the selected light's silhouette edges and shadow quad outlines.
+    pub show_silhouette: bool,
+    pub show_quads: bool,
+    /// The overlay for (view, light).
+    overlay: Option<(u64, usize, state::Overlay)>,
 }
 
 impl ViewerApp {
@@ -92,11 +100,13 @@ impl ViewerApp {
             message: None,
             drag: None,
             ctx_slot,
-            opts,
             screenshot: None,
             screenshot_done: Arc::new(Mutex::new(None)),
             screenshot_when_idle: None,
             play: false,
+            show_silhouette: false,
+            show_quads: false,
+            overlay: None,
         })
     }
 
@@ -154,6 +164,7 @@ impl ViewerApp {
                 }
                 self.state.reference = reference.min(self.state.panes.len() - 1);
                 self.textures = vec![None; self.state.panes.len()];
+                self.overlay = None;
                 self.load_error = None;
                 self.message = Some(format!("opened {}", path.display()));
             }
@@ -176,7 +187,7 @@ impl ViewerApp {
         egui::Panel::top("toolbar").show(ui, |ui| self.toolbar(ui));
         egui::Panel::left("light").resizable(false).default_size(210.0).show(ui, |ui| self.light_panel(ui));
         let status = egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui)).response.rect;
-        ui.ctx().data_mut(|d| d.insert_temp(egui::Id::new("status_rect"), status));
+        ui.ctx().data_mut(|d| d.insert_temp(egui::Id::unique("status_rect"), status));
         egui::CentralPanel::default().show(ui, |ui| self.panes(ui));
 
         self.overlays(&ctx);
@@ -268,7 +279,7 @@ impl ViewerApp {
 
     fn hovered_pane(&self, ctx: &egui::Context) -> Option<usize> {
         let pos = ctx.input(|i| i.pointer.hover_pos())?;
-        let rects: Vec<Rect> = ctx.data(|d| d.get_temp(egui::Id::new("pane_rects"))).unwrap_or_default();
+        let rects: Vec<Rect> = ctx.data(|d| d.get_temp(egui::Id::unique("pane_rects"))).unwrap_or_default();
         rects.iter().position(|r| r.contains(pos))
     }
 
@@ -414,6 +425,10 @@ impl ViewerApp {
             ui.label(format!("t = {:.2} s", self.state.time));
         }
         ui.separator();
+        ui.heading("Overlays");
+        ui.checkbox(&mut self.show_silhouette, "silhouette edges");
+        ui.checkbox(&mut self.show_quads, "shadow quad outlines");
+        ui.separator();
         ui.heading("Reference");
         let mut r = self.state.reference;
         egui::ComboBox::from_label("errors against").selected_text(format!("pane {} ({})", r + 1, self.state.panes[r].label())).show_ui(ui, |ui| {
@@ -452,7 +467,7 @@ impl ViewerApp {
                 rects[i] = self.pane(col, i);
             }
         });
-        ui.ctx().data_mut(|d| d.insert_temp(egui::Id::new("pane_rects"), rects));
+        ui.ctx().data_mut(|d| d.insert_temp(egui::Id::unique("pane_rects"), rects));
     }
 
     /// One pane; returns the rect of its image.
@@ -517,10 +532,10 @@ impl ViewerApp {
         let img = ColorImage::from_rgba_unmultiplied([w as usize, h as usize], &px);
         let tex = match self.textures.get_mut(i).and_then(|t| t.take()) {
             Some((mut t, _)) => {
-                t.set(img, TextureOptions::LINEAR);
+                t.set(img, PANE_TEXTURE);
                 t
             }
-            None => ctx.load_texture(format!("pane{i}"), img, TextureOptions::LINEAR),
+            None => ctx.load_texture(format!("pane{i}"), img, PANE_TEXTURE),
         };
         self.textures[i] = Some((tex.clone(), key));
         Some(tex)
@@ -547,6 +562,9 @@ impl ViewerApp {
                 painter.text(rect.center(), egui::Align2::CENTER_CENTER, text, egui::FontId::proportional(14.0), Color32::LIGHT_GRAY);
             }
         }
+        if self.show_silhouette || self.show_quads {
+            self.draw_overlay(&painter, rect);
+        }
         self.gizmo(&painter, rect);
         self.pane_input(ui, &resp, rect);
 
@@ -559,7 +577,7 @@ impl ViewerApp {
         }
         let stats = ui.scope(|ui| self.pane_numbers(ui, i)).response.rect;
         ui.ctx().data_mut(|d| {
-            let v: &mut Vec<Rect> = d.get_temp_mut_or_default(egui::Id::new("pane_stats_rects"));
+            let v: &mut Vec<Rect> = d.get_temp_mut_or_default(egui::Id::unique("pane_stats_rects"));
             v.truncate(i);
             v.push(stats);
         });
@@ -598,6 +616,34 @@ impl ViewerApp {
                 m.penumbra_mae,
                 m.max_abs
             ));
+        }
+    }
+
+    /// Silhouette edges (orange) and shadow quad sides (cyan) of the selected light.
+    fn draw_overlay(&mut self, painter: &egui::Painter, rect: Rect) {
+        let (view, li) = (self.state.view, self.state.selected_light);
+        if !self.overlay.as_ref().is_some_and(|o| o.0 == view && o.1 == li) {
+            let o = state::overlay(self.loaded.worker.renderer(), &self.state.params(), li);
+            self.overlay = Some((view, li, o));
+        }
+        let Some((_, _, o)) = &self.overlay else { return };
+        let cam = self.state.camera();
+        let to_screen = |(x, y): (f32, f32)| rect.min + Vec2::new(x / cam.width as f32 * rect.width(), y / cam.height as f32 * rect.height());
+        // At most this many segments per kind (a 70k-triangle mesh has a few thousand edges).
+        const MAX_LINES: usize = 20_000;
+        if self.show_quads {
+            for [a, b] in o.quad_sides.iter().take(MAX_LINES) {
+                if let Some([p, q]) = state::project_segment(&cam, *a, *b) {
+                    painter.line_segment([to_screen(p), to_screen(q)], Stroke::new(0.6, Color32::from_rgba_unmultiplied(80, 220, 240, 110)));
+                }
+            }
+        }
+        if self.show_silhouette {
+            for [a, b] in o.silhouette.iter().take(MAX_LINES) {
+                if let Some([p, q]) = state::project_segment(&cam, *a, *b) {
+                    painter.line_segment([to_screen(p), to_screen(q)], Stroke::new(1.2, Color32::from_rgb(255, 150, 40)));
+                }
+            }
         }
     }
 
@@ -750,7 +796,7 @@ impl ViewerApp {
         let hovering = ctx.input(|i| !i.raw.hovered_files.is_empty());
         if hovering {
             let screen = ctx.content_rect();
-            let painter = ctx.layer_painter(egui::LayerId::new(egui::Order::Foreground, egui::Id::new("drop")));
+            let painter = ctx.layer_painter(egui::LayerId::new(egui::Order::Foreground, egui::Id::unique("drop")));
             painter.rect_filled(screen, 0.0, Color32::from_black_alpha(160));
             painter.text(screen.center(), egui::Align2::CENTER_CENTER, "drop a scene or mesh to open it", egui::FontId::proportional(24.0), Color32::WHITE);
         }
@@ -820,7 +866,8 @@ fn time_bars(ui: &mut egui::Ui, stages: &[(String, f64)]) {
     }
     ui.horizontal_wrapped(|ui| {
         for (c, t) in legend {
-            ui.colored_label(c, "■");
+            let (r, _) = ui.allocate_exact_size(Vec2::splat(8.0), Sense::hover());
+            ui.painter().rect_filled(r, 1.0, c);
             ui.small(t);
         }
     });

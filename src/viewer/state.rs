@@ -260,6 +260,8 @@ pub struct Pane {
     pub frame: Option<Arc<Frame>>,
     pub frame_view: u64,
     pub frame_samples: Option<u32>,
+    /// The method the shown frame was rendered with (the pane's until its method changes).
+    pub frame_spec: Option<MethodSpec>,
     /// Wall time of the shown frame's render.
     pub frame_time: Duration,
     /// The last job made for this pane (id, view, samples) and whether its result is in.
@@ -278,6 +280,7 @@ impl Pane {
             frame: None,
             frame_view: 0,
             frame_samples: None,
+            frame_spec: None,
             frame_time: Duration::ZERO,
             requested: None,
             in_flight: false,
@@ -433,7 +436,8 @@ impl ViewState {
             None => (self.view, None),
             Some(target) => {
                 let rungs = ladder(target);
-                let next = match (p.frame.is_some() && p.frame_view == self.view && p.error.is_none(), p.frame_samples) {
+                let current = p.frame.is_some() && p.frame_view == self.view && p.error.is_none() && p.frame_spec.as_ref() == Some(&p.spec);
+                let next = match (current, p.frame_samples) {
                     (true, Some(s)) => rungs.iter().copied().find(|&r| r > s).unwrap_or(s),
                     _ => rungs[0],
                 };
@@ -449,7 +453,7 @@ impl ViewState {
             return true;
         }
         let (view, samples) = self.wanted(i);
-        p.frame.is_some() && p.frame_view == view && p.frame_samples == samples && !p.in_flight
+        p.frame.is_some() && p.frame_spec.as_ref() == Some(&p.spec) && p.frame_view == view && p.frame_samples == samples && !p.in_flight
     }
 
     /// No pane waits for a frame.
@@ -503,8 +507,10 @@ impl ViewState {
         }
         match r.frame {
             Ok(frame) => {
-                // Never replace a frame of a newer view (or a later rung of the same view).
-                let newer = r.view > p.frame_view || (r.view == p.frame_view && r.samples >= p.frame_samples) || p.frame.is_none();
+                // Never replace a frame of a newer view (or a later rung of the same view) of
+                // the pane's method; a frame of its old method is always replaced.
+                let same_spec = p.frame_spec.as_ref() == Some(&r.spec);
+                let newer = !same_spec || r.view > p.frame_view || (r.view == p.frame_view && r.samples >= p.frame_samples) || p.frame.is_none();
                 if !newer {
                     self.dropped += 1;
                     return;
@@ -513,6 +519,7 @@ impl ViewState {
                     p.frame = Some(frame);
                     p.frame_view = r.view;
                     p.frame_samples = r.samples;
+                    p.frame_spec = Some(r.spec);
                     p.frame_time = r.elapsed;
                     p.frames_received += 1;
                     p.error = None;
@@ -617,6 +624,46 @@ pub fn stage_times(f: &Frame) -> Vec<(String, f64)> {
         }
     }
     out
+}
+
+/// What the algorithm overlays draw (the paper's Figure 6), in world space: the silhouette
+/// edges of the casters seen from a light's centre, and their hard shadow quads' outlines (each
+/// edge's endpoints extended away from the light centre by `reach`).
+#[derive(Clone, Debug, Default)]
+pub struct Overlay {
+    pub silhouette: Vec<[Vec3; 2]>,
+    pub quad_sides: Vec<[Vec3; 2]>,
+}
+
+/// The overlay of light `li` for a frame, from the prepared scene's (cached) adjacency.
+pub fn overlay(renderer: &crate::pipeline::Renderer, p: &FrameParams, li: usize) -> Overlay {
+    let Some(light) = p.lights.get(li) else { return Overlay::default() };
+    let scene = renderer.scene();
+    let adjacency = renderer.caster_adjacency();
+    let sil = crate::silhouette::find(scene, adjacency, light.center, p.camera.eye);
+    let reach = scene.bounds().diagonal().max(1.0) * 2.0;
+    let mut o = Overlay::default();
+    for e in &sil.edges {
+        o.silhouette.push([e.e0, e.e1]);
+        for v in [e.e0, e.e1] {
+            let d = (v - light.center).normalize_or_zero();
+            o.quad_sides.push([v, v + d * reach]);
+        }
+    }
+    o
+}
+
+/// A world segment clipped to the camera's near plane and projected to continuous pixels.
+pub fn project_segment(c: &Camera, a: Vec3, b: Vec3) -> Option<[(f32, f32); 2]> {
+    let basis = Basis::new(c.eye, c.target, c.up);
+    let near = c.near.max(1e-3);
+    let (za, zb) = ((a - c.eye).dot(basis.forward), (b - c.eye).dot(basis.forward));
+    if za < near && zb < near {
+        return None;
+    }
+    let cut = |p: Vec3, zp: f32, q: Vec3, zq: f32| if zp < near { q + (p - q) * ((zq - near) / (zq - zp)) } else { p };
+    let (a2, b2) = (cut(a, za, b, zb), cut(b, zb, a, za));
+    Some([project(c, a2)?, project(c, b2)?])
 }
 
 #[cfg(test)]
