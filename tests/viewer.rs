@@ -80,14 +80,15 @@ fn default_layout_renders_ssv_left_and_a_refined_rt_right() {
     // YIQ threshold 2 (default 0.6) and up to 400 failing pixels of 704k absorb lavapipe's and
     // other drivers' texture filtering and text antialiasing; a moved widget, a missing pane
     // or a different image changes thousands of pixels.
+    // Each pane's numbers are masked down to the status bar (their height depends on how the
+    // legend of the time bars wraps), and the status bar itself.
     let masks: Vec<egui::Rect> = h.ctx.data(|d| d.get_temp(egui::Id::unique("pane_stats_rects"))).unwrap_or_default();
+    let status: egui::Rect = h.ctx.data(|d| d.get_temp(egui::Id::unique("status_rect"))).expect("the status bar's rect");
     assert_eq!(masks.len(), 2);
     for r in masks {
-        h.mask(r);
+        h.mask(egui::Rect::from_min_max(r.min, egui::pos2(r.max.x, status.min.y)));
     }
-    if let Some(r) = h.ctx.data(|d| d.get_temp::<egui::Rect>(egui::Id::unique("status_rect"))) {
-        h.mask(r);
-    }
+    h.mask(status);
     h.snapshot_options("viewer_default_layout", &SnapshotOptions::new().threshold(2.0).max_failed_pixels(400));
 }
 
