@@ -207,7 +207,9 @@ fn main() -> ExitCode {
 
 #[cfg(not(feature = "viewer"))]
 fn run_view(_args: &ViewArgs) -> Result<()> {
-    Err(Error::invalid("this penumbra was built without the viewer (cargo feature `viewer`, on by default): rebuild without --no-default-features"))
+    Err(Error::invalid(
+        "this penumbra was built without the viewer (cargo feature `viewer`, on by default): rebuild without --no-default-features",
+    ))
 }
 
 #[cfg(feature = "viewer")]

@@ -6,9 +6,9 @@
 use egui_kittest::kittest::Queryable;
 use egui_kittest::{Harness, SnapshotOptions};
 use penumbra::pipeline::{MethodSpec, Renderer};
+use penumbra::viewer::ViewerApp;
 use penumbra::viewer::state::{self, Display, JobResult, ViewOptions, ViewState};
 use penumbra::viewer::worker::Worker;
-use penumbra::viewer::ViewerApp;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};

@@ -307,10 +307,11 @@ impl ViewerApp {
         ctx.request_screenshot(move |img| {
             let [w, h] = img.size;
             let bytes: Vec<u8> = img.pixels.iter().flat_map(|c| c.to_array()).collect();
-            let msg = match image::save_buffer_with_format(&path, &bytes, w as u32, h as u32, image::ColorType::Rgba8, image::ImageFormat::Png) {
-                Ok(()) => format!("saved {}", path.display()),
-                Err(e) => format!("cannot write {}: {e}", path.display()),
-            };
+            let msg =
+                match image::save_buffer_with_format(&path, &bytes, w as u32, h as u32, image::ColorType::Rgba8, image::ImageFormat::Png) {
+                    Ok(()) => format!("saved {}", path.display()),
+                    Err(e) => format!("cannot write {}: {e}", path.display()),
+                };
             eprintln!("penumbra view: {msg}");
             if let Ok(mut m) = done.lock() {
                 *m = Some(msg);
@@ -431,11 +432,14 @@ impl ViewerApp {
         ui.separator();
         ui.heading("Reference");
         let mut r = self.state.reference;
-        egui::ComboBox::from_label("errors against").selected_text(format!("pane {} ({})", r + 1, self.state.panes[r].label())).show_ui(ui, |ui| {
-            for (i, p) in self.state.panes.iter().enumerate() {
-                ui.selectable_value(&mut r, i, format!("pane {} ({})", i + 1, p.label()));
-            }
-        });
+        egui::ComboBox::from_label("errors against").selected_text(format!("pane {} ({})", r + 1, self.state.panes[r].label())).show_ui(
+            ui,
+            |ui| {
+                for (i, p) in self.state.panes.iter().enumerate() {
+                    ui.selectable_value(&mut r, i, format!("pane {} ({})", i + 1, p.label()));
+                }
+            },
+        );
         self.state.reference = r;
         ui.separator();
         ui.small("drag: orbit · right drag: pan · scroll: zoom · F1: help");
@@ -628,13 +632,15 @@ impl ViewerApp {
         }
         let Some((_, _, o)) = &self.overlay else { return };
         let cam = self.state.camera();
-        let to_screen = |(x, y): (f32, f32)| rect.min + Vec2::new(x / cam.width as f32 * rect.width(), y / cam.height as f32 * rect.height());
+        let to_screen =
+            |(x, y): (f32, f32)| rect.min + Vec2::new(x / cam.width as f32 * rect.width(), y / cam.height as f32 * rect.height());
         // At most this many segments per kind (a 70k-triangle mesh has a few thousand edges).
         const MAX_LINES: usize = 20_000;
         if self.show_quads {
             for [a, b] in o.quad_sides.iter().take(MAX_LINES) {
                 if let Some([p, q]) = state::project_segment(&cam, *a, *b) {
-                    painter.line_segment([to_screen(p), to_screen(q)], Stroke::new(0.6, Color32::from_rgba_unmultiplied(80, 220, 240, 110)));
+                    painter
+                        .line_segment([to_screen(p), to_screen(q)], Stroke::new(0.6, Color32::from_rgba_unmultiplied(80, 220, 240, 110)));
                 }
             }
         }
@@ -651,7 +657,8 @@ impl ViewerApp {
     fn gizmo(&self, painter: &egui::Painter, rect: Rect) {
         let cam = self.state.camera();
         let to_screen = |p: glam::Vec3| {
-            state::project(&cam, p).map(|(x, y)| rect.min + Vec2::new(x / cam.width as f32 * rect.width(), y / cam.height as f32 * rect.height()))
+            state::project(&cam, p)
+                .map(|(x, y)| rect.min + Vec2::new(x / cam.width as f32 * rect.width(), y / cam.height as f32 * rect.height()))
         };
         for (li, l) in self.state.lights.iter().enumerate() {
             let colour = if li == self.state.selected_light { Color32::YELLOW } else { Color32::from_rgb(160, 160, 60) };
@@ -771,7 +778,11 @@ impl ViewerApp {
                 // The files next to the path typed so far, to click instead of typing.
                 let dir = {
                     let p = PathBuf::from(&text);
-                    if p.is_dir() { p } else { p.parent().filter(|d| !d.as_os_str().is_empty()).map_or_else(|| PathBuf::from("."), Path::to_path_buf) }
+                    if p.is_dir() {
+                        p
+                    } else {
+                        p.parent().filter(|d| !d.as_os_str().is_empty()).map_or_else(|| PathBuf::from("."), Path::to_path_buf)
+                    }
                 };
                 egui::ScrollArea::vertical().max_height(240.0).show(ui, |ui| {
                     for e in list_dir(&dir) {
@@ -798,7 +809,13 @@ impl ViewerApp {
             let screen = ctx.content_rect();
             let painter = ctx.layer_painter(egui::LayerId::new(egui::Order::Foreground, egui::Id::unique("drop")));
             painter.rect_filled(screen, 0.0, Color32::from_black_alpha(160));
-            painter.text(screen.center(), egui::Align2::CENTER_CENTER, "drop a scene or mesh to open it", egui::FontId::proportional(24.0), Color32::WHITE);
+            painter.text(
+                screen.center(),
+                egui::Align2::CENTER_CENTER,
+                "drop a scene or mesh to open it",
+                egui::FontId::proportional(24.0),
+                Color32::WHITE,
+            );
         }
     }
 }
@@ -808,7 +825,13 @@ fn list_dir(dir: &Path) -> Vec<PathBuf> {
     let Ok(rd) = std::fs::read_dir(dir) else { return Vec::new() };
     let mut v: Vec<PathBuf> = rd
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_dir() || matches!(p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref(), Some("toml" | "obj" | "gltf" | "glb")))
+        .filter(|p| {
+            p.is_dir()
+                || matches!(
+                    p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref(),
+                    Some("toml" | "obj" | "gltf" | "glb")
+                )
+        })
         .collect();
     v.sort();
     v.truncate(200);
@@ -830,7 +853,11 @@ fn colour_bar(ui: &mut egui::Ui, d: Display) {
         };
         let x0 = rect.min.x + rect.width() * k as f32 / steps as f32;
         let x1 = rect.min.x + rect.width() * (k + 1) as f32 / steps as f32;
-        painter.rect_filled(Rect::from_min_max(Pos2::new(x0, rect.min.y), Pos2::new(x1 + 0.5, rect.max.y)), 0.0, Color32::from_rgb(c[0], c[1], c[2]));
+        painter.rect_filled(
+            Rect::from_min_max(Pos2::new(x0, rect.min.y), Pos2::new(x1 + 0.5, rect.max.y)),
+            0.0,
+            Color32::from_rgb(c[0], c[1], c[2]),
+        );
     }
     let s = state::ERROR_SCALE;
     ui.horizontal(|ui| {
@@ -914,7 +941,9 @@ fn mesh_scene(path: &Path) -> crate::Result<Scene> {
     let abs = std::fs::canonicalize(path).map_err(|e| crate::Error::io(path, e))?;
     let mesh = toml_string(&abs.display().to_string());
     let base = Path::new(".");
-    let probe = format!("[camera]\neye = [0.0, 0.0, 5.0]\ntarget = [0.0, 0.0, 0.0]\n[[light]]\nkind = \"sphere\"\ncenter = [0.0, 5.0, 0.0]\nradius = 0.5\n[[object]]\nmesh = {mesh}\n");
+    let probe = format!(
+        "[camera]\neye = [0.0, 0.0, 5.0]\ntarget = [0.0, 0.0, 0.0]\n[[light]]\nkind = \"sphere\"\ncenter = [0.0, 5.0, 0.0]\nradius = 0.5\n[[object]]\nmesh = {mesh}\n"
+    );
     let s = crate::scene::file::parse_scene(&probe, base, path)?;
     let b = s.bounds();
     if b.is_empty() {

@@ -33,7 +33,10 @@ pub fn run(scene: &Scene, name: &str, opts: ViewOptions, screenshot: Option<Path
     let mut app = ViewerApp::new(scene, name, opts)?;
     app.screenshot_when_idle = screenshot;
     let native = eframe::NativeOptions {
-        viewport: egui::ViewportBuilder::default().with_title(format!("penumbra view — {name}")).with_inner_size([1400.0, 860.0]).with_drag_and_drop(true),
+        viewport: egui::ViewportBuilder::default()
+            .with_title(format!("penumbra view — {name}"))
+            .with_inner_size([1400.0, 860.0])
+            .with_drag_and_drop(true),
         ..Default::default()
     };
     eframe::run_native("penumbra view", native, Box::new(move |_cc| Ok(Box::new(EframeApp(app)))))

@@ -47,7 +47,8 @@ impl Display {
 }
 
 /// Methods offered in a pane's menu (any [`MethodSpec`] string may be typed as well).
-pub const METHOD_CHOICES: [&str; 8] = ["hard", "ssv", "ssv+8bit", "ssv-tex:32:quad", "ssv-tex:16:bilinear", "rt:256", "rt:1024", "accum:64"];
+pub const METHOD_CHOICES: [&str; 8] =
+    ["hard", "ssv", "ssv+8bit", "ssv-tex:32:quad", "ssv-tex:16:bilinear", "rt:256", "rt:1024", "accum:64"];
 
 /// A camera orbiting a target point: yaw about +Y, pitch above the horizon, distance.
 #[derive(Clone, Debug, PartialEq)]
@@ -305,10 +306,7 @@ pub struct ViewOptions {
 
 impl Default for ViewOptions {
     fn default() -> Self {
-        ViewOptions {
-            methods: vec![MethodSpec::parse("ssv").expect("valid"), MethodSpec::parse("rt:256").expect("valid")],
-            scale: 1.0,
-        }
+        ViewOptions { methods: vec![MethodSpec::parse("ssv").expect("valid"), MethodSpec::parse("rt:256").expect("valid")], scale: 1.0 }
     }
 }
 
@@ -510,7 +508,8 @@ impl ViewState {
                 // Never replace a frame of a newer view (or a later rung of the same view) of
                 // the pane's method; a frame of its old method is always replaced.
                 let same_spec = p.frame_spec.as_ref() == Some(&r.spec);
-                let newer = !same_spec || r.view > p.frame_view || (r.view == p.frame_view && r.samples >= p.frame_samples) || p.frame.is_none();
+                let newer =
+                    !same_spec || r.view > p.frame_view || (r.view == p.frame_view && r.samples >= p.frame_samples) || p.frame.is_none();
                 if !newer {
                     self.dropped += 1;
                     return;
@@ -602,7 +601,11 @@ pub fn pane_pixels(state: &ViewState, i: usize) -> Option<(u32, u32, Vec<u8>)> {
                     continue;
                 }
                 let e = tv[k] - rv[k];
-                let c = if p.display == Display::SignedError { crate::report::heatmap::diverging(e, ERROR_SCALE) } else { heat(e, ERROR_SCALE) };
+                let c = if p.display == Display::SignedError {
+                    crate::report::heatmap::diverging(e, ERROR_SCALE)
+                } else {
+                    heat(e, ERROR_SCALE)
+                };
                 // Over a faint grey copy of the image: where the error is 0 the scene shows.
                 let lum = crate::output::linear_to_srgb8((f.color[k].x + f.color[k].y + f.color[k].z) / 3.0) as f32;
                 let mix = |a: u8| (a as f32 * 0.8 + lum * 0.2).round() as u8;

@@ -45,7 +45,14 @@ pub struct Worker {
 impl Worker {
     pub fn new(renderer: Arc<Renderer>, notify: Notify) -> Worker {
         let (tx, rx) = channel();
-        Worker { renderer, slots: Vec::new(), shared: Arc::new(Shared { shutdown: AtomicBool::new(false), dropped: AtomicU64::new(0) }), tx, rx, notify }
+        Worker {
+            renderer,
+            slots: Vec::new(),
+            shared: Arc::new(Shared { shutdown: AtomicBool::new(false), dropped: AtomicU64::new(0) }),
+            tx,
+            rx,
+            notify,
+        }
     }
 
     pub fn renderer(&self) -> &Arc<Renderer> {
