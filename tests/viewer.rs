@@ -358,3 +358,24 @@ fn a_mesh_file_opens_on_a_ground_plane() {
     assert!(err.contains("notes.txt"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_report_of_the_view_is_the_compare_report_of_the_panes() {
+    let mut h = harness(options(&["hard", "ssv", "rt:16"]));
+    settle(&mut h);
+    let dir = std::env::temp_dir().join(format!("penumbra-viewer-report-{}", std::process::id()));
+    let md = h.state_mut().export_report(&dir).expect("a report");
+    let text = std::fs::read_to_string(&md).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(json["reference"], "rt:16");
+    let methods = json["methods"].as_array().unwrap();
+    assert_eq!(methods.len(), 2);
+    for (k, m) in methods.iter().enumerate() {
+        // The report's numbers are the ones the panes show.
+        let shown = h.state().state.metrics(k).unwrap();
+        assert!((m["vbuffer"]["mae"].as_f64().unwrap() - shown.mae).abs() < 1e-12);
+        assert!(text.contains(m["name"].as_str().unwrap()));
+        assert!(dir.join(m["err_png"].as_str().unwrap()).exists());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

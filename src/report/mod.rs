@@ -99,7 +99,7 @@ pub struct StatsSummary {
 }
 
 impl StatsSummary {
-    fn of(frame: &Frame) -> StatsSummary {
+    pub fn of(frame: &Frame) -> StatsSummary {
         let s = &frame.stats;
         StatsSummary {
             triangles: s.triangles,

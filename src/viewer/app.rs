@@ -15,7 +15,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Duration;
 
 /// The keyboard shortcuts (the help overlay lists these).
-pub const SHORTCUTS: [(&str, &str); 13] = [
+pub const SHORTCUTS: [(&str, &str); 14] = [
     ("drag", "orbit the camera"),
     ("right / middle drag, shift+drag", "pan"),
     ("scroll", "zoom"),
@@ -27,6 +27,7 @@ pub const SHORTCUTS: [(&str, &str); 13] = [
     ("O", "open a scene or mesh (or drop a file on the window)"),
     ("S", "save a screenshot of the window (PNG)"),
     ("P", "save each pane's image (PNG)"),
+    ("E", "export the comparison report of the view to penumbra-view-report/"),
     ("F1 / H", "this help"),
     ("Esc", "close help, dialogs and messages"),
 ];
@@ -258,6 +259,9 @@ impl ViewerApp {
         if pressed(Key::P) {
             self.save_panes();
         }
+        if pressed(Key::E) {
+            self.export_report(Path::new("penumbra-view-report"));
+        }
         let (mut dx, mut dy) = (0.0, 0.0);
         if ctx.input(|i| i.key_down(Key::ArrowLeft)) {
             dx -= 8.0;
@@ -342,6 +346,29 @@ impl ViewerApp {
         saved
     }
 
+    /// Writes the `penumbra compare` report of the current view (the reference pane against the
+    /// others) into `dir`; returns the path of report.md.
+    pub fn export_report(&mut self, dir: &Path) -> Option<PathBuf> {
+        let Some((report, ref_v, mask, vs)) = state::report(&self.state, &self.loaded.name) else {
+            self.message = Some("no report yet: the reference pane has no frame".into());
+            return None;
+        };
+        let r = std::fs::create_dir_all(dir)
+            .map_err(|e| crate::Error::io(dir, e))
+            .and_then(|()| crate::report::write_all(dir, &report, &ref_v, &mask, &vs));
+        match r {
+            Ok(()) => {
+                let md = dir.join("report.md");
+                self.message = Some(format!("wrote {}", md.display()));
+                Some(md)
+            }
+            Err(e) => {
+                self.message = Some(e.to_string());
+                None
+            }
+        }
+    }
+
     fn toolbar(&mut self, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
             ui.strong(format!("penumbra view — {}", self.loaded.name));
@@ -374,6 +401,9 @@ impl ViewerApp {
             }
             if ui.button("Save panes").on_hover_text("save each pane's image (P)").clicked() {
                 self.save_panes();
+            }
+            if ui.button("Export report").on_hover_text("the comparison report of this view, to penumbra-view-report/ (E)").clicked() {
+                self.export_report(Path::new("penumbra-view-report"));
             }
             if ui.button("Help").on_hover_text("keyboard shortcuts (F1)").clicked() {
                 self.show_help = !self.show_help;

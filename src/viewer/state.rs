@@ -629,6 +629,66 @@ pub fn stage_times(f: &Frame) -> Vec<(String, f64)> {
     out
 }
 
+/// The comparison report of the current view, as `penumbra compare` writes it: the reference
+/// pane's frame is the reference, every other pane with a frame of the same view one method
+/// (one run: its frame's own time). Returns the report and what [`crate::report::write_all`]
+/// takes besides it: the reference V-buffer, the receiver mask and each method's V-buffer.
+pub fn report(state: &ViewState, scene_name: &str) -> Option<(crate::report::Report, Vec<f32>, Vec<bool>, Vec<Vec<f32>>)> {
+    use crate::report::{MethodResult, Report, StatsSummary, file_stem};
+    let r = state.panes.get(state.reference)?;
+    let rf = r.frame.as_ref()?;
+    let ref_v = vbuffer_mean(rf)?;
+    let ref_lum = metrics::luminance(&rf.color);
+    let setup = |f: &Frame| {
+        let v: Vec<f64> =
+            f.stats.times.iter().filter(|(n, _)| n == "setup" || n == "prepare").map(|(_, d)| d.as_secs_f64() * 1e3).collect();
+        (!v.is_empty()).then(|| v.iter().sum())
+    };
+    let (mut methods, mut vs) = (Vec::new(), Vec::new());
+    for (i, p) in state.panes.iter().enumerate() {
+        let Some(f) = p.frame.as_ref() else { continue };
+        if i == state.reference || p.frame_view != r.frame_view || f.width != rf.width || f.height != rf.height {
+            continue;
+        }
+        let v = vbuffer_mean(f)?;
+        let name = p.frame_spec.as_ref().unwrap_or(&p.spec).label();
+        let ms = p.frame_time.as_secs_f64() * 1e3;
+        methods.push(MethodResult {
+            method: name.split(':').next().unwrap_or("").to_string(),
+            samples: progressive_target(&p.spec.method).and(p.frame_samples),
+            median_ms: ms,
+            min_ms: ms,
+            setup_ms: setup(f),
+            times_ms: vec![ms],
+            vbuffer: metrics::compare(&ref_v, &v, &rf.receiver),
+            image: metrics::compare(&ref_lum, &metrics::luminance(&f.color), &rf.receiver),
+            stats: StatsSummary::of(f),
+            v_png: format!("{}_v.png", file_stem(&name)),
+            err_png: format!("{}_err.png", file_stem(&name)),
+            name,
+        });
+        vs.push(v);
+    }
+    let ref_name = match (progressive_target(&r.spec.method), r.frame_samples) {
+        (Some(_), Some(n)) => with_samples(&r.spec.method, n).label(),
+        _ => r.spec.label(),
+    };
+    let report = Report {
+        machine: crate::report::Machine::current(),
+        scene: format!("{scene_name} (viewer: camera and lights as shown)"),
+        width: rf.width,
+        height: rf.height,
+        runs: 1,
+        reference_v_png: format!("reference_{}_v.png", file_stem(&ref_name)),
+        reference: ref_name,
+        reference_ms: r.frame_time.as_secs_f64() * 1e3,
+        reference_setup_ms: setup(rf),
+        error_scale: ERROR_SCALE,
+        methods,
+    };
+    Some((report, ref_v, rf.receiver.clone(), vs))
+}
+
 /// What the algorithm overlays draw (the paper's Figure 6), in world space: the silhouette
 /// edges of the casters seen from a light's centre, and their hard shadow quads' outlines (each
 /// edge's endpoints extended away from the light centre by `reach`).
