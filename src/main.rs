@@ -94,6 +94,13 @@ struct ViewArgs {
     /// each pane's frame times.
     #[arg(long, value_name = "N")]
     orbit_times: Option<usize>,
+    /// Display modes of the panes, left to right: shaded, vbuffer, error (signed, against the
+    /// reference pane) or abs-error.
+    #[arg(long, value_name = "A,B,...")]
+    displays: Option<String>,
+    /// Start with the overlays on (silhouette edges, shadow quad outlines).
+    #[arg(long)]
+    overlays: bool,
 }
 
 #[derive(Args, Debug)]
@@ -230,7 +237,14 @@ fn run_view(args: &ViewArgs) -> Result<()> {
     if !(0.25..=2.0).contains(&args.scale) {
         return Err(Error::invalid(format!("--scale {}: must be between 0.25 and 2", args.scale)));
     }
-    let opts = viewer::ViewOptions { methods, scale: args.scale };
+    let displays = match &args.displays {
+        Some(d) => d
+            .split(',')
+            .map(|s| viewer::Display::parse(s).map_err(|e| Error::invalid(format!("--displays: {e}"))))
+            .collect::<Result<Vec<_>>>()?,
+        None => Vec::new(),
+    };
+    let opts = viewer::ViewOptions { methods, scale: args.scale, displays, overlays: args.overlays };
     if let Some(steps) = args.orbit_times {
         let (w, h) = ((scene.camera.width as f32 * args.scale).round(), (scene.camera.height as f32 * args.scale).round());
         println!("{name}, {w}x{h}, {steps} orbit steps, {} rayon threads", rayon::current_num_threads());

@@ -18,7 +18,7 @@ fn spec(s: &str) -> MethodSpec {
 }
 
 fn options(methods: &[&str]) -> ViewOptions {
-    ViewOptions { methods: methods.iter().map(|m| spec(m)).collect(), scale: 0.25 }
+    ViewOptions { methods: methods.iter().map(|m| spec(m)).collect(), scale: 0.25, ..ViewOptions::default() }
 }
 
 fn harness(opts: ViewOptions) -> Harness<'static, ViewerApp> {

@@ -89,6 +89,7 @@ impl ViewerApp {
         let ctx_slot: Arc<OnceLock<egui::Context>> = Arc::new(OnceLock::new());
         let loaded = load(scene, name, &ctx_slot)?;
         let state = ViewState::new(loaded.worker.renderer().params(), &opts);
+        let overlays = opts.overlays;
         let n = state.panes.len();
         Ok(ViewerApp {
             method_text: state.panes.iter().map(|p| p.label()).collect(),
@@ -105,8 +106,8 @@ impl ViewerApp {
             screenshot_done: Arc::new(Mutex::new(None)),
             screenshot_when_idle: None,
             play: false,
-            show_silhouette: false,
-            show_quads: false,
+            show_silhouette: overlays,
+            show_quads: overlays,
             overlay: None,
         })
     }
@@ -158,11 +159,8 @@ impl ViewerApp {
                 let methods: Vec<MethodSpec> = self.state.panes.iter().map(|p| p.spec.clone()).collect();
                 let displays: Vec<Display> = self.state.panes.iter().map(|p| p.display).collect();
                 let reference = self.state.reference;
-                let opts = ViewOptions { methods, scale: self.state.scale };
+                let opts = ViewOptions { methods, scale: self.state.scale, displays, ..ViewOptions::default() };
                 self.state = ViewState::new(self.loaded.worker.renderer().params(), &opts);
-                for (p, d) in self.state.panes.iter_mut().zip(displays) {
-                    p.display = d;
-                }
                 self.state.reference = reference.min(self.state.panes.len() - 1);
                 self.textures = vec![None; self.state.panes.len()];
                 self.overlay = None;
@@ -670,7 +668,7 @@ impl ViewerApp {
             for [a, b] in o.quad_sides.iter().take(MAX_LINES) {
                 if let Some([p, q]) = state::project_segment(&cam, *a, *b) {
                     painter
-                        .line_segment([to_screen(p), to_screen(q)], Stroke::new(0.6, Color32::from_rgba_unmultiplied(80, 220, 240, 110)));
+                        .line_segment([to_screen(p), to_screen(q)], Stroke::new(0.8, Color32::from_rgba_unmultiplied(60, 200, 240, 90)));
                 }
             }
         }

@@ -41,6 +41,16 @@ impl Display {
         let i = Display::ALL.iter().position(|d| *d == self).unwrap_or(0);
         Display::ALL[(i + 1) % Display::ALL.len()]
     }
+    /// Parses `shaded`, `vbuffer`, `error` (signed) or `abs-error`.
+    pub fn parse(s: &str) -> std::result::Result<Display, String> {
+        match s.trim() {
+            "shaded" => Ok(Display::Shaded),
+            "vbuffer" | "v-buffer" => Ok(Display::VBuffer),
+            "error" | "signed-error" => Ok(Display::SignedError),
+            "abs-error" => Ok(Display::AbsError),
+            other => Err(format!("unknown display '{other}': expected shaded, vbuffer, error or abs-error")),
+        }
+    }
     pub fn is_error(self) -> bool {
         matches!(self, Display::SignedError | Display::AbsError)
     }
@@ -302,11 +312,20 @@ pub struct ViewOptions {
     pub methods: Vec<MethodSpec>,
     /// Render resolution as a fraction of the scene camera's (0.1..=2).
     pub scale: f32,
+    /// Display modes of the panes, left to right (missing ones: shaded).
+    pub displays: Vec<Display>,
+    /// Start with the silhouette and shadow quad overlays on.
+    pub overlays: bool,
 }
 
 impl Default for ViewOptions {
     fn default() -> Self {
-        ViewOptions { methods: vec![MethodSpec::parse("ssv").expect("valid"), MethodSpec::parse("rt:256").expect("valid")], scale: 1.0 }
+        ViewOptions {
+            methods: vec![MethodSpec::parse("ssv").expect("valid"), MethodSpec::parse("rt:256").expect("valid")],
+            scale: 1.0,
+            displays: Vec::new(),
+            overlays: false,
+        }
     }
 }
 
@@ -338,7 +357,10 @@ impl ViewState {
         if methods.is_empty() {
             methods = ViewOptions::default().methods;
         }
-        let panes: Vec<Pane> = methods.into_iter().map(Pane::new).collect();
+        let mut panes: Vec<Pane> = methods.into_iter().map(Pane::new).collect();
+        for (p, d) in panes.iter_mut().zip(&opts.displays) {
+            p.display = *d;
+        }
         let reference = panes.iter().rposition(|p| progressive_target(&p.spec.method).is_some()).unwrap_or(panes.len() - 1);
         ViewState {
             orbit: Orbit::from_camera(&base.camera),
@@ -704,13 +726,21 @@ pub fn overlay(renderer: &crate::pipeline::Renderer, p: &FrameParams, li: usize)
     let scene = renderer.scene();
     let adjacency = renderer.caster_adjacency();
     let sil = crate::silhouette::find(scene, adjacency, light.center, p.camera.eye);
-    let reach = scene.bounds().diagonal().max(1.0) * 2.0;
+    let bounds = scene.bounds();
+    let reach = bounds.diagonal().max(1.0) * 2.0;
     let mut o = Overlay::default();
-    for e in &sil.edges {
+    // Quad sides of at most ~300 edges (every k-th), so the image stays visible under them.
+    let step = sil.edges.len().div_ceil(300).max(1);
+    for (k, e) in sil.edges.iter().enumerate() {
         o.silhouette.push([e.e0, e.e1]);
+        if k % step != 0 {
+            continue;
+        }
         for v in [e.e0, e.e1] {
             let d = (v - light.center).normalize_or_zero();
-            o.quad_sides.push([v, v + d * reach]);
+            // To the bottom of the scene (the ground, where there is one), else `reach`.
+            let t = if d.y < -1e-6 { ((bounds.min.y - v.y) / d.y).clamp(0.0, reach) } else { reach };
+            o.quad_sides.push([v, v + d * t]);
         }
     }
     o
