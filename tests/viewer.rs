@@ -289,11 +289,13 @@ fn worker_refines_the_reference_and_restarts_it_when_the_view_moves() {
     st.orbit.rotate(40.0, 0.0);
     st.touch();
     let jobs = st.jobs();
-    assert_eq!(jobs.len(), 2);
-    assert_eq!(jobs[1].samples, Some(1), "a moved view restarts the reference at its first rung");
-    for j in jobs {
-        worker.submit(j);
-    }
+    assert_eq!(jobs.len(), 1, "the reference waits while the fast pane renders the new view");
+    assert_eq!(jobs[0].pane, 0);
+    st.accept(penumbra::viewer::worker::run_job(&renderer, jobs[0].clone()));
+    let jobs = st.jobs();
+    assert_eq!(jobs.len(), 1);
+    assert_eq!((jobs[0].pane, jobs[0].samples), (1, Some(1)), "a moved view restarts the reference at its first rung");
+    worker.submit(jobs[0].clone());
     drain(&mut st, &mut worker);
     assert_eq!(st.panes[1].frame_samples, Some(16));
     assert_eq!(st.panes[0].frame_view, st.view);

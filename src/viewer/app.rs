@@ -667,8 +667,7 @@ impl ViewerApp {
         if self.show_quads {
             for [a, b] in o.quad_sides.iter().take(MAX_LINES) {
                 if let Some([p, q]) = state::project_segment(&cam, *a, *b) {
-                    painter
-                        .line_segment([to_screen(p), to_screen(q)], Stroke::new(0.8, Color32::from_rgba_unmultiplied(60, 200, 240, 90)));
+                    painter.line_segment([to_screen(p), to_screen(q)], Stroke::new(0.8, Color32::from_rgba_unmultiplied(60, 200, 240, 90)));
                 }
             }
         }

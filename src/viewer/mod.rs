@@ -52,41 +52,47 @@ pub struct OrbitTimes {
 }
 
 /// Orbits the camera `steps` times by `step_px` pixels of drag through the viewer's own state
-/// and worker (no window), waiting for every non-progressive pane's frame at each step; a
-/// progressive pane renders its first rung per step, as while dragging. Returns per-pane times.
+/// and worker (no window), as a continuous drag does: the next step comes as soon as the
+/// panes that do not refine progressively show the current view (a progressive pane waits for
+/// them, so during a drag it renders nothing). With only progressive panes, each step waits for
+/// their first rung. Returns per-pane times of the frames rendered for the steps' views.
 pub fn orbit_times(scene: &Scene, opts: ViewOptions, steps: usize, step_px: f32) -> Result<Vec<OrbitTimes>> {
     let mut app = ViewerApp::new(scene, "orbit", opts)?;
     let n = app.state.panes.len();
+    let progressive: Vec<bool> = app.state.panes.iter().map(|p| state::progressive_target(&p.spec.method).is_some()).collect();
+    let all_progressive = progressive.iter().all(|&p| p);
     let mut times: Vec<Vec<f64>> = vec![Vec::new(); n];
-    let mut last_seen = vec![0u64; n];
-    // Warm-up: the first frame builds what the methods keep (adjacency, BVH, textures).
     let deadline = Instant::now() + Duration::from_secs(600);
+    // Warm-up: the first frame builds what the methods keep (adjacency, BVH, textures).
     app.pump();
     while (0..n).any(|i| app.state.panes[i].frame.is_none() && app.state.panes[i].error.is_none()) && Instant::now() < deadline {
         app.wait_and_pump(Duration::from_millis(100));
     }
-    for (i, seen) in last_seen.iter_mut().enumerate() {
-        *seen = app.state.panes[i].frames_received;
+    // Let the reference finish refining, so the steps start from a quiet worker.
+    while !app.idle() && Instant::now() < deadline {
+        app.wait_and_pump(Duration::from_millis(100));
     }
+    let mut seen: Vec<u64> = app.state.panes.iter().map(|p| p.frames_received).collect();
     for _ in 0..steps {
         app.state.orbit.rotate(step_px, 0.0);
         app.state.touch();
         let view = app.state.view;
         app.pump();
-        // Wait for every pane's frame of this view (first rung for progressive panes).
-        while (0..n).any(|i| {
-            let p = &app.state.panes[i];
-            p.error.is_none() && p.frame_view != view
-        }) && Instant::now() < deadline
-        {
+        let waiting = |app: &ViewerApp| {
+            (0..n).any(|i| {
+                let p = &app.state.panes[i];
+                (all_progressive || !progressive[i]) && p.error.is_none() && p.frame_view != view
+            })
+        };
+        while waiting(&app) && Instant::now() < deadline {
             app.wait_and_pump(Duration::from_millis(100));
         }
-        for i in 0..n {
+        for (i, s) in seen.iter_mut().enumerate() {
             let p = &app.state.panes[i];
-            if p.frames_received > last_seen[i] && p.frame_view == view {
+            if p.frames_received > *s && p.frame_view == view {
                 times[i].push(p.frame_time.as_secs_f64() * 1e3);
             }
-            last_seen[i] = p.frames_received;
+            *s = p.frames_received;
         }
     }
     Ok(app.state.panes.iter().zip(times).map(|(p, t)| OrbitTimes { pane: p.label(), frames_ms: t }).collect())

@@ -481,14 +481,26 @@ impl ViewState {
         (0..self.panes.len()).all(|i| self.pane_done(i))
     }
 
+    /// Whether a pane that does not refine progressively still waits for its frame.
+    pub fn fast_panes_busy(&self) -> bool {
+        (0..self.panes.len()).any(|i| progressive_target(&self.panes[i].spec.method).is_none() && !self.pane_done(i))
+    }
+
     /// New jobs for the panes whose wanted frame is neither shown nor requested. A pane with a
     /// job in flight gets a newer one only when the view or method changed (the worker then
-    /// drops the older pending job); the next rung of a progressive pane waits for the last.
+    /// drops the older pending job); the next rung of a progressive pane waits for the last,
+    /// and a progressive pane waits until the other panes show the current view.
     pub fn jobs(&mut self) -> Vec<Job> {
         let mut out = Vec::new();
         let params = self.params();
+        let fast_busy = self.fast_panes_busy();
         for i in 0..self.panes.len() {
             if self.pane_done(i) {
+                continue;
+            }
+            // A progressive pane waits for the others: while the view moves, the fast panes
+            // get the cores, and the reference refines once they are done.
+            if fast_busy && progressive_target(&self.panes[i].spec.method).is_some() {
                 continue;
             }
             let (view, samples) = self.wanted(i);
