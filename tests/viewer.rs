@@ -292,6 +292,10 @@ fn worker_refines_the_reference_and_restarts_it_when_the_view_moves() {
     assert_eq!(jobs.len(), 1, "the reference waits while the fast pane renders the new view");
     assert_eq!(jobs[0].pane, 0);
     st.accept(penumbra::viewer::worker::run_job(&renderer, jobs[0].clone()));
+    // ... and for the view to have been still for `settle`.
+    st.settle = Duration::from_secs(3600);
+    assert!(st.jobs().is_empty(), "the reference waits for a still view");
+    st.settle = Duration::ZERO;
     let jobs = st.jobs();
     assert_eq!(jobs.len(), 1);
     assert_eq!((jobs[0].pane, jobs[0].samples), (1, Some(1)), "a moved view restarts the reference at its first rung");
@@ -331,6 +335,7 @@ fn stale_results_are_dropped_and_newer_jobs_replace_pending_ones() {
     // The worker's mailbox keeps only the newest job of a pane that has not started.
     let mut worker = Worker::new(renderer.clone(), Arc::new(|| {}));
     let mut st = ViewState::new(renderer.params(), &options(&["rt:64"]));
+    st.settle = Duration::ZERO; // a job for every view change, as fast as they come
     let first = st.jobs().remove(0);
     worker.submit(first);
     for k in 0..5 {

@@ -8,7 +8,7 @@ use crate::pipeline::{Frame, FrameParams, Method, MethodSpec, RenderOptions};
 use crate::scene::{Camera, Light, LightShape};
 use glam::Vec3;
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// Most panes side by side.
 pub const MAX_PANES: usize = 4;
@@ -348,6 +348,10 @@ pub struct ViewState {
     next_id: u64,
     /// Results dropped because a newer job for the pane had been made (stale frames).
     pub dropped: u64,
+    /// When the view last changed, and how long it must then stay still before a progressive
+    /// pane starts (so that a drag's fast frames do not share the cores with the reference).
+    pub changed_at: Instant,
+    pub settle: Duration,
 }
 
 impl ViewState {
@@ -374,12 +378,15 @@ impl ViewState {
             view: 1,
             next_id: 1,
             dropped: 0,
+            changed_at: Instant::now(),
+            settle: Duration::from_millis(150),
         }
     }
 
     /// Marks the view as changed (every pane re-renders, progressive panes from their first rung).
     pub fn touch(&mut self) {
         self.view += 1;
+        self.changed_at = Instant::now();
     }
 
     /// The camera of the current view at the render resolution.
@@ -489,18 +496,19 @@ impl ViewState {
     /// New jobs for the panes whose wanted frame is neither shown nor requested. A pane with a
     /// job in flight gets a newer one only when the view or method changed (the worker then
     /// drops the older pending job); the next rung of a progressive pane waits for the last,
-    /// and a progressive pane waits until the other panes show the current view.
+    /// and a progressive pane waits until the other panes show the current view and the view
+    /// has been still for `settle`.
     pub fn jobs(&mut self) -> Vec<Job> {
         let mut out = Vec::new();
         let params = self.params();
-        let fast_busy = self.fast_panes_busy();
+        let hold = self.fast_panes_busy() || self.changed_at.elapsed() < self.settle;
         for i in 0..self.panes.len() {
             if self.pane_done(i) {
                 continue;
             }
-            // A progressive pane waits for the others: while the view moves, the fast panes
-            // get the cores, and the reference refines once they are done.
-            if fast_busy && progressive_target(&self.panes[i].spec.method).is_some() {
+            // A progressive pane waits for the others and for the view to be still: while the
+            // view moves, the fast panes get the cores; the reference refines after.
+            if hold && progressive_target(&self.panes[i].spec.method).is_some() {
                 continue;
             }
             let (view, samples) = self.wanted(i);
