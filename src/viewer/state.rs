@@ -57,8 +57,8 @@ impl Display {
 }
 
 /// Methods offered in a pane's menu (any [`MethodSpec`] string may be typed as well).
-pub const METHOD_CHOICES: [&str; 8] =
-    ["hard", "ssv", "ssv+8bit", "ssv-tex:32:quad", "ssv-tex:16:bilinear", "rt:256", "rt:1024", "accum:64"];
+pub const METHOD_CHOICES: [&str; 9] =
+    ["hard", "ssv", "ssv+8bit", "ssv-tex:32:quad", "ssv-tex:16:bilinear", "ssv-dc:256", "rt:256", "rt:1024", "accum:64"];
 
 /// A camera orbiting a target point: yaw about +Y, pitch above the horizon, distance.
 #[derive(Clone, Debug, PartialEq)]
