@@ -36,6 +36,10 @@ pub const SHORTCUTS: [(&str, &str); 14] = [
 /// minified linearly.
 const PANE_TEXTURE: TextureOptions = TextureOptions { magnification: egui::TextureFilter::Nearest, ..TextureOptions::LINEAR };
 
+/// What a pane texture shows: (pane frames received, reference frames received, reference
+/// pane, display mode).
+type TextureKey = (u64, u64, usize, Display);
+
 /// What the current drag in a pane does.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum DragMode {
@@ -56,7 +60,7 @@ pub struct ViewerApp {
     pub state: ViewState,
     loaded: Loaded,
     /// Per pane: the texture and the key of what it shows (pane frames, reference frames, display).
-    textures: Vec<Option<(TextureHandle, (u64, u64, usize, Display))>>,
+    textures: Vec<Option<(TextureHandle, TextureKey)>>,
     /// Error of the last open attempt, shown in the window until dismissed.
     pub load_error: Option<String>,
     pub show_help: bool,
@@ -368,7 +372,7 @@ impl ViewerApp {
     }
 
     fn toolbar(&mut self, ui: &mut egui::Ui) {
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             ui.strong(format!("penumbra view — {}", self.loaded.name));
             ui.separator();
             if ui.button("Open…").on_hover_text("open a scene or mesh (O)").clicked() {
@@ -505,11 +509,12 @@ impl ViewerApp {
     /// One pane; returns the rect of its image.
     fn pane(&mut self, ui: &mut egui::Ui, i: usize) -> Rect {
         ui.push_id(i, |ui| {
-            // Method: a menu of common methods and a text field for any method string.
-            ui.horizontal(|ui| {
+            // Method: a menu of common methods and a text field for any method string; then the
+            // display. One row that wraps where the pane is narrow.
+            ui.horizontal_wrapped(|ui| {
                 let current = self.state.panes[i].label();
                 let mut chosen: Option<String> = None;
-                egui::ComboBox::from_label(format!("pane {} method", i + 1)).selected_text(&current).show_ui(ui, |ui| {
+                egui::ComboBox::from_label(format!("pane {} method", i + 1)).width(96.0).selected_text(&current).show_ui(ui, |ui| {
                     for m in METHOD_CHOICES {
                         if ui.selectable_label(current == m, m).clicked() {
                             chosen = Some(m.to_string());
@@ -520,16 +525,14 @@ impl ViewerApp {
                     self.method_text[i] = m.clone();
                     self.set_method_text(i, &m);
                 }
-            });
-            ui.horizontal(|ui| {
-                let label = ui.label("method:");
-                let r = ui.add(egui::TextEdit::singleline(&mut self.method_text[i]).desired_width(120.0)).labelled_by(label.id);
+                let label = ui.label("or type:");
+                let r = ui.add(egui::TextEdit::singleline(&mut self.method_text[i]).desired_width(96.0)).labelled_by(label.id);
                 if r.lost_focus() && ui.input(|inp| inp.key_pressed(Key::Enter)) {
                     let t = self.method_text[i].clone();
                     self.set_method_text(i, &t);
                 }
                 let mut d = self.state.panes[i].display;
-                egui::ComboBox::from_label(format!("pane {} display", i + 1)).selected_text(d.label()).show_ui(ui, |ui| {
+                egui::ComboBox::from_label(format!("pane {} display", i + 1)).width(96.0).selected_text(d.label()).show_ui(ui, |ui| {
                     for m in Display::ALL {
                         ui.selectable_value(&mut d, m, m.label());
                     }
@@ -619,7 +622,7 @@ impl ViewerApp {
     /// A pane's numbers: method, samples, frame time, pass times, errors against the reference.
     fn pane_numbers(&self, ui: &mut egui::Ui, i: usize) {
         let p = &self.state.panes[i];
-        let mut line = format!("{}", p.label());
+        let mut line = p.label();
         if let Some(s) = p.frame_samples {
             let target = state::progressive_target(&p.spec.method).unwrap_or(s);
             line += &format!(" · {s}/{target} samples");
@@ -630,7 +633,7 @@ impl ViewerApp {
         if i == self.state.reference {
             line += " · reference";
         }
-        ui.label(line);
+        ui.add(egui::Label::new(line).wrap());
         if let Some(e) = &p.error {
             ui.colored_label(Color32::from_rgb(255, 110, 110), e);
         }
@@ -641,13 +644,16 @@ impl ViewerApp {
             time_bars(ui, &state::stage_times(f));
         }
         if let Some(m) = self.state.metrics(i) {
-            ui.label(format!(
-                "vs pane {}: MAE {:.4} · penumbra MAE {:.4} · max {:.3}",
-                self.state.reference + 1,
-                m.mae,
-                m.penumbra_mae,
-                m.max_abs
-            ));
+            ui.add(
+                egui::Label::new(format!(
+                    "vs pane {}: MAE {:.4} · penumbra MAE {:.4} · max {:.3}",
+                    self.state.reference + 1,
+                    m.mae,
+                    m.penumbra_mae,
+                    m.max_abs
+                ))
+                .wrap(),
+            );
         }
     }
 

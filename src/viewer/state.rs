@@ -671,11 +671,14 @@ pub fn stage_times(f: &Frame) -> Vec<(String, f64)> {
     out
 }
 
+/// A report with the reference V-buffer, the receiver mask and each method's V-buffer.
+pub type ViewReport = (crate::report::Report, Vec<f32>, Vec<bool>, Vec<Vec<f32>>);
+
 /// The comparison report of the current view, as `penumbra compare` writes it: the reference
 /// pane's frame is the reference, every other pane with a frame of the same view one method
 /// (one run: its frame's own time). Returns the report and what [`crate::report::write_all`]
 /// takes besides it: the reference V-buffer, the receiver mask and each method's V-buffer.
-pub fn report(state: &ViewState, scene_name: &str) -> Option<(crate::report::Report, Vec<f32>, Vec<bool>, Vec<Vec<f32>>)> {
+pub fn report(state: &ViewState, scene_name: &str) -> Option<ViewReport> {
     use crate::report::{MethodResult, Report, StatsSummary, file_stem};
     let r = state.panes.get(state.reference)?;
     let rf = r.frame.as_ref()?;
