@@ -90,8 +90,9 @@ struct ViewArgs {
     /// Once every pane has its final frame, save the window as this PNG and close it.
     #[arg(long, value_name = "OUT.png")]
     screenshot: Option<PathBuf>,
-    /// Open no window: orbit the camera N steps through the viewer's render worker and print
-    /// each pane's frame times.
+    /// Open no window: orbit the camera N steps through the viewer's render worker, as a
+    /// continuous drag does, and print each pane's frame times (an rt/accum pane alone renders
+    /// its first rung, 1 sample, per step; beside other panes it waits for a still view).
     #[arg(long, value_name = "N")]
     orbit_times: Option<usize>,
     /// Display modes of the panes, left to right: shaded, vbuffer, error (signed, against the
@@ -251,6 +252,10 @@ fn run_view(args: &ViewArgs) -> Result<()> {
         let (w, h) = ((scene.camera.width as f32 * args.scale).round(), (scene.camera.height as f32 * args.scale).round());
         println!("{name}, {w}x{h}, {steps} orbit steps, {} rayon threads", rayon::current_num_threads());
         for t in viewer::orbit_times(&scene, opts, steps, 12.0)? {
+            if t.frames_ms.is_empty() {
+                println!("  {:<20} no frames while moving (a refining pane waits for a still view)", t.pane);
+                continue;
+            }
             let mut v = t.frames_ms.clone();
             v.sort_by(f64::total_cmp);
             let med = if v.is_empty() { f64::NAN } else { v[v.len() / 2] };
