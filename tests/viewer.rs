@@ -386,3 +386,30 @@ fn the_report_of_the_view_is_the_compare_report_of_the_panes() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn view_command_measures_an_orbit_without_a_window_and_rejects_bad_options() {
+    let exe = env!("CARGO_BIN_EXE_penumbra");
+    let out = std::process::Command::new(exe)
+        .args(["view", "--orbit-times", "2", "--scale", "0.25", "--methods", "hard,rt:16"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("128x128, 2 orbit steps"), "{text}");
+    assert!(text.lines().any(|l| l.contains("hard") && l.contains("frames   2")), "{text}");
+    assert!(text.contains("rt:16") && text.contains("waits for a still view"), "{text}");
+
+    for (args, expect) in [
+        (&["view", "--methods", "ssv,foo", "--orbit-times", "1"][..], "--methods"),
+        (&["view", "--methods", "hard,hard,hard,hard,hard", "--orbit-times", "1"][..], "between 1 and 4"),
+        (&["view", "--scale", "9", "--orbit-times", "1"][..], "--scale 9"),
+        (&["view", "--displays", "shiny", "--orbit-times", "1"][..], "--displays"),
+        (&["view", "no/such/scene.toml", "--orbit-times", "1"][..], "no/such/scene.toml"),
+    ] {
+        let out = std::process::Command::new(exe).args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(expect), "{args:?}: {err}");
+    }
+}
