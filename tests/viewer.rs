@@ -413,3 +413,33 @@ fn view_command_measures_an_orbit_without_a_window_and_rejects_bad_options() {
         assert!(err.contains(expect), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn a_video_light_plays_and_the_panes_follow_it() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/fire_light.toml");
+    let scene = penumbra::scene::file::load_scene(&path).unwrap();
+    let app = ViewerApp::new(&scene, "fire_light.toml", options(&["ssv"])).unwrap();
+    let mut h =
+        Harness::builder().with_size(egui::Vec2::new(900.0, 600.0)).wgpu().build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
+    settle(&mut h);
+    let before = frame_of(h.state(), 0);
+    h.get_by_label("play the video light").click();
+    // Step until the video shows another of its 24 frames (12 fps) than frame 0.
+    let frame_index = |t: f64| (t * 12.0).floor() as u64 % 24;
+    for _ in 0..200 {
+        h.step();
+        let t = h.state().state.time;
+        if t > 0.0 && frame_index(t) != 0 {
+            break;
+        }
+    }
+    h.get_by_label("play the video light").click();
+    h.step();
+    let t = h.state().state.time;
+    assert!(t > 0.0 && frame_index(t) != 0, "the video time advanced: {t}");
+    settle(&mut h);
+    let after = frame_of(h.state(), 0);
+    assert_eq!(h.state().state.panes[0].frame_view, h.state().state.view);
+    // Another fire frame lights the scene differently (its mean colour and its texels differ).
+    assert!(max_color_diff(&before, &after) > 0.01, "{}", max_color_diff(&before, &after));
+}
