@@ -99,7 +99,7 @@ struct ViewArgs {
     /// reference pane) or abs-error.
     #[arg(long, value_name = "A,B,...")]
     displays: Option<String>,
-    /// Start with the overlays on (silhouette edges, shadow quad outlines).
+    /// Start with the overlays on (silhouette edges, shadow quad and wedge outlines).
     #[arg(long)]
     overlays: bool,
 }

@@ -443,3 +443,31 @@ fn a_video_light_plays_and_the_panes_follow_it() {
     // Another fire frame lights the scene differently (its mean colour and its texels differ).
     assert!(max_color_diff(&before, &after) > 0.01, "{}", max_color_diff(&before, &after));
 }
+
+#[test]
+fn overlays_draw_silhouettes_with_quads_between_their_wedge_sides() {
+    let scene = penumbra::scene::file::default_scene();
+    let renderer = Renderer::new(&scene).unwrap();
+    let p = renderer.params();
+    let o = state::overlay(&renderer, &p, 0);
+    // The silhouette from the light centre is what the shadow volume methods use.
+    let stats = renderer.render(&p, &spec("hard").options(false)).unwrap().stats;
+    assert_eq!(o.silhouette.len(), stats.silhouette_edges);
+    assert!(!o.quad_sides.is_empty() && o.wedge_sides.len() == 2 * o.quad_sides.len());
+    let dir = |s: &[glam::Vec3; 2]| (s[1] - s[0]).normalize();
+    let mut checked = 0;
+    for (k, q) in o.quad_sides.iter().enumerate() {
+        let (f, b) = (&o.wedge_sides[2 * k], &o.wedge_sides[2 * k + 1]);
+        assert!(f[0] == q[0] && b[0] == q[0], "the sides start at the edge's endpoint");
+        // The hard shadow quad lies inside its wedge: the front and back sides leave the edge on
+        // either side of the quad's direction.
+        // (Sides of edges lying on the ground have no length: nothing to draw, nothing to check.)
+        if [q, f, b].iter().any(|s| (s[1] - s[0]).length() < 1e-4) {
+            continue;
+        }
+        let (dq, df, db) = (dir(q), dir(f), dir(b));
+        assert!((df - dq).dot(db - dq) < 0.0, "side {k}: quad {dq} front {df} back {db}");
+        checked += 1;
+    }
+    assert!(checked > o.quad_sides.len() / 2, "{checked} of {}", o.quad_sides.len());
+}

@@ -83,6 +83,7 @@ pub struct ViewerApp {
     /// Algorithm overlays: the selected light's silhouette edges and shadow quad outlines.
     pub show_silhouette: bool,
     pub show_quads: bool,
+    pub show_wedges: bool,
     /// The overlay for (view, light).
     overlay: Option<(u64, usize, state::Overlay)>,
 }
@@ -112,6 +113,7 @@ impl ViewerApp {
             play: false,
             show_silhouette: overlays,
             show_quads: overlays,
+            show_wedges: overlays,
             overlay: None,
         })
     }
@@ -461,6 +463,7 @@ impl ViewerApp {
         ui.heading("Overlays");
         ui.checkbox(&mut self.show_silhouette, "silhouette edges");
         ui.checkbox(&mut self.show_quads, "shadow quad outlines");
+        ui.checkbox(&mut self.show_wedges, "wedge outlines");
         ui.separator();
         ui.heading("Reference");
         let mut r = self.state.reference;
@@ -597,7 +600,7 @@ impl ViewerApp {
                 painter.text(rect.center(), egui::Align2::CENTER_CENTER, text, egui::FontId::proportional(14.0), Color32::LIGHT_GRAY);
             }
         }
-        if self.show_silhouette || self.show_quads {
+        if self.show_silhouette || self.show_quads || self.show_wedges {
             self.draw_overlay(&painter, rect);
         }
         self.gizmo(&painter, rect);
@@ -657,7 +660,8 @@ impl ViewerApp {
         }
     }
 
-    /// Silhouette edges (orange) and shadow quad sides (cyan) of the selected light.
+    /// Silhouette edges (orange), shadow quad sides (cyan) and wedge sides (magenta) of the
+    /// selected light.
     fn draw_overlay(&mut self, painter: &egui::Painter, rect: Rect) {
         let (view, li) = (self.state.view, self.state.selected_light);
         if !self.overlay.as_ref().is_some_and(|o| o.0 == view && o.1 == li) {
@@ -674,6 +678,13 @@ impl ViewerApp {
             for [a, b] in o.quad_sides.iter().take(MAX_LINES) {
                 if let Some([p, q]) = state::project_segment(&cam, *a, *b) {
                     painter.line_segment([to_screen(p), to_screen(q)], Stroke::new(0.8, Color32::from_rgba_unmultiplied(60, 200, 240, 90)));
+                }
+            }
+        }
+        if self.show_wedges {
+            for [a, b] in o.wedge_sides.iter().take(MAX_LINES) {
+                if let Some([p, q]) = state::project_segment(&cam, *a, *b) {
+                    painter.line_segment([to_screen(p), to_screen(q)], Stroke::new(0.8, Color32::from_rgba_unmultiplied(240, 90, 220, 90)));
                 }
             }
         }

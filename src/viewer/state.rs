@@ -314,7 +314,7 @@ pub struct ViewOptions {
     pub scale: f32,
     /// Display modes of the panes, left to right (missing ones: shaded).
     pub displays: Vec<Display>,
-    /// Start with the silhouette and shadow quad overlays on.
+    /// Start with the overlays on (silhouette edges, shadow quad and wedge outlines).
     pub overlays: bool,
 }
 
@@ -741,6 +741,9 @@ pub fn report(state: &ViewState, scene_name: &str) -> Option<ViewReport> {
 pub struct Overlay {
     pub silhouette: Vec<[Vec3; 2]>,
     pub quad_sides: Vec<[Vec3; 2]>,
+    /// The wedges' side edges: from each edge endpoint away from the two points of the light
+    /// that the wedge's front and back planes touch (§3.1, without the moved vertex).
+    pub wedge_sides: Vec<[Vec3; 2]>,
 }
 
 /// The overlay of light `li` for a frame, from the prepared scene's (cached) adjacency.
@@ -759,11 +762,37 @@ pub fn overlay(renderer: &crate::pipeline::Renderer, p: &FrameParams, li: usize)
         if k % step != 0 {
             continue;
         }
-        for v in [e.e0, e.e1] {
-            let d = (v - light.center).normalize_or_zero();
-            // To the bottom of the scene (the ground, where there is one), else `reach`.
+        // To the bottom of the scene (the ground, where there is one), else `reach`.
+        let ray = |v: Vec3, from: Vec3| {
+            let d = (v - from).normalize_or_zero();
             let t = if d.y < -1e-6 { ((bounds.min.y - v.y) / d.y).clamp(0.0, reach) } else { reach };
-            o.quad_sides.push([v, v + d * t]);
+            [v, v + d * t]
+        };
+        for v in [e.e0, e.e1] {
+            o.quad_sides.push(ray(v, light.center));
+        }
+        // The light points extreme on either side of the plane through the edge and the light
+        // centre: the front and back planes of the wedge touch the light there.
+        let n = (e.e0 - light.center).cross(e.e1 - light.center).normalize_or_zero();
+        let (front, back) = match light.shape {
+            LightShape::Sphere { radius } => (light.center + n * radius, light.center - n * radius),
+            LightShape::Rect { u, v } => {
+                let corners = [-0.5f32, 0.5].into_iter().flat_map(|a| [-0.5f32, 0.5].map(|b| light.center + u * a + v * b));
+                let (mut hi, mut lo) = (light.center, light.center);
+                for c in corners {
+                    if (c - light.center).dot(n) > (hi - light.center).dot(n) {
+                        hi = c;
+                    }
+                    if (c - light.center).dot(n) < (lo - light.center).dot(n) {
+                        lo = c;
+                    }
+                }
+                (hi, lo)
+            }
+        };
+        for v in [e.e0, e.e1] {
+            o.wedge_sides.push(ray(v, front));
+            o.wedge_sides.push(ray(v, back));
         }
     }
     o
