@@ -136,6 +136,11 @@ struct RenderArgs {
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=4096))]
     threads: Option<u32>,
 
+    /// Memory budget in MiB for the ray tracer's BVH (`rt`): a scene whose BVH would need more
+    /// is refused with an error. Default: half the available memory.
+    #[arg(long, value_name = "MIB", value_parser = clap::value_parser!(u64).range(1..))]
+    max_memory: Option<u64>,
+
     /// Visibility method: `hard` (shadow volumes from the light centre), `ssv` (soft shadow
     /// volumes with exact clipping coverage, the paper's algorithm), `ssv-tex:N:FILTER` (with a
     /// coverage texture of N² subtextures of N², FILTER = nearest, bilinear or quad; default
@@ -156,6 +161,11 @@ struct RenderArgs {
     /// tested against; equal within 1e-5).
     #[arg(long, value_name = "KERNEL", default_value = "packet", value_parser = parse_kernel)]
     kernel: penumbra::pass2::Kernel,
+
+    /// Where the depth and shadow passes run: `cpu` (default) or `gpu` (the wgpu backend, built
+    /// with `--features gpu`; covers hard and ssv on untextured rect and sphere lights).
+    #[arg(long, value_name = "BACKEND", default_value = "cpu", value_parser = penumbra::pipeline::Backend::parse)]
+    backend: penumbra::pipeline::Backend,
 
     /// Render an animation: frames A..B (half-open; A..=B inclusive) of a scene with a
     /// video-textured light, at `--fps` (default: the first video's rate). The output paths
@@ -296,6 +306,9 @@ fn load(args: &RenderArgs) -> Result<Scene> {
 
 fn run_render(args: &RenderArgs) -> Result<()> {
     let start = Instant::now();
+    if let Some(mib) = args.max_memory {
+        penumbra::reference::rt::set_memory_budget(mib.saturating_mul(1 << 20));
+    }
     let scene = load(args)?;
     if args.vbuffer.is_some() && scene.lights.is_empty() {
         let what = args.scene.as_deref().map_or("the default scene".to_string(), |p| p.display().to_string());
@@ -310,6 +323,7 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         progress,
         vbuffer_bits: args.vbuffer_bits,
         kernel: args.kernel,
+        backend: args.backend,
     };
     if args.plan {
         print!("{}", penumbra::plan(&scene, &opts));
@@ -428,6 +442,7 @@ fn stats_table(s: &Stats, render_time: Duration) -> String {
         // ssv-dc: the evaluations above are its per-pixel edge updates.
         row(&mut t, "potential silhouette wedges (ssv-dc)", grouped(s.potential_silhouette_wedges));
         row(&mut t, "per-sample updates (ssv-dc)", grouped(s.sample_updates));
+        row(&mut t, "pixels decided by rays (ssv-dc ties)", grouped(s.ray_fallback_pixels));
     }
     row(&mut t, "shadow-pass bandwidth", format!("{:.2} MB", s.shadow_bandwidth_bytes as f64 / 1e6));
     if !s.times.is_empty() {
