@@ -143,3 +143,38 @@ fn plan_lists_only_what_the_scene_needs() {
     let f = render(&none, &RenderOptions::default()).unwrap();
     assert!(f.vbuffers[0].iter().all(|v| *v == Vec3::ONE) && f.stats.wedges == 0);
 }
+
+/// A 1024² light texture: the coverage texture is built from its 128² box-filtered copy (the
+/// build would take ~12 s at full size), which keeps the light's total emission, and the image
+/// stays within the same bounds of the ray tracer, which samples the full-size texture.
+#[test]
+fn large_light_texture_is_downsampled_for_the_coverage_texture() {
+    let n = 1024u32;
+    // Smooth gradient plus a fine checker (detail below the 128² resolution).
+    let texels: Vec<Vec3> = (0..n * n)
+        .map(|k| {
+            let (x, y) = (k % n, k / n);
+            let g = x as f32 / n as f32;
+            let checker = if (x / 2 + y / 2) % 2 == 0 { 0.2 } else { 0.0 };
+            Vec3::new(0.2 + g + checker, 0.5, 1.2 - g)
+        })
+        .collect();
+    let tex = LightTexture { width: n, height: n, texels };
+    let small = penumbra::volumes::downsample(&tex, penumbra::volumes::MAX_LIGHT_TEXELS).unwrap();
+    assert_eq!((small.width, small.height), (128, 128));
+    let mean = |t: &LightTexture| t.texels.iter().map(|c| c.as_dvec3()).sum::<glam::DVec3>() / t.texels.len() as f64;
+    let (a, b) = (mean(&tex), mean(&small));
+    assert!((a - b).abs().max_element() < 1e-5 * a.max_element(), "emission changed: {a} vs {b}");
+    assert!(penumbra::volumes::downsample(&small, 128).is_none(), "a small texture is left alone");
+    let mut sc = quad_scene();
+    sc.lights[0].texture = Some(Arc::new(tex));
+    let m = mask(&sc);
+    let (ssv, rt) = (v(&sc, Method::Ssv), v(&sc, Method::Rt { samples: 1024 }));
+    for c in 0..3 {
+        let e = penumbra::metrics::compare(&channel(&rt, c), &channel(&ssv, c), &m);
+        eprintln!("1024² light channel {c}: MAE {:.2e} max {:.3}", e.mae, e.max_abs);
+        // The fig12 bounds: the 32² coverage texture's discretization dominates; the merged
+        // texels (2×2 checker averaged away) add less than the reference's noise.
+        assert!(e.mae < 1.5e-3 && e.max_abs < 0.05, "channel {c}: MAE {} max {}", e.mae, e.max_abs);
+    }
+}

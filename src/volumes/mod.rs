@@ -74,7 +74,12 @@ impl TextureCache {
         // Node sampling (samples on the light border and corners): clipped endpoints nearly
         // always lie on the border, where texel-centre samples would need clamping (helper
         // measurements: quadrilinear n = 32 max 1.5e-2 → 1e-7 for endpoints on the border).
-        let t = Arc::new(CoverageTexture::build_sampled(n, frame.hu, frame.hv, tex.map(|t| &**t), Sampling::Nodes));
+        // A light texture above MAX_LIGHT_TEXELS per side is box-filtered down first (the paper
+        // builds its coverage textures from a small image, §3.3): the build costs grow with the
+        // texels, the coverage of a region changes only where an edge cuts a merged texel.
+        let small = tex.and_then(|t| downsample(t, MAX_LIGHT_TEXELS));
+        let src = small.as_ref().or(tex.map(|t| &**t));
+        let t = Arc::new(CoverageTexture::build_sampled(n, frame.hu, frame.hv, src, Sampling::Nodes));
         self.builds += 1;
         if self.entries.len() >= 8 {
             self.entries.remove(0);
@@ -82,6 +87,48 @@ impl TextureCache {
         self.entries.push((n, hs, key_tex, t.clone()));
         (t, true)
     }
+}
+
+/// Largest light texture side the coverage texture is built from (bigger ones are box-filtered
+/// to it): 1024² took 12 s to build, 128² takes ~0.2 s (2-core VM).
+pub const MAX_LIGHT_TEXELS: u32 = 128;
+
+/// `t` resampled to at most `max` texels per side by area-weighted box filtering (each output
+/// texel is the mean radiance of the input area it covers, so the light's total emission is
+/// kept exactly up to rounding); `None` when it is small enough already.
+pub fn downsample(t: &LightTexture, max: u32) -> Option<LightTexture> {
+    if t.width <= max && t.height <= max {
+        return None;
+    }
+    let (w, h) = (t.width.min(max), t.height.min(max));
+    // Separable: 1D weights of input texel k in output texel i (coverage of [i, i+1)·n/m).
+    let weights = |n: u32, m: u32| -> Vec<Vec<(usize, f64)>> {
+        let s = n as f64 / m as f64;
+        (0..m)
+            .map(|i| {
+                let (a, b) = (i as f64 * s, (i + 1) as f64 * s);
+                (a.floor() as usize..(b.ceil() as usize).min(n as usize))
+                    .map(|k| (k, ((k + 1) as f64).min(b) - (k as f64).max(a)))
+                    .filter(|&(_, wt)| wt > 0.0)
+                    .map(|(k, wt)| (k, wt / s))
+                    .collect()
+            })
+            .collect()
+    };
+    let (wx, wy) = (weights(t.width, w), weights(t.height, h));
+    let mut texels = Vec::with_capacity((w * h) as usize);
+    for ry in &wy {
+        for rx in &wx {
+            let mut c = glam::DVec3::ZERO;
+            for &(y, fy) in ry {
+                for &(x, fx) in rx {
+                    c += t.texels[y * t.width as usize + x].as_dvec3() * (fx * fy);
+                }
+            }
+            texels.push(c.as_vec3());
+        }
+    }
+    Some(LightTexture { width: w, height: h, texels })
 }
 
 /// Silhouettes and pass 1 of light `li`: the V-buffer holding `1 − H`, the quads, the light;
