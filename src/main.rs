@@ -439,6 +439,9 @@ fn stats_table(s: &Stats, render_time: Duration) -> String {
     row(&mut t, "silhouette edges", grouped(s.silhouette_edges));
     row(&mut t, "wedges", grouped(s.wedges));
     row(&mut t, "wedges with fallback planes", grouped(s.wedge_fallback_planes));
+    if s.enclosed_lights > 0 {
+        row(&mut t, "lights enclosed by a closed caster (dark)", grouped(s.enclosed_lights));
+    }
     if s.lights_skipped > 0 {
         row(&mut t, "lights skipped (emit away from all receivers)", grouped(s.lights_skipped));
     }

@@ -427,6 +427,20 @@ fn render_with(r: &Renderer, scene: &Scene, method: &dyn Visibility, opts: &Rend
             vbuffers.push(all_lit());
             continue;
         }
+        // A light whose centre is enclosed by a closed caster lights nothing outside it. The
+        // shadow volume methods see no silhouette from inside (every triangle faces away), so
+        // they are told: with the eye outside that mesh every visible receiver is outside it (or
+        // on its outer surface), V = 0 in the channels the light emits. With the eye inside too,
+        // the methods run as usual (the enclosing mesh casts nothing on its own inside).
+        if method.needs_adjacency()
+            && let Some(m) = crate::silhouette::enclosing_caster(scene, light.center)
+            && crate::silhouette::winding_number(&scene.meshes[m], view.eye).abs() <= 0.5
+        {
+            let dark = light_texture(light, time).map_or(Vec3::ZERO, |t| Vec3::select(texture_mean(&t).cmple(Vec3::ZERO), Vec3::ONE, Vec3::ZERO));
+            stats.enclosed_lights += 1;
+            vbuffers.push(receiver.iter().map(|&r| if r { dark } else { Vec3::ONE }).collect());
+            continue;
+        }
         vbuffers.push(method.light(&ctx, li, &mut stats)?);
     }
     let t = Instant::now();

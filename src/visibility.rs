@@ -41,6 +41,8 @@ pub struct Stats {
     pub shadow_bandwidth_bytes: u64,
     /// Lights whose shadow passes were left out (they emit away from every receiver in view).
     pub lights_skipped: usize,
+    /// Lights whose centre is inside a closed caster, the eye outside it (V = 0, no passes).
+    pub enclosed_lights: usize,
     /// Memory of the coverage textures used (0 for exact coverage).
     pub coverage_texture_bytes: u64,
     /// Time per stage, in the order they ran. `setup` entries are one-off precomputations of a

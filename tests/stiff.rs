@@ -206,8 +206,8 @@ fn cases() -> Vec<Case> {
         family: "light inside a closed mesh",
         scene: scene(vec![ground(3.0), b], cam.clone(), light.clone()),
         oracle: Oracle::Constant { v: 0.0, exclude: c },
-        methods: vec![("hard", None), ("ssv", None), ("rt:256", Some(1e-6)), ("accum:256", None)],
-        note: "1 × 1 light inside a closed 1.4 box: V = 0 below",
+        methods: vec![("hard", Some(1e-6)), ("ssv", Some(1e-6)), ("ssv-dc:64", Some(1e-6)), ("rt:256", Some(1e-6)), ("accum:256", Some(1e-6))],
+        note: "1 × 1 light inside a closed 1.4 box: V = 0 below (the shadow volume methods detect the enclosed centre by its winding number)",
     });
     out
 }

@@ -193,6 +193,33 @@ fn is_cycle(edges: &[[u32; 2]], mult: &[i32]) -> bool {
     net.values().all(|&v| v == 0)
 }
 
+/// Generalized winding number of `mesh` about `point` (van Oosterom & Strackee's solid angle
+/// per triangle, summed, over 4π): ±1 inside a closed consistently oriented mesh, 0 outside,
+/// fractional near an open one. f64, O(triangles).
+pub fn winding_number(mesh: &Mesh, point: Vec3) -> f64 {
+    let o = point.as_dvec3();
+    let mut sum = 0.0;
+    for tri in &mesh.topology {
+        let [a, b, c] = tri.map(|i| mesh.positions[i as usize].as_dvec3() - o);
+        let (la, lb, lc) = (a.length(), b.length(), c.length());
+        let num = a.dot(b.cross(c));
+        let den = la * lb * lc + a.dot(b) * lc + a.dot(c) * lb + b.dot(c) * la;
+        sum += 2.0 * num.atan2(den);
+    }
+    sum / (4.0 * std::f64::consts::PI)
+}
+
+/// The first caster mesh whose closed surface encloses `point` (winding number above ½ in
+/// magnitude), if any; meshes whose bounds miss the point are skipped at no cost.
+pub fn enclosing_caster(scene: &Scene, point: Vec3) -> Option<usize> {
+    scene.meshes.iter().position(|m| {
+        m.material.casts_shadow && {
+            let b = m.bounds();
+            point.cmpge(b.min).all() && point.cmple(b.max).all() && winding_number(m, point).abs() > 0.5
+        }
+    })
+}
+
 /// Adjacency for every caster mesh (None for meshes that cast no shadow: nothing to plan).
 pub fn adjacency_for(scene: &Scene) -> Vec<Option<Adjacency>> {
     use rayon::prelude::*;
