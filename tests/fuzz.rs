@@ -7,6 +7,8 @@
 //! rendered at 8×8 with `hard`, `ssv` and `rt:2` and its V-buffer checked to be finite in
 //! [0, 1]. A failure prints the case number and the input (clipped), reproducible from the seed.
 
+mod common;
+
 use glam::Mat4;
 use penumbra::scene::obj::LoadedMesh;
 use penumbra::scene::{Material, Mesh};
@@ -217,108 +219,7 @@ fn check_scene(sc: &penumbra::Scene, render: bool) -> Result<(), String> {
     Ok(())
 }
 
-fn base64(data: &[u8]) -> String {
-    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut s = String::new();
-    for c in data.chunks(3) {
-        let b = [c[0], *c.get(1).unwrap_or(&0), *c.get(2).unwrap_or(&0)];
-        let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
-        for k in 0..4 {
-            if k <= c.len() {
-                s.push(A[(n >> (18 - 6 * k) & 63) as usize] as char);
-            } else {
-                s.push('=');
-            }
-        }
-    }
-    s
-}
-
-/// Triangle A (with normals), square B (indexed): the test's object-space geometry.
-const TRI_A: [[f32; 3]; 3] = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
-const SQUARE_B: [[f32; 3]; 4] = [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [1.0, 1.0, 1.0], [0.0, 1.0, 1.0]];
-
-/// Binary buffer: posA (36 B) | posB (48 B) | indices B u16 (12 B) | normals A (36 B) = 132 B.
-fn gltf_buffer() -> Vec<u8> {
-    let mut b = Vec::new();
-    for p in TRI_A.iter().chain(SQUARE_B.iter()) {
-        for c in p {
-            b.extend_from_slice(&c.to_le_bytes());
-        }
-    }
-    for i in [0u16, 1, 2, 0, 2, 3] {
-        b.extend_from_slice(&i.to_le_bytes());
-    }
-    for _ in 0..3 {
-        for c in [0.0f32, 0.0, 1.0] {
-            b.extend_from_slice(&c.to_le_bytes());
-        }
-    }
-    assert_eq!(b.len(), 132);
-    b
-}
-
-/// glTF JSON: node 0 (translation) → node 1 (rotation 90° about Y, scale 2) → mesh 0 with a red
-/// double-sided triangle, a blue single-sided square and a LINES primitive (skipped).
-fn gltf_json(buffer_uri: Option<&str>) -> String {
-    let uri = buffer_uri.map(|u| format!(r#""uri": "{u}", "#)).unwrap_or_default();
-    let h = std::f32::consts::FRAC_1_SQRT_2;
-    format!(
-        r#"{{
-  "asset": {{ "version": "2.0" }},
-  "scene": 0,
-  "scenes": [ {{ "nodes": [0] }} ],
-  "nodes": [
-    {{ "name": "parent", "translation": [1.0, 2.0, 3.0], "children": [1] }},
-    {{ "name": "child", "rotation": [0.0, {h}, 0.0, {h}], "scale": [2.0, 2.0, 2.0], "mesh": 0 }}
-  ],
-  "meshes": [ {{ "name": "pair", "primitives": [
-    {{ "attributes": {{ "POSITION": 0, "NORMAL": 3 }}, "material": 0 }},
-    {{ "attributes": {{ "POSITION": 1 }}, "indices": 2, "material": 1 }},
-    {{ "attributes": {{ "POSITION": 0 }}, "mode": 1 }}
-  ] }} ],
-  "materials": [
-    {{ "name": "red", "pbrMetallicRoughness": {{ "baseColorFactor": [1.0, 0.0, 0.0, 1.0] }}, "doubleSided": true }},
-    {{ "name": "blue", "pbrMetallicRoughness": {{ "baseColorFactor": [0.0, 0.0, 1.0, 1.0] }} }}
-  ],
-  "buffers": [ {{ {uri}"byteLength": 132 }} ],
-  "bufferViews": [
-    {{ "buffer": 0, "byteOffset": 0, "byteLength": 84 }},
-    {{ "buffer": 0, "byteOffset": 84, "byteLength": 12 }},
-    {{ "buffer": 0, "byteOffset": 96, "byteLength": 36 }}
-  ],
-  "accessors": [
-    {{ "bufferView": 0, "byteOffset": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0,0,0], "max": [1,1,0] }},
-    {{ "bufferView": 0, "byteOffset": 36, "componentType": 5126, "count": 4, "type": "VEC3", "min": [0,0,1], "max": [1,1,1] }},
-    {{ "bufferView": 1, "componentType": 5123, "count": 6, "type": "SCALAR" }},
-    {{ "bufferView": 2, "componentType": 5126, "count": 3, "type": "VEC3" }}
-  ]
-}}"#
-    )
-}
-
-fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
-    let mut j = json.as_bytes().to_vec();
-    while !j.len().is_multiple_of(4) {
-        j.push(b' ');
-    }
-    let mut b = bin.to_vec();
-    while !b.len().is_multiple_of(4) {
-        b.push(0);
-    }
-    let total = 12 + 8 + j.len() + 8 + b.len();
-    let mut out = Vec::new();
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&j);
-    out.extend_from_slice(&(b.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&b);
-    out
-}
+use common::{base64, glb, gltf_buffer, gltf_json};
 
 const CUBE_OBJ: &str = "mtllib cube.mtl\no cube\nv -0.5 0 -0.5\nv 0.5 0 -0.5\nv 0.5 1 -0.5\nv -0.5 1 -0.5\nv -0.5 0 0.5\nv 0.5 0 0.5\nv 0.5 1 0.5\nv -0.5 1 0.5\nvn 0 0 1\nvt 0 0\nvt 1 1\nusemtl red\nf 1 4 3 2\nf 5 6 7 8\nf 1 5 8 4\ng side\nf 2 3 7 6\nf 4 8 7 3\nf 1/1 2/2 6/1 5/2\n";
 const CUBE_MTL: &str =

@@ -849,10 +849,7 @@ impl Visibility for DepthComplexity {
     }
     fn plan_light(&self, scene: &Scene, i: usize, p: &mut Plan) {
         let l = &scene.lights[i];
-        let shape = match l.shape {
-            LightShape::Rect { .. } => "rect",
-            LightShape::Sphere { .. } => "sphere",
-        };
+        let shape = crate::volumes::shape_name(l);
         crate::volumes::plan_volumes(p, scene, i);
         p.stages.push((format!("light {i}: potential silhouettes"), format!("edges whose multiplicity can be nonzero from a point of the {shape} light")));
         p.stages.push((format!("light {i}: wedges"), "one per potential silhouette edge".into()));

@@ -176,11 +176,16 @@ impl Visibility for HardShadows {
     }
 }
 
-pub(crate) fn plan_volumes(p: &mut Plan, scene: &Scene, i: usize) {
-    let shape = match scene.lights[i].shape {
+/// `rect` or `sphere`, as the plans name a light.
+pub(crate) fn shape_name(l: &crate::scene::Light) -> &'static str {
+    match l.shape {
         LightShape::Rect { .. } => "rect",
         LightShape::Sphere { .. } => "sphere",
-    };
+    }
+}
+
+pub(crate) fn plan_volumes(p: &mut Plan, scene: &Scene, i: usize) {
+    let shape = shape_name(&scene.lights[i]);
     p.stages.push((format!("light {i}: silhouettes"), format!("{shape} light, from its centre")));
     p.stages.push((format!("light {i}: pass 1"), "hard shadow quads into the V-buffer (z-pass + eye count)".into()));
 }
@@ -205,10 +210,7 @@ impl Visibility for SoftShadowVolumes {
     }
     fn plan_light(&self, scene: &Scene, i: usize, p: &mut Plan) {
         let l = &scene.lights[i];
-        let shape = match l.shape {
-            LightShape::Rect { .. } => "rect",
-            LightShape::Sphere { .. } => "sphere",
-        };
+        let shape = shape_name(&scene.lights[i]);
         let textured = l.texture.is_some() || l.video.is_some();
         let channels = if textured { 3 } else { 1 };
         plan_volumes(p, scene, i);
