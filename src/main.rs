@@ -159,6 +159,11 @@ struct RenderArgs {
     #[arg(long, value_name = "BITS", default_value_t = 32, value_parser = parse_bits)]
     vbuffer_bits: u8,
 
+    /// Anti-aliasing: N×N samples per pixel, box-filtered (1 = off, the default: it costs N²).
+    /// Every method renders every sample, each shadowed at its own receiver point.
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=8))]
+    aa: u32,
+
     /// Pass 2's exact rect coverage kernel: `packet` (16 pixels per call, SIMD, chosen for the
     /// running CPU at start) or `scalar` (one pixel per call: the gold path the packet kernel is
     /// tested against; equal within 1e-5).
@@ -353,7 +358,7 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     }
 
     let render_start = Instant::now();
-    let once = || penumbra::Renderer::new(&scene).and_then(|r| r.render(&r.params(), &opts));
+    let once = || penumbra::Renderer::new(&scene).and_then(|r| r.render_aa(&r.params(), &opts, args.aa));
     let frame = match args.threads {
         Some(n) => {
             let pool = rayon::ThreadPoolBuilder::new()
@@ -548,7 +553,7 @@ fn run_frames(args: &RenderArgs, scene: &penumbra::Scene, opts: &RenderOptions, 
     for f in a..b {
         let t = Instant::now();
         params.time = f as f64 / fps as f64;
-        let frame = renderer.render(&params, opts).map_err(|e| render_error(e, args))?;
+        let frame = renderer.render_aa(&params, opts, args.aa).map_err(|e| render_error(e, args))?;
         times.push(t.elapsed());
         builds += frame.stats.times.iter().filter(|(n, _)| n == "setup").count();
         penumbra::output::write_image(&frame_path(&args.output, f)?, frame.width, frame.height, &frame.color)?;

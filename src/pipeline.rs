@@ -251,6 +251,39 @@ pub struct Frame {
     pub stats: Stats,
 }
 
+/// Most samples per pixel side of [`Renderer::render_aa`] (`--aa`).
+pub const MAX_AA: u32 = 8;
+
+impl Frame {
+    /// Box-filters an `n`-times supersampled frame down to its pixels (anti-aliasing): colour is
+    /// the mean of the `n²` sub-pixels (linear), the V-buffer the mean over the sub-pixels that
+    /// see a surface (each was resolved at its own receiver point: a shadow edge across an
+    /// object edge is filtered like the object edge), a pixel is a receiver where any
+    /// sub-pixel is. Stats are the supersampled frame's.
+    pub fn downsample(self, n: u32) -> Frame {
+        if n <= 1 {
+            return self;
+        }
+        let (w, h) = (self.width / n, self.height / n);
+        let (sw, n2) = (self.width as usize, (n * n) as f32);
+        let subs = |x: u32, y: u32| (0..n).flat_map(move |j| (0..n).map(move |i| (y * n + j) as usize * sw + (x * n + i) as usize));
+        let mut color = Vec::with_capacity((w * h) as usize);
+        let mut receiver = Vec::with_capacity((w * h) as usize);
+        let mut vbuffers = vec![Vec::with_capacity((w * h) as usize); self.vbuffers.len()];
+        for y in 0..h {
+            for x in 0..w {
+                color.push(subs(x, y).map(|k| self.color[k]).sum::<Vec3>() / n2);
+                let hits = subs(x, y).filter(|&k| self.receiver[k]).count();
+                receiver.push(hits > 0);
+                for (out, v) in vbuffers.iter_mut().zip(&self.vbuffers) {
+                    out.push(if hits == 0 { Vec3::ONE } else { subs(x, y).filter(|&k| self.receiver[k]).map(|k| v[k]).sum::<Vec3>() / hits as f32 });
+                }
+            }
+        }
+        Frame { width: w, height: h, color, vbuffers, receiver, stats: self.stats }
+    }
+}
+
 /// Pixels of the tile-padded buffers for a camera (what one full-screen buffer holds).
 pub fn padded_pixels(camera: &Camera) -> u64 {
     use crate::raster::tiles::{TILE_PIXELS, TileGrid};
@@ -356,6 +389,29 @@ impl Renderer {
         plan_with(&self.frame_scene(p), &*self.method(opts))
     }
     /// Renders one frame.
+    /// [`Renderer::render`] with `n × n` samples per pixel (anti-aliasing, any method): the frame
+    /// is rendered at `n` times the camera's width and height and box-filtered down
+    /// ([`Frame::downsample`]). `n = 1` is `render`.
+    pub fn render_aa(&self, p: &FrameParams, opts: &RenderOptions, n: u32) -> Result<Frame> {
+        if !(1..=MAX_AA).contains(&n) {
+            return Err(crate::error::Error::invalid(format!("--aa {n}: samples per pixel side must be 1..={MAX_AA}")));
+        }
+        if n == 1 {
+            return self.render(p, opts);
+        }
+        let (w, h) = (p.camera.width as u64 * n as u64, p.camera.height as u64 * n as u64);
+        if w.max(h) > crate::scene::MAX_IMAGE_SIDE as u64 {
+            return Err(crate::error::Error::invalid(format!(
+                "--aa {n}: the supersampled image would be {w}x{h}, over the {} pixel limit per side",
+                crate::scene::MAX_IMAGE_SIDE
+            )));
+        }
+        let mut big = p.clone();
+        big.camera.width = w as u32;
+        big.camera.height = h as u32;
+        Ok(self.render(&big, opts)?.downsample(n))
+    }
+
     pub fn render(&self, p: &FrameParams, opts: &RenderOptions) -> Result<Frame> {
         let scene = self.frame_scene(p);
         scene.validate()?;

@@ -47,6 +47,10 @@ pub struct CompareArgs {
     #[arg(long, default_value_t = 3)]
     pub runs: u32,
 
+    /// Anti-aliasing for the reference and every method alike: N×N samples per pixel.
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=8))]
+    pub aa: u32,
+
     /// Image width in pixels; overrides the scene camera's.
     #[arg(long, value_name = "W")]
     pub width: Option<u32>,
@@ -248,7 +252,7 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
     // and a method's one-off precomputations (BVH, coverage texture) show as its setup time.
     let renderer = Renderer::new(&scene)?;
     let params = renderer.params();
-    let ref_frame = renderer.render(&params, &opts(&reference, true))?;
+    let ref_frame = renderer.render_aa(&params, &opts(&reference, true), args.aa)?;
     let reference_ms = ms(t.elapsed());
     eprintln!("compare: reference {} took {:.1} ms", reference.label(), reference_ms);
     let mask = ref_frame.receiver.clone();
@@ -267,7 +271,7 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
         let mut last = None;
         for _ in 0..args.runs {
             let t = Instant::now();
-            let f = renderer.render(&params, &RenderOptions { backend: args.backend, ..m.options(false) })?;
+            let f = renderer.render_aa(&params, &RenderOptions { backend: args.backend, ..m.options(false) }, args.aa)?;
             times.push(ms(t.elapsed()));
             bar.inc(1);
             if let Some(s) = setup_time(&f) {
