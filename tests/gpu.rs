@@ -277,36 +277,6 @@ fn analytic_quad_case_is_exact_on_the_gpu() {
     assert!(worst < 1e-4, "max |V - analytic| = {worst}");
 }
 
-/// A closed box (as in tests/ssv.rs).
-fn box_mesh(min: Vec3, max: Vec3, drop_bottom: bool) -> penumbra::scene::Mesh {
-    let p: Vec<Vec3> = (0..8)
-        .map(|i| {
-            Vec3::new(
-                if i & 1 == 1 { max.x } else { min.x },
-                if i & 2 == 2 { max.y } else { min.y },
-                if i & 4 == 4 { max.z } else { min.z },
-            )
-        })
-        .collect();
-    let mut f: Vec<[u32; 3]> = vec![
-        [0, 2, 3],
-        [0, 3, 1],
-        [4, 5, 7],
-        [4, 7, 6],
-        [0, 1, 5],
-        [0, 5, 4],
-        [2, 6, 7],
-        [2, 7, 3],
-        [0, 4, 6],
-        [0, 6, 2],
-        [1, 3, 7],
-        [1, 7, 5],
-    ];
-    if drop_bottom {
-        f.drain(4..6);
-    }
-    penumbra::scene::Mesh::new("box", p, None, f, glam::Mat4::IDENTITY, material(true)).unwrap()
-}
 
 #[test]
 fn eye_inside_a_shadow_volume_matches_the_cpu() {

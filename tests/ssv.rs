@@ -108,36 +108,6 @@ fn open_sheet_two_sided_facing_away_matches_facing() {
     assert!(none.iter().all(|&v| v == 1.0));
 }
 
-/// Closed box (outward CCW) as a mesh, optionally with its bottom face removed.
-fn box_mesh(min: Vec3, max: Vec3, drop_bottom: bool) -> penumbra::scene::Mesh {
-    let p: Vec<Vec3> = (0..8)
-        .map(|i| {
-            Vec3::new(
-                if i & 1 == 1 { max.x } else { min.x },
-                if i & 2 == 2 { max.y } else { min.y },
-                if i & 4 == 4 { max.z } else { min.z },
-            )
-        })
-        .collect();
-    let mut f: Vec<[u32; 3]> = vec![
-        [0, 2, 3],
-        [0, 3, 1],
-        [4, 5, 7],
-        [4, 7, 6],
-        [0, 1, 5],
-        [0, 5, 4],
-        [2, 6, 7],
-        [2, 7, 3],
-        [0, 4, 6],
-        [0, 6, 2],
-        [1, 3, 7],
-        [1, 7, 5],
-    ];
-    if drop_bottom {
-        f.drain(4..6);
-    }
-    penumbra::scene::Mesh::new("box", p, None, f, glam::Mat4::IDENTITY, material(true)).unwrap()
-}
 
 #[test]
 fn hole_in_far_side_casts_same_shadow() {

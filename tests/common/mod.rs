@@ -306,3 +306,34 @@ pub fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
     out.extend_from_slice(&b);
     out
 }
+
+/// Closed box (outward CCW) as a mesh, optionally with its bottom face removed.
+pub fn box_mesh(min: Vec3, max: Vec3, drop_bottom: bool) -> penumbra::scene::Mesh {
+    let p: Vec<Vec3> = (0..8)
+        .map(|i| {
+            Vec3::new(
+                if i & 1 == 1 { max.x } else { min.x },
+                if i & 2 == 2 { max.y } else { min.y },
+                if i & 4 == 4 { max.z } else { min.z },
+            )
+        })
+        .collect();
+    let mut f: Vec<[u32; 3]> = vec![
+        [0, 2, 3],
+        [0, 3, 1],
+        [4, 5, 7],
+        [4, 7, 6],
+        [0, 1, 5],
+        [0, 5, 4],
+        [2, 6, 7],
+        [2, 7, 3],
+        [0, 4, 6],
+        [0, 6, 2],
+        [1, 3, 7],
+        [1, 7, 5],
+    ];
+    if drop_bottom {
+        f.drain(4..6);
+    }
+    penumbra::scene::Mesh::new("box", p, None, f, glam::Mat4::IDENTITY, material(true)).unwrap()
+}
