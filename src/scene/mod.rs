@@ -100,11 +100,13 @@ impl Mesh {
             )));
         }
         let normal_matrix = transform.inverse().transpose();
-        let normals = match normals {
+        let (positions, normals, indices) = match normals {
             Some(n) if n.len() == positions.len() && n.iter().all(|v| v.is_finite()) => {
-                n.iter().map(|&v| normal_matrix.transform_vector3(v).normalize_or_zero()).collect()
+                let n = n.iter().map(|&v| normal_matrix.transform_vector3(v).normalize_or_zero()).collect();
+                (positions, n, indices)
             }
-            _ => weld::vertex_normals(&positions, &indices),
+            // None given: smooth over the welded topology, sharp beyond the crease angle.
+            _ => weld::smooth_normals(&positions, &indices, weld::DEFAULT_CREASE_DEG),
         };
         let topology = weld::weld(&positions, &indices);
         Ok(Mesh { name, positions, normals, indices, topology, material })

@@ -25,6 +25,82 @@ pub fn vertex_normals(positions: &[Vec3], indices: &[[u32; 3]]) -> Vec<Vec3> {
     n.iter().map(|v| v.normalize_or_zero()).collect()
 }
 
+/// Default crease angle of [`smooth_normals`] in degrees: faces meeting at a sharper angle keep
+/// their own normals (a CAD part's edges stay sharp), smaller angles are smoothed over (an
+/// organic mesh's facets disappear).
+pub const DEFAULT_CREASE_DEG: f32 = 40.0;
+
+/// Smooth vertex normals for a mesh that has none: per triangle corner, the angle-weighted mean
+/// of the unit normals of the faces around the *welded* vertex (so UV seams, where a file
+/// duplicates vertices, get one normal) whose normal is within `crease_deg` of the corner's own
+/// face. Corners of one vertex that end with different normals (a crease) become separate
+/// vertices. Returns new positions, unit normals and indices (same triangles, same order).
+pub fn smooth_normals(positions: &[Vec3], indices: &[[u32; 3]], crease_deg: f32) -> (Vec<Vec3>, Vec<Vec3>, Vec<[u32; 3]>) {
+    let reps = representatives(positions);
+    let ok = |t: &[u32; 3]| t.iter().all(|&i| (i as usize) < positions.len());
+    // Per face: unit normal; per corner: its angle.
+    let unit: Vec<Vec3> = indices
+        .iter()
+        .map(|t| if ok(t) { let [a, b, c] = t.map(|i| positions[i as usize]); (b - a).cross(c - a).normalize_or_zero() } else { Vec3::ZERO })
+        .collect();
+    let angle = |t: &[u32; 3], k: usize| -> f32 {
+        let p = t.map(|i| positions[i as usize]);
+        let (e1, e2) = (p[(k + 1) % 3] - p[k], p[(k + 2) % 3] - p[k]);
+        e1.angle_between(e2)
+    };
+    // Corners around each welded vertex (CSR by representative).
+    let mut start = vec![0u32; positions.len() + 1];
+    for t in indices.iter().filter(|t| ok(t)) {
+        for &i in t {
+            start[reps[i as usize] as usize + 1] += 1;
+        }
+    }
+    for i in 0..positions.len() {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut around = vec![(0u32, 0.0f32); start[positions.len()] as usize];
+    for (ti, t) in indices.iter().enumerate().filter(|(_, t)| ok(t)) {
+        for (k, &i) in t.iter().enumerate() {
+            let r = reps[i as usize] as usize;
+            let a = angle(t, k);
+            around[fill[r] as usize] = (ti as u32, if a.is_finite() { a } else { 0.0 });
+            fill[r] += 1;
+        }
+    }
+    let cos_crease = crease_deg.to_radians().cos();
+    let mut out_p = Vec::with_capacity(positions.len());
+    let mut out_n = Vec::with_capacity(positions.len());
+    let mut out_i = Vec::with_capacity(indices.len());
+    let mut key: HashMap<(u32, [u32; 3]), u32> = HashMap::with_capacity(positions.len());
+    for (ti, t) in indices.iter().enumerate() {
+        if !ok(t) {
+            out_i.push(*t);
+            continue;
+        }
+        let own = unit[ti];
+        let tri = t.map(|i| {
+            let r = reps[i as usize] as usize;
+            let mut n = Vec3::ZERO;
+            for &(tj, a) in &around[start[r] as usize..start[r + 1] as usize] {
+                let u = unit[tj as usize];
+                if own == Vec3::ZERO || u.dot(own) >= cos_crease {
+                    n += u * a;
+                }
+            }
+            let n = n.normalize_or(own);
+            let k = (i, n.to_array().map(f32::to_bits));
+            *key.entry(k).or_insert_with(|| {
+                out_p.push(positions[i as usize]);
+                out_n.push(n);
+                (out_p.len() - 1) as u32
+            })
+        });
+        out_i.push(tri);
+    }
+    (out_p, out_n, out_i)
+}
+
 /// For every vertex, the index of its representative: the lowest-index vertex whose position is
 /// within `WELD_TOLERANCE × bbox diagonal` of it (greedy in index order, so a representative is
 /// always the lowest index of its group). O(n) expected, with a hash grid of cell side four
