@@ -83,3 +83,37 @@ fn cube_with_shared_vertices_stays_faceted() {
     let distinct: std::collections::HashSet<u32> = m.topology.iter().flatten().copied().collect();
     assert_eq!(distinct.len(), 8);
 }
+
+/// The scene key `crease_angle` on a mesh object: a cube OBJ without normals is faceted at the
+/// default (its 90° edges are creases) and smooth-shaded with `crease_angle = 100`; an angle
+/// outside 0–180 is an error naming the key.
+#[test]
+fn crease_angle_scene_key() {
+    let dir = std::env::temp_dir().join(format!("penumbra-crease-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut obj = String::new();
+    for i in 0..8 {
+        obj += &format!("v {} {} {}\n", i & 1, (i >> 1) & 1, (i >> 2) & 1);
+    }
+    for f in [[1, 3, 4], [1, 4, 2], [5, 6, 8], [5, 8, 7], [1, 2, 6], [1, 6, 5], [3, 7, 8], [3, 8, 4], [1, 5, 7], [1, 7, 3], [2, 4, 8], [2, 8, 6]] {
+        obj += &format!("f {} {} {}\n", f[0], f[1], f[2]);
+    }
+    std::fs::write(dir.join("cube.obj"), obj).unwrap();
+    let scene = |extra: &str| format!("[camera]\neye = [3, 3, 3]\ntarget = [0.5, 0.5, 0.5]\nwidth = 16\nheight = 16\n[[light]]\nkind = \"rect\"\ncenter = [0.5, 3, 0.5]\nu = [1, 0, 0]\nv = [0, 0, 1]\n[[object]]\nmesh = \"cube.obj\"\n{extra}\n");
+    let load = |extra: &str| {
+        std::fs::write(dir.join("s.toml"), scene(extra)).unwrap();
+        penumbra::scene::file::load_scene(&dir.join("s.toml"))
+    };
+    let faceted = load("").unwrap();
+    assert_eq!(faceted.meshes[0].positions.len(), 24);
+    let smooth = load("crease_angle = 100").unwrap();
+    let m = &smooth.meshes[0];
+    assert_eq!(m.positions.len(), 8);
+    for (p, n) in m.positions.iter().zip(&m.normals) {
+        // The corner normal of a cube averaged over its 3 faces points away from the centre.
+        assert!(n.angle_between(*p - Vec3::splat(0.5)).to_degrees() < 0.05, "{p}: {n}");
+    }
+    let e = load("crease_angle = 200").unwrap_err().to_string();
+    assert!(e.contains("crease_angle") && e.contains("s.toml"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -255,6 +255,9 @@ struct ObjectDef {
     /// `"keep"` (default): the file's winding; `"auto"`: repair it (consistent orientation per
     /// connected manifold part, closed parts outward), see [`super::weld::orient`].
     orient: Option<OrientDef>,
+    /// Mesh files without normals: faces meeting at more than this angle (degrees, 0–180) keep
+    /// their own normals, smaller angles are smoothed (default 40).
+    crease_angle: Option<f32>,
 }
 
 #[derive(Deserialize, Debug, Clone, Copy, PartialEq)]
@@ -685,6 +688,8 @@ struct Pending {
     by: Option<String>,
     /// `orient = "auto"`.
     orient: bool,
+    /// Crease angle for normals the file does not give (degrees).
+    crease: f32,
 }
 
 impl Pending {
@@ -734,7 +739,8 @@ impl Pending {
             Some(by) => referenced_by(e, file, by),
         };
         if origin == DVec3::ZERO {
-            return Mesh::new(self.name.clone(), self.positions, self.normals, self.indices, self.transform, self.material).map_err(map);
+            return Mesh::with_crease(self.name.clone(), self.positions, self.normals, self.indices, self.transform, self.material, self.crease)
+                .map_err(map);
         }
         let mut local = Vec::with_capacity(self.positions.len());
         for (i, p) in self.positions.iter().enumerate() {
@@ -749,7 +755,7 @@ impl Pending {
         }
         let nm = self.transform.inverse().transpose();
         let normals = self.normals.map(|n| n.iter().map(|&v| nm.transform_vector3(v).normalize_or_zero()).collect());
-        Mesh::new(self.name.clone(), local, normals, self.indices, Mat4::IDENTITY, self.material).map_err(map)
+        Mesh::with_crease(self.name.clone(), local, normals, self.indices, Mat4::IDENTITY, self.material, self.crease).map_err(map)
     }
 }
 
@@ -789,6 +795,7 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
                 material,
                 by: None,
                 orient,
+                crease: super::weld::DEFAULT_CREASE_DEG,
             });
             Ok(())
         }
@@ -796,6 +803,11 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
             if let Some(key) = shape_keys(o).first() {
                 return Err(Error::invalid_in(file, format!("object[{i}]: key `{key}` is for primitives, not for `mesh` objects")));
             }
+            let crease = match o.crease_angle {
+                None => super::weld::DEFAULT_CREASE_DEG,
+                Some(a) if (0.0..=180.0).contains(&a) => a,
+                Some(a) => return Err(Error::invalid_in(file, format!("{}: {a} must be an angle in degrees, 0 to 180", k("crease_angle")))),
+            };
             let path: PathBuf = base_dir.join(rel);
             let loaded = load_mesh_file(&path).map_err(|e| referenced_by(e, file, &format!("object[{i}].mesh")))?;
             let stem = o.name.clone().unwrap_or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default());
@@ -814,6 +826,7 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
                     material: mat,
                     by,
                     orient,
+                    crease,
                 });
             }
             Ok(())

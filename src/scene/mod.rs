@@ -79,6 +79,20 @@ impl Mesh {
         transform: Mat4,
         material: Material,
     ) -> Result<Mesh> {
+        Self::with_crease(name, positions, normals, indices, transform, material, weld::DEFAULT_CREASE_DEG)
+    }
+
+    /// [`Mesh::new`] with the crease angle (degrees) for normals computed when none are given
+    /// ([`weld::smooth_normals`]).
+    pub fn with_crease(
+        name: impl Into<String>,
+        positions: Vec<Vec3>,
+        normals: Option<Vec<Vec3>>,
+        indices: Vec<[u32; 3]>,
+        transform: Mat4,
+        material: Material,
+        crease_deg: f32,
+    ) -> Result<Mesh> {
         let name = name.into();
         if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite()) {
             return Err(Error::invalid(format!("mesh '{name}': vertex {i} has a non-finite coordinate {p}")));
@@ -106,7 +120,7 @@ impl Mesh {
                 (positions, n, indices)
             }
             // None given: smooth over the welded topology, sharp beyond the crease angle.
-            _ => weld::smooth_normals(&positions, &indices, weld::DEFAULT_CREASE_DEG),
+            _ => weld::smooth_normals(&positions, &indices, crease_deg),
         };
         let topology = weld::weld(&positions, &indices);
         Ok(Mesh { name, positions, normals, indices, topology, material })
