@@ -104,6 +104,7 @@ fn crease_angle_scene_key() {
         std::fs::write(dir.join("s.toml"), scene(extra)).unwrap();
         penumbra::scene::file::load_scene(&dir.join("s.toml"))
     };
+    let load_ok = |extra: &str| load(extra).unwrap();
     let faceted = load("").unwrap();
     assert_eq!(faceted.meshes[0].positions.len(), 24);
     let smooth = load("crease_angle = 100").unwrap();
@@ -115,5 +116,14 @@ fn crease_angle_scene_key() {
     }
     let e = load("crease_angle = 200").unwrap_err().to_string();
     assert!(e.contains("crease_angle") && e.contains("s.toml"), "{e}");
+    // `fit`: largest extent 2, centred on x = z = 0, standing on y = 0; then the object's own
+    // transform (scale 0.5, translate y + 1).
+    let bounds = |sc: &penumbra::scene::Scene| sc.meshes[0].bounds();
+    let b = bounds(&load_ok("fit = 2.0"));
+    assert!((b.min - Vec3::new(-1.0, 0.0, -1.0)).length() < 1e-5 && (b.max - Vec3::new(1.0, 2.0, 1.0)).length() < 1e-5, "{b:?}");
+    let b = bounds(&load_ok("fit = 2.0\nscale = 0.5\ntranslate = [0, 1, 0]"));
+    assert!((b.min - Vec3::new(-0.5, 1.0, -0.5)).length() < 1e-5 && (b.max - Vec3::new(0.5, 2.0, 0.5)).length() < 1e-5, "{b:?}");
+    let e = load("fit = -1").unwrap_err().to_string();
+    assert!(e.contains("fit") && e.contains("positive"), "{e}");
     std::fs::remove_dir_all(&dir).ok();
 }

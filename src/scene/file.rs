@@ -258,6 +258,9 @@ struct ObjectDef {
     /// Mesh files without normals: faces meeting at more than this angle (degrees, 0–180) keep
     /// their own normals, smaller angles are smoothed (default 40).
     crease_angle: Option<f32>,
+    /// Mesh files: scale the loaded mesh uniformly so its largest extent is this size, centred
+    /// on x = z = 0 and standing on y = 0, before the object's own scale/rotate/translate.
+    fit: Option<f32>,
 }
 
 #[derive(Deserialize, Debug, Clone, Copy, PartialEq)]
@@ -811,6 +814,23 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
             let path: PathBuf = base_dir.join(rel);
             let loaded = load_mesh_file(&path).map_err(|e| referenced_by(e, file, &format!("object[{i}].mesh")))?;
             let stem = o.name.clone().unwrap_or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default());
+            let (transform, transform64) = match o.fit {
+                None => (transform, transform64),
+                Some(size) => {
+                    if !(size.is_finite() && size > 0.0) {
+                        return Err(Error::invalid_in(file, format!("{}: {size} must be a positive size", k("fit"))));
+                    }
+                    let pts = loaded.iter().flat_map(|m| m.positions.iter()).filter(|p| p.is_finite()).map(|p| p.as_dvec3());
+                    let (lo, hi) = pts.fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
+                    let ext = (hi - lo).max_element();
+                    if !(ext > 0.0 && ext.is_finite()) {
+                        return Err(Error::invalid_in(file, format!("{}: {} has no extent to fit", k("fit"), path.display())));
+                    }
+                    let c = DVec3::new(0.5 * (lo.x + hi.x), lo.y, 0.5 * (lo.z + hi.z));
+                    let f = DMat4::from_scale(DVec3::splat(size as f64 / ext)) * DMat4::from_translation(-c);
+                    (transform * f.as_mat4(), transform64 * f)
+                }
+            };
             for m in loaded {
                 let name = if m.name.is_empty() { stem.clone() } else { format!("{stem}/{}", m.name) };
                 let mat = material(m.base_color, m.double_sided)?;
