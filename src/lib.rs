@@ -26,9 +26,9 @@ pub mod report;
 pub mod resolve;
 pub mod scene;
 pub mod shading;
+pub mod silhouette;
 #[cfg(feature = "viewer")]
 pub mod viewer;
-pub mod silhouette;
 pub mod visibility;
 pub mod volumes;
 

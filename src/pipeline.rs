@@ -276,7 +276,11 @@ impl Frame {
                 let hits = subs(x, y).filter(|&k| self.receiver[k]).count();
                 receiver.push(hits > 0);
                 for (out, v) in vbuffers.iter_mut().zip(&self.vbuffers) {
-                    out.push(if hits == 0 { Vec3::ONE } else { subs(x, y).filter(|&k| self.receiver[k]).map(|k| v[k]).sum::<Vec3>() / hits as f32 });
+                    out.push(if hits == 0 {
+                        Vec3::ONE
+                    } else {
+                        subs(x, y).filter(|&k| self.receiver[k]).map(|k| v[k]).sum::<Vec3>() / hits as f32
+                    });
                 }
             }
         }
@@ -492,7 +496,8 @@ fn render_with(r: &Renderer, scene: &Scene, method: &dyn Visibility, opts: &Rend
             && let Some(m) = crate::silhouette::enclosing_caster(scene, light.center)
             && crate::silhouette::winding_number(&scene.meshes[m], view.eye).abs() <= 0.5
         {
-            let dark = light_texture(light, time).map_or(Vec3::ZERO, |t| Vec3::select(texture_mean(&t).cmple(Vec3::ZERO), Vec3::ONE, Vec3::ZERO));
+            let dark =
+                light_texture(light, time).map_or(Vec3::ZERO, |t| Vec3::select(texture_mean(&t).cmple(Vec3::ZERO), Vec3::ONE, Vec3::ZERO));
             stats.enclosed_lights += 1;
             vbuffers.push(receiver.iter().map(|&r| if r { dark } else { Vec3::ONE }).collect());
             continue;

@@ -39,7 +39,15 @@ fn edge_error(aa: u32) -> (f64, f64) {
     let verts = [Vec3::new(x0 - k * l, 0.0, -l), Vec3::new(x0 + k * l, 0.0, l), Vec3::new(l, 0.0, l), Vec3::new(l, 0.0, -l)];
     let mut mat = material(false);
     mat.base_color = Vec3::ONE;
-    let camera = Camera { eye: Vec3::new(0.0, 4.0, 0.0), target: Vec3::ZERO, up: Vec3::new(0.0, 0.0, -1.0), fov_y: 30.0, width: w, height: h, near: 0.01 };
+    let camera = Camera {
+        eye: Vec3::new(0.0, 4.0, 0.0),
+        target: Vec3::ZERO,
+        up: Vec3::new(0.0, 0.0, -1.0),
+        fov_y: 30.0,
+        width: w,
+        height: h,
+        near: 0.01,
+    };
     let scene = Scene { meshes: vec![polygon(&verts, mat)].into(), camera, lights: vec![], ambient: Vec3::ONE, background: Vec3::ZERO };
     let r = Renderer::new(&scene).unwrap();
     let f = r.render_aa(&r.params(), &RenderOptions { method: Method::Hard, ..Default::default() }, aa).unwrap();

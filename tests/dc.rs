@@ -278,7 +278,12 @@ fn bunny_if_present() {
 fn stacked_occluders() {
     let mut meshes = vec![ground(4.0)];
     for (k, (x, y)) in [(0.0, 0.5), (0.25, 1.1), (-0.2, 1.7)].into_iter().enumerate() {
-        meshes.push(mesh(&format!("ball{k}"), primitives::sphere(0.3, 20, 10), Mat4::from_translation(Vec3::new(x, y, 0.0)), material(true)));
+        meshes.push(mesh(
+            &format!("ball{k}"),
+            primitives::sphere(0.3, 20, 10),
+            Mat4::from_translation(Vec3::new(x, y, 0.0)),
+            material(true),
+        ));
     }
     let sc = common::scene(meshes, camera(128, 128), down_light(Vec3::new(0.0, 3.0, 0.0), 1.4, 1.4));
     check("stacked", &sc, 64);
@@ -342,7 +347,8 @@ fn kernels_match_scalar() {
         let a = Vec3::new(f(-1.0, 1.0), f(0.5, 3.5), f(-1.0, 1.0));
         let b = a + Vec3::new(f(-0.5, 0.5), f(-0.5, 0.5), f(-0.5, 0.5));
         let cand = Candidate { a, b, t0: 0, t1: 0 };
-        let (mut x, mut y, mut z, mut qs, mut qt, mut m) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0i32; LANES]);
+        let (mut x, mut y, mut z, mut qs, mut qt, mut m) =
+            ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0i32; LANES]);
         for i in 0..LANES {
             (x[i], y[i], z[i]) = (f(-2.0, 2.0), f(-0.5, 2.0), f(-2.0, 2.0));
             (qs[i], qt[i]) = (f(-0.25, 0.25), f(-0.25, 0.25));
@@ -401,7 +407,10 @@ fn diagnose_far_pixels() {
         let hit = g.hit(x, y).unwrap();
         let p = g.point(&view, x, y).unwrap();
         let o = oracle(&sc, &tris, p, (hit.mesh, hit.tri), x, y, 0, n);
-        eprintln!("({x},{y}) mesh {} tri {} p {p}: dc {} rt {} oracle {}", hit.mesh, hit.tri, dc.vbuffers[0][i].x, rt.vbuffers[0][i].x, o.x);
+        eprintln!(
+            "({x},{y}) mesh {} tri {} p {p}: dc {} rt {} oracle {}",
+            hit.mesh, hit.tri, dc.vbuffers[0][i].x, rt.vbuffers[0][i].x, o.x
+        );
     }
     eprintln!("{shown} pixels differ by more than 2/N");
 }
@@ -431,7 +440,12 @@ fn diagnose_one_pixel() {
         let nrm = (tr[1] - tr[0]).cross(tr[2] - tr[0]);
         eprintln!("   crossed tri {id:?} facing q {}", nrm.dot(qw.as_dvec3() - tr[0]));
     }
-    let all: Vec<_> = cands.edges.iter().zip(&cands.wedges).filter_map(|(c, w)| penumbra::dc::edge_update(&cands, c, p, (hit.mesh, hit.tri), &sp, q).map(|u| (c, w, u))).collect();
+    let all: Vec<_> = cands
+        .edges
+        .iter()
+        .zip(&cands.wedges)
+        .filter_map(|(c, w)| penumbra::dc::edge_update(&cands, c, p, (hit.mesh, hit.tri), &sp, q).map(|u| (c, w, u)))
+        .collect();
     let sampler = LightSampler::new(light);
     let (nu, nv) = sampler.grid(n);
     let mut rng = SplitMix64::new(pixel_seed(x, y, 0, SEED));
@@ -440,28 +454,42 @@ fn diagnose_one_pixel() {
         let (l, _) = sampler.sample(p, s, t);
         let (a, b, _) = penumbra::dc::sample_coords(&sampler, s, t);
         let d_all = anchor + all.iter().filter(|(_, _, u)| penumbra::dc::crosses(u, a, b)).map(|(_, _, u)| u.delta).sum::<i32>();
-        let d_w = anchor + all.iter().filter(|(_, w, u)| w.contains(p) && penumbra::dc::crosses(u, a, b)).map(|(_, _, u)| u.delta).sum::<i32>();
+        let d_w =
+            anchor + all.iter().filter(|(_, w, u)| w.contains(p) && penumbra::dc::crosses(u, a, b)).map(|(_, _, u)| u.delta).sum::<i32>();
         let occl = tris.iter().any(|(tr, id)| *id != (hit.mesh, hit.tri) && crosses(p.as_dvec3(), l.as_dvec3(), tr));
         if (d_w == 0) == occl && culprits.is_empty() {
             culprits.insert(usize::MAX, 0);
             let capped = |from: glam::DVec3| -> Vec<(u32, u32)> {
                 tris.iter()
-                    .filter(|(tr, id)| *id != (hit.mesh, hit.tri) && crosses(from, p.as_dvec3(), tr) && (tr[1] - tr[0]).cross(tr[2] - tr[0]).dot(from - tr[0]) > 0.0)
+                    .filter(|(tr, id)| {
+                        *id != (hit.mesh, hit.tri)
+                            && crosses(from, p.as_dvec3(), tr)
+                            && (tr[1] - tr[0]).cross(tr[2] - tr[0]).dot(from - tr[0]) > 0.0
+                    })
                     .map(|(_, id)| *id)
                     .collect()
             };
-            eprintln!("  sample ({a:.3},{b:.3}): d_all {d_all} d_wedge {d_w} occluded {occl}; cap at q {:?}, at s {:?}", capped(qw.as_dvec3()), capped(l.as_dvec3()));
+            eprintln!(
+                "  sample ({a:.3},{b:.3}): d_all {d_all} d_wedge {d_w} occluded {occl}; cap at q {:?}, at s {:?}",
+                capped(qw.as_dvec3()),
+                capped(l.as_dvec3())
+            );
             let m = &sc.meshes[1];
             let tt = m.topology[8832];
             let pts = tt.map(|i| m.positions[i as usize]);
             eprintln!("     tri 8832 topo {tt:?} pts {pts:?}");
             for k in 0..3 {
                 let (ea, eb) = (pts[k], pts[(k + 1) % 3]);
-                let found: Vec<_> = cands.edges.iter().enumerate().filter(|(_, c)| (c.a == ea && c.b == eb) || (c.a == eb && c.b == ea)).collect();
+                let found: Vec<_> =
+                    cands.edges.iter().enumerate().filter(|(_, c)| (c.a == ea && c.b == eb) || (c.a == eb && c.b == ea)).collect();
                 for (ci, c) in &found {
                     let ts = &cands.tris[c.t0 as usize..c.t1 as usize];
                     let ms: Vec<_> = ts.iter().map(|tr| (tr.tri, tr.dir, tr.n.dot(p - tr.v0))).collect();
-                    eprintln!("     edge {k}: candidate {ci} tris {ms:?} update {:?} in wedge {}", penumbra::dc::edge_update(&cands, c, p, (hit.mesh, hit.tri), &sp, q), cands.wedges[*ci].contains(p));
+                    eprintln!(
+                        "     edge {k}: candidate {ci} tris {ms:?} update {:?} in wedge {}",
+                        penumbra::dc::edge_update(&cands, c, p, (hit.mesh, hit.tri), &sp, q),
+                        cands.wedges[*ci].contains(p)
+                    );
                 }
                 if found.is_empty() {
                     eprintln!("     edge {k}: NOT a candidate");
@@ -478,14 +506,18 @@ fn diagnose_one_pixel() {
                 for &(e, dir) in te {
                     if e != u32::MAX {
                         per_edge[e as usize].1.push((ti, dir, f));
-                        if f < 0.0 { per_edge[e as usize].0 += dir as i32; }
+                        if f < 0.0 {
+                            per_edge[e as usize].0 += dir as i32;
+                        }
                     }
                 }
             }
             let (pd, qd, sd) = (p.as_dvec3(), qw.as_dvec3(), l.as_dvec3());
             for (ei, e) in adjm.edges.iter().enumerate() {
                 let mp = per_edge[ei].0;
-                if mp == 0 { continue; }
+                if mp == 0 {
+                    continue;
+                }
                 let (ea, eb) = (m.positions[e[0] as usize].as_dvec3(), m.positions[e[1] as usize].as_dvec3());
                 // Does segment q→s cross the triangle (p, ea, eb)'s projection? Equivalently the
                 // segment q→s crosses the "fan" triangle (p,ea,eb) extended: test segment q-s vs
@@ -493,14 +525,25 @@ fn diagnose_one_pixel() {
                 // tests: q,s straddle plane(p,ea,eb) and the crossing point is inside angle.
                 let ne = (ea - pd).cross(eb - pd);
                 let (fq, fs) = (ne.dot(qd - pd), ne.dot(sd - pd));
-                if (fq < 0.0) == (fs < 0.0) { continue; }
+                if (fq < 0.0) == (fs < 0.0) {
+                    continue;
+                }
                 let x = qd + (sd - qd) * (fq / (fq - fs));
                 // x inside the angle (ea-p, eb-p) and beyond the edge (segment p→x passes the edge)
                 let (da, db, dx) = (ea - pd, eb - pd, x - pd);
                 let inside = da.cross(dx).dot(ne) >= 0.0 && dx.cross(db).dot(ne) >= 0.0;
-                if !inside { continue; }
-                let is_cand = cands.edges.iter().position(|c| (c.a == m.positions[e[0] as usize] && c.b == m.positions[e[1] as usize]) || (c.b == m.positions[e[0] as usize] && c.a == m.positions[e[1] as usize]));
-                eprintln!("     brute: edge {ei} {ea} -> {eb} m_p {mp} from {} candidate {is_cand:?} tris {:?}", if fq < 0.0 { "neg" } else { "pos" }, per_edge[ei].1);
+                if !inside {
+                    continue;
+                }
+                let is_cand = cands.edges.iter().position(|c| {
+                    (c.a == m.positions[e[0] as usize] && c.b == m.positions[e[1] as usize])
+                        || (c.b == m.positions[e[0] as usize] && c.a == m.positions[e[1] as usize])
+                });
+                eprintln!(
+                    "     brute: edge {ei} {ea} -> {eb} m_p {mp} from {} candidate {is_cand:?} tris {:?}",
+                    if fq < 0.0 { "neg" } else { "pos" },
+                    per_edge[ei].1
+                );
                 if let Some(ci) = is_cand {
                     eprintln!("        update {:?}", penumbra::dc::edge_update(&cands, &cands.edges[ci], p, (hit.mesh, hit.tri), &sp, q));
                 }
@@ -517,7 +560,9 @@ fn diagnose_one_pixel() {
         }
     });
     for (k, cnt) in culprits {
-        if k == usize::MAX { continue; }
+        if k == usize::MAX {
+            continue;
+        }
         let (c, w, u) = &all[k];
         eprintln!("  culprit edge {} -> {} (x{cnt}) delta {} planes {} missing {}", c.a, c.b, u.delta, w.n_planes, w.missing);
         for pl in w.planes() {

@@ -28,11 +28,7 @@ fn help(args: &[&str]) -> String {
 
 /// `penumbra …` commands listed in a help text's examples section (lines starting with it).
 fn help_examples(text: &str) -> Vec<String> {
-    text.lines()
-        .map(str::trim)
-        .filter(|l| l.starts_with("penumbra "))
-        .map(|l| l.split("  ").next().unwrap().trim().to_string())
-        .collect()
+    text.lines().map(str::trim).filter(|l| l.starts_with("penumbra ")).map(|l| l.split("  ").next().unwrap().trim().to_string()).collect()
 }
 
 /// Runnable commands of the README's code blocks (synopsis lines with `[…]` are not commands).
@@ -99,8 +95,11 @@ fn help_and_readme_examples_run() {
 #[test]
 fn output_format_follows_the_extension() {
     let dir = scratch("formats");
-    for (name, magic) in [("a.png", &b"\x89PNG"[..]), ("a.jpg", &b"\xFF\xD8\xFF"[..]), ("a.JPEG", &b"\xFF\xD8\xFF"[..]), ("a.exr", &b"\x76\x2f\x31\x01"[..])] {
-        let out = Command::new(bin()).args(["render", "--width", "16", "--height", "16", "-q", "-o", name]).current_dir(&dir).output().unwrap();
+    for (name, magic) in
+        [("a.png", &b"\x89PNG"[..]), ("a.jpg", &b"\xFF\xD8\xFF"[..]), ("a.JPEG", &b"\xFF\xD8\xFF"[..]), ("a.exr", &b"\x76\x2f\x31\x01"[..])]
+    {
+        let out =
+            Command::new(bin()).args(["render", "--width", "16", "--height", "16", "-q", "-o", name]).current_dir(&dir).output().unwrap();
         assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
         let bytes = std::fs::read(dir.join(name)).unwrap();
         assert!(bytes.starts_with(magic), "{name} does not start with its format's signature");
@@ -111,7 +110,9 @@ fn output_format_follows_the_extension() {
 #[test]
 fn bad_output_names_fail_before_rendering() {
     let dir = scratch("bad");
-    for (name, expect) in [("a.bmp", "unknown image extension '.bmp'"), ("missing_dir/x.png", "does not exist"), ("noext", "no file extension")] {
+    for (name, expect) in
+        [("a.bmp", "unknown image extension '.bmp'"), ("missing_dir/x.png", "does not exist"), ("noext", "no file extension")]
+    {
         // rt:4096 at 512²: minutes if it ran. The check comes first, so this is instant.
         let out = Command::new(bin()).args(["render", "--method", "rt:4096", "-o", name]).current_dir(&dir).output().unwrap();
         assert_eq!(out.status.code(), Some(1), "{name}");

@@ -277,7 +277,6 @@ fn analytic_quad_case_is_exact_on_the_gpu() {
     assert!(worst < 1e-4, "max |V - analytic| = {worst}");
 }
 
-
 #[test]
 fn eye_inside_a_shadow_volume_matches_the_cpu() {
     if !gpu() {

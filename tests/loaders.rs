@@ -154,7 +154,7 @@ fn obj_malformed_files_are_errors_naming_the_file() {
 
 // ---------------------------------------------------------------- glTF
 
-use common::{base64, glb, gltf_buffer, gltf_json, SQUARE_B, TRI_A};
+use common::{SQUARE_B, TRI_A, base64, glb, gltf_buffer, gltf_json};
 
 /// Analytic world transform of node 1: T(1,2,3) · R_y(90°) · S(2): (x, y, z) ↦ (2z+1, 2y+2, 3-2x).
 fn world(p: [f32; 3]) -> Vec3 {

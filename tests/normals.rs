@@ -95,11 +95,17 @@ fn crease_angle_scene_key() {
     for i in 0..8 {
         obj += &format!("v {} {} {}\n", i & 1, (i >> 1) & 1, (i >> 2) & 1);
     }
-    for f in [[1, 3, 4], [1, 4, 2], [5, 6, 8], [5, 8, 7], [1, 2, 6], [1, 6, 5], [3, 7, 8], [3, 8, 4], [1, 5, 7], [1, 7, 3], [2, 4, 8], [2, 8, 6]] {
+    for f in
+        [[1, 3, 4], [1, 4, 2], [5, 6, 8], [5, 8, 7], [1, 2, 6], [1, 6, 5], [3, 7, 8], [3, 8, 4], [1, 5, 7], [1, 7, 3], [2, 4, 8], [2, 8, 6]]
+    {
         obj += &format!("f {} {} {}\n", f[0], f[1], f[2]);
     }
     std::fs::write(dir.join("cube.obj"), obj).unwrap();
-    let scene = |extra: &str| format!("[camera]\neye = [3, 3, 3]\ntarget = [0.5, 0.5, 0.5]\nwidth = 16\nheight = 16\n[[light]]\nkind = \"rect\"\ncenter = [0.5, 3, 0.5]\nu = [1, 0, 0]\nv = [0, 0, 1]\n[[object]]\nmesh = \"cube.obj\"\n{extra}\n");
+    let scene = |extra: &str| {
+        format!(
+            "[camera]\neye = [3, 3, 3]\ntarget = [0.5, 0.5, 0.5]\nwidth = 16\nheight = 16\n[[light]]\nkind = \"rect\"\ncenter = [0.5, 3, 0.5]\nu = [1, 0, 0]\nv = [0, 0, 1]\n[[object]]\nmesh = \"cube.obj\"\n{extra}\n"
+        )
+    };
     let load = |extra: &str| {
         std::fs::write(dir.join("s.toml"), scene(extra)).unwrap();
         penumbra::scene::file::load_scene(&dir.join("s.toml"))

@@ -108,7 +108,6 @@ fn open_sheet_two_sided_facing_away_matches_facing() {
     assert!(none.iter().all(|&v| v == 1.0));
 }
 
-
 #[test]
 fn hole_in_far_side_casts_same_shadow() {
     let (lo, hi) = (Vec3::new(-0.4, 1.0, -0.3), Vec3::new(0.4, 1.6, 0.3));

@@ -45,8 +45,10 @@ impl AnchorBvh {
         if tris.is_empty() {
             return AnchorBvh { bvh: None, tris, build_time: start.elapsed() };
         }
-        let input: Vec<Triangle> =
-            tris.iter().map(|t| Triangle { v0: t.p[0].as_vec3().into(), v1: t.p[1].as_vec3().into(), v2: t.p[2].as_vec3().into() }).collect();
+        let input: Vec<Triangle> = tris
+            .iter()
+            .map(|t| Triangle { v0: t.p[0].as_vec3().into(), v1: t.p[1].as_vec3().into(), v2: t.p[2].as_vec3().into() })
+            .collect();
         let bvh = build_cwbvh_from_tris(&input, BvhBuildParams::medium_build(), &mut Duration::default());
         let tris = bvh.primitive_indices.iter().map(|&i| tris[i as usize]).collect();
         AnchorBvh { bvh: Some(bvh), tris, build_time: start.elapsed() }

@@ -40,20 +40,22 @@
 
 pub mod anchor;
 
-use crate::pass1::ShadowQuad;
-use crate::pass2::{self, Emitter, Wedge};
 use crate::coverage::packet::{LANES, classify_row};
+use crate::error::Result;
+use crate::pass1::ShadowQuad;
 use crate::pass1::TilePoints;
+use crate::pass2::{self, Emitter, Wedge};
 use crate::raster::tiles::{Bins, PixelRect, TILE, TILE_PIXELS, TiledBuffer};
 use crate::raster::{GBuffer, View, receiver_point};
-use crate::reference::sampling::{LightSampler, SEED, SplitMix64, concentric_disk, for_each_stratified, normalize, pixel_seed, sphere_disk_frame};
+use crate::reference::sampling::{
+    LightSampler, SEED, SplitMix64, concentric_disk, for_each_stratified, normalize, pixel_seed, sphere_disk_frame,
+};
 use crate::scene::{Aabb, Light, LightShape, Scene};
 use crate::silhouette::{Adjacency, SilhouetteEdge};
-use crate::error::Result;
 use crate::visibility::{FrameContext, Plan, Stats, Visibility};
-use std::time::Instant;
 use glam::{DVec3, Vec3};
 use multiversion::multiversion;
+use std::time::Instant;
 
 /// A triangle next to a candidate edge: what the per-pixel multiplicity needs.
 #[derive(Clone, Copy, Debug)]
@@ -321,7 +323,23 @@ fn update_lane(a: Vec3, b: Vec3, m: i32, p: Vec3, sp: &SamplePlane, anchor: (f32
     // sample loop tests them).
     let delta = if eq.is_sign_negative() { m } else { -m };
     let keep = m != 0 && near && h_ok && clip_ok;
-    (keep, EdgeUpdate { eq, e0, e1, e2, a0: qc.dot(ac), a1: qu.dot(ac), a2: qv.dot(ac), b0: qc.dot(bc), b1: qu.dot(bc), b2: qv.dot(bc), delta, tie })
+    (
+        keep,
+        EdgeUpdate {
+            eq,
+            e0,
+            e1,
+            e2,
+            a0: qc.dot(ac),
+            a1: qu.dot(ac),
+            a2: qv.dot(ac),
+            b0: qc.dot(bc),
+            b1: qu.dot(bc),
+            b2: qv.dot(bc),
+            delta,
+            tie,
+        },
+    )
 }
 
 /// [`edge_update_with`] for the lanes of two tile rows (a rect light: one sample plane for all),
@@ -821,7 +839,9 @@ pub fn render(
                 };
             }
         }
-        for (c, v) in counters.iter().zip([k.pixels_tested, k.edge_updates, k.sample_updates, k.sampled_pixels, k.negative_counts, k.fallback_pixels]) {
+        for (c, v) in
+            counters.iter().zip([k.pixels_tested, k.edge_updates, k.sample_updates, k.sampled_pixels, k.negative_counts, k.fallback_pixels])
+        {
             c.fetch_add(v, Relaxed);
         }
     });
@@ -851,7 +871,10 @@ impl Visibility for DepthComplexity {
         let l = &scene.lights[i];
         let shape = crate::volumes::shape_name(l);
         crate::volumes::plan_volumes(p, scene, i);
-        p.stages.push((format!("light {i}: potential silhouettes"), format!("edges whose multiplicity can be nonzero from a point of the {shape} light")));
+        p.stages.push((
+            format!("light {i}: potential silhouettes"),
+            format!("edges whose multiplicity can be nonzero from a point of the {shape} light"),
+        ));
         p.stages.push((format!("light {i}: wedges"), "one per potential silhouette edge".into()));
         p.stages.push((
             format!("light {i}: depth complexity"),

@@ -301,18 +301,20 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
             err_png: format!("{}_err.png", file_stem(&name)),
             name,
         };
-        bar.suspend(|| eprintln!(
-            "compare [{}/{}] {}: median {:.1} ms (min {:.1}{}), V MAE {}, penumbra MAE {}, max {}",
-            i + 1,
-            methods.len(),
-            r.name,
-            r.median_ms,
-            r.min_ms,
-            r.setup_ms.map_or(String::new(), |s| format!(", setup {s:.1}")),
-            fmt_err(r.vbuffer.mae),
-            fmt_err(r.vbuffer.penumbra_mae),
-            fmt_err(r.vbuffer.max_abs)
-        ));
+        bar.suspend(|| {
+            eprintln!(
+                "compare [{}/{}] {}: median {:.1} ms (min {:.1}{}), V MAE {}, penumbra MAE {}, max {}",
+                i + 1,
+                methods.len(),
+                r.name,
+                r.median_ms,
+                r.min_ms,
+                r.setup_ms.map_or(String::new(), |s| format!(", setup {s:.1}")),
+                fmt_err(r.vbuffer.mae),
+                fmt_err(r.vbuffer.penumbra_mae),
+                fmt_err(r.vbuffer.max_abs)
+            )
+        });
         results.push(r);
         vs.push(v);
     }

@@ -742,8 +742,16 @@ impl Pending {
             Some(by) => referenced_by(e, file, by),
         };
         if origin == DVec3::ZERO {
-            return Mesh::with_crease(self.name.clone(), self.positions, self.normals, self.indices, self.transform, self.material, self.crease)
-                .map_err(map);
+            return Mesh::with_crease(
+                self.name.clone(),
+                self.positions,
+                self.normals,
+                self.indices,
+                self.transform,
+                self.material,
+                self.crease,
+            )
+            .map_err(map);
         }
         let mut local = Vec::with_capacity(self.positions.len());
         for (i, p) in self.positions.iter().enumerate() {
@@ -809,7 +817,9 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
             let crease = match o.crease_angle {
                 None => super::weld::DEFAULT_CREASE_DEG,
                 Some(a) if (0.0..=180.0).contains(&a) => a,
-                Some(a) => return Err(Error::invalid_in(file, format!("{}: {a} must be an angle in degrees, 0 to 180", k("crease_angle")))),
+                Some(a) => {
+                    return Err(Error::invalid_in(file, format!("{}: {a} must be an angle in degrees, 0 to 180", k("crease_angle"))));
+                }
             };
             let path: PathBuf = base_dir.join(rel);
             let loaded = load_mesh_file(&path).map_err(|e| referenced_by(e, file, &format!("object[{i}].mesh")))?;

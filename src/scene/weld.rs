@@ -41,7 +41,14 @@ pub fn smooth_normals(positions: &[Vec3], indices: &[[u32; 3]], crease_deg: f32)
     // Per face: unit normal; per corner: its angle.
     let unit: Vec<Vec3> = indices
         .iter()
-        .map(|t| if ok(t) { let [a, b, c] = t.map(|i| positions[i as usize]); (b - a).cross(c - a).normalize_or_zero() } else { Vec3::ZERO })
+        .map(|t| {
+            if ok(t) {
+                let [a, b, c] = t.map(|i| positions[i as usize]);
+                (b - a).cross(c - a).normalize_or_zero()
+            } else {
+                Vec3::ZERO
+            }
+        })
         .collect();
     let angle = |t: &[u32; 3], k: usize| -> f32 {
         let p = t.map(|i| positions[i as usize]);
