@@ -10,24 +10,13 @@ use glam::{DVec2, Vec3};
 use penumbra::scene::{Camera, Scene};
 use penumbra::{Method, RenderOptions, Renderer};
 
-/// Area of the unit-side square centred at `c` (side `s`) on the side `n·x ≥ d` of a line.
+/// Fraction of the pixel square centred at `c` (side `s`) on the side `n·x ≥ d` of a line.
 fn covered(c: DVec2, s: f64, n: DVec2, d: f64) -> f64 {
-    // Clip the square (a convex polygon) by the half-plane.
     let h = s / 2.0;
     let sq = [c + DVec2::new(-h, -h), c + DVec2::new(h, -h), c + DVec2::new(h, h), c + DVec2::new(-h, h)];
-    let mut out = Vec::new();
-    for i in 0..4 {
-        let (p, q) = (sq[i], sq[(i + 1) % 4]);
-        let (fp, fq) = (n.dot(p) - d, n.dot(q) - d);
-        if fp >= 0.0 {
-            out.push(p);
-        }
-        if (fp >= 0.0) != (fq >= 0.0) {
-            out.push(p + (q - p) * (fp / (fp - fq)));
-        }
-    }
-    let area: f64 = (0..out.len()).map(|i| out[i].perp_dot(out[(i + 1) % out.len()])).sum::<f64>().abs() * 0.5;
-    area / (s * s)
+    // n·x ≥ d is the left of the line through d·n/|n|² in the direction (n.y, −n.x).
+    let a = n * (d / n.length_squared());
+    common::poly_area(&common::clip_left(&sq, a, a - n.perp())) / (s * s)
 }
 
 /// (max, mean) |colour − coverage| over the pixels the edge crosses, at `aa`.

@@ -1,6 +1,8 @@
 //! Vertex normals for meshes without them (`weld::smooth_normals`, used by `Mesh::new`): smooth
 //! across a UV seam's duplicated vertices, sharp across creases beyond the crease angle.
 
+mod common;
+
 use glam::{Mat4, Vec3};
 use penumbra::scene::{Material, Mesh, primitives};
 
@@ -56,20 +58,7 @@ fn welded_sphere_without_normals_is_smooth() {
 #[test]
 fn cube_with_shared_vertices_stays_faceted() {
     let p: Vec<Vec3> = (0..8).map(|i| Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32)).collect();
-    let f: Vec<[u32; 3]> = vec![
-        [0, 2, 3],
-        [0, 3, 1],
-        [4, 5, 7],
-        [4, 7, 6],
-        [0, 1, 5],
-        [0, 5, 4],
-        [2, 6, 7],
-        [2, 7, 3],
-        [0, 4, 6],
-        [0, 6, 2],
-        [1, 3, 7],
-        [1, 7, 5],
-    ];
+    let f = common::CUBE_FACES.to_vec();
     let m = Mesh::new("cube", p, None, f, Mat4::IDENTITY, Material::default()).unwrap();
     assert_eq!(m.positions.len(), 24);
     for t in 0..m.indices.len() {
@@ -95,10 +84,8 @@ fn crease_angle_scene_key() {
     for i in 0..8 {
         obj += &format!("v {} {} {}\n", i & 1, (i >> 1) & 1, (i >> 2) & 1);
     }
-    for f in
-        [[1, 3, 4], [1, 4, 2], [5, 6, 8], [5, 8, 7], [1, 2, 6], [1, 6, 5], [3, 7, 8], [3, 8, 4], [1, 5, 7], [1, 7, 3], [2, 4, 8], [2, 8, 6]]
-    {
-        obj += &format!("f {} {} {}\n", f[0], f[1], f[2]);
+    for f in common::CUBE_FACES {
+        obj += &format!("f {} {} {}\n", f[0] + 1, f[1] + 1, f[2] + 1);
     }
     std::fs::write(dir.join("cube.obj"), obj).unwrap();
     let scene = |extra: &str| {

@@ -58,27 +58,6 @@ pub fn down_light(center: Vec3, sx: f32, sz: f32) -> Light {
     Light::rect(center, Vec3::new(sx, 0.0, 0.0), Vec3::new(0.0, 0.0, sz))
 }
 
-fn clip(poly: &[DVec2], a: DVec2, b: DVec2) -> Vec<DVec2> {
-    // Keep the left side of a→b.
-    let side = |p: DVec2| (b - a).perp_dot(p - a);
-    let mut out = Vec::new();
-    for i in 0..poly.len() {
-        let (p, q) = (poly[i], poly[(i + 1) % poly.len()]);
-        let (sp, sq) = (side(p), side(q));
-        if sp >= 0.0 {
-            out.push(p);
-        }
-        if (sp >= 0.0) != (sq >= 0.0) {
-            out.push(p + (q - p) * (sp / (sp - sq)));
-        }
-    }
-    out
-}
-
-fn area(poly: &[DVec2]) -> f64 {
-    (0..poly.len()).map(|i| poly[i].perp_dot(poly[(i + 1) % poly.len()])).sum::<f64>().abs() * 0.5
-}
-
 /// Independent oracle: visible fraction of a rectangular light (centre, full edge vectors u, v)
 /// from p, under one convex planar polygon lying strictly between p and the light: project the
 /// polygon from p onto the light plane, clip the light rectangle by it, 1 − area ratio.
@@ -103,12 +82,12 @@ pub fn analytic_visibility(lc: DVec3, u: DVec3, v: DVec3, occluder: &[DVec3], p:
     let (hu, hv) = (u.length() * 0.5, v.length() * 0.5);
     let mut rect = vec![DVec2::new(-hu, -hv), DVec2::new(hu, -hv), DVec2::new(hu, hv), DVec2::new(-hu, hv)];
     for i in 0..proj.len() {
-        rect = clip(&rect, proj[i], proj[(i + 1) % proj.len()]);
+        rect = clip_left(&rect, proj[i], proj[(i + 1) % proj.len()]);
         if rect.is_empty() {
             break;
         }
     }
-    1.0 - area(&rect) / (4.0 * hu * hv)
+    1.0 - poly_area(&rect) / (4.0 * hu * hv)
 }
 
 // Convex-solid oracle (robustness and stiff-case suites).
@@ -131,6 +110,7 @@ pub fn hull(mut pts: Vec<DVec2>) -> Vec<DVec2> {
     h
 }
 
+/// The part of a convex polygon on the left of the line a → b (Sutherland–Hodgman, one plane).
 pub fn clip_left(poly: &[DVec2], a: DVec2, b: DVec2) -> Vec<DVec2> {
     let side = |p: DVec2| (b - a).perp_dot(p - a);
     let mut out = Vec::new();
@@ -147,6 +127,7 @@ pub fn clip_left(poly: &[DVec2], a: DVec2, b: DVec2) -> Vec<DVec2> {
     out
 }
 
+/// Unsigned area of a simple polygon.
 pub fn poly_area(p: &[DVec2]) -> f64 {
     (0..p.len()).map(|i| p[i].perp_dot(p[(i + 1) % p.len()])).sum::<f64>().abs() * 0.5
 }
@@ -307,6 +288,11 @@ pub fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
     out
 }
 
+/// The 12 outward CCW triangles of a box whose vertex `i` is corner (i & 1, i >> 1 & 1,
+/// i >> 2 & 1) of the unit cube (the bottom face is triangles 4 and 5).
+pub const CUBE_FACES: [[u32; 3]; 12] =
+    [[0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6], [0, 1, 5], [0, 5, 4], [2, 6, 7], [2, 7, 3], [0, 4, 6], [0, 6, 2], [1, 3, 7], [1, 7, 5]];
+
 /// Closed box (outward CCW) as a mesh, optionally with its bottom face removed.
 pub fn box_mesh(min: Vec3, max: Vec3, drop_bottom: bool) -> penumbra::scene::Mesh {
     let p: Vec<Vec3> = (0..8)
@@ -318,20 +304,7 @@ pub fn box_mesh(min: Vec3, max: Vec3, drop_bottom: bool) -> penumbra::scene::Mes
             )
         })
         .collect();
-    let mut f: Vec<[u32; 3]> = vec![
-        [0, 2, 3],
-        [0, 3, 1],
-        [4, 5, 7],
-        [4, 7, 6],
-        [0, 1, 5],
-        [0, 5, 4],
-        [2, 6, 7],
-        [2, 7, 3],
-        [0, 4, 6],
-        [0, 6, 2],
-        [1, 3, 7],
-        [1, 7, 5],
-    ];
+    let mut f: Vec<[u32; 3]> = CUBE_FACES.to_vec();
     if drop_bottom {
         f.drain(4..6);
     }
