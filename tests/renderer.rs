@@ -25,6 +25,7 @@ fn frames_of_a_prepared_scene_equal_one_shot_renders() {
         Method::SsvTex { n: 8, filter: penumbra::coverage::texture::Filter::Bilinear },
         Method::Rt { samples: 4 },
         Method::Accum { samples: 4 },
+        Method::SsvDc { samples: 16 },
     ];
     for step in 0..3 {
         // Move the camera and the light, resize the light.
@@ -63,6 +64,10 @@ fn one_off_precomputations_run_once_per_prepared_scene() {
     // The BVH: built by the first rt frame, reused by every sample count.
     assert_eq!(count(&r.render(&p, &opts(Method::Rt { samples: 2 })).unwrap(), "setup"), 1);
     assert_eq!(count(&r.render(&p, &opts(Method::Rt { samples: 8 })).unwrap(), "setup"), 0);
+    // ssv-dc: its anchor BVH and edge triangles in the first frame (two setups), none after.
+    let dc = opts(Method::SsvDc { samples: 4 });
+    assert_eq!(count(&r.render(&p, &dc).unwrap(), "setup"), 2);
+    assert_eq!(count(&r.render(&p, &dc).unwrap(), "setup"), 0);
     // A coverage texture: rebuilt when the light's size changes, not when it moves.
     let tex = opts(Method::SsvTex { n: 8, filter: penumbra::coverage::texture::Filter::Quadrilinear });
     assert_eq!(count(&r.render(&p, &tex).unwrap(), "setup"), 1);

@@ -118,46 +118,77 @@ fn facing(n: DVec3, v0: DVec3, light: &Light) -> Facing {
     }
 }
 
-/// Finds the potential silhouette edges of `light` over every caster mesh and builds their
-/// wedges. `adjacency[i]` is `Some` for every caster mesh `i`.
-pub fn candidates(scene: &Scene, adjacency: &[Option<Adjacency>], light: &Light) -> Candidates {
-    let mut out = Candidates::default();
-    for (mi, (mesh, adj)) in scene.meshes.iter().zip(adjacency).enumerate() {
-        let Some(adj) = adj else { continue };
-        let two_sided = mesh.material.two_sided;
-        // Edge → (triangle, direction) lists, counting sort by edge.
-        let mut start = vec![0u32; adj.edges.len() + 1];
-        for te in &adj.tri_edges {
-            for &(e, d) in te {
-                if e != u32::MAX && d != 0 {
-                    start[e as usize + 1] += 1;
-                }
-            }
-        }
-        for i in 0..adj.edges.len() {
-            start[i + 1] += start[i];
-        }
-        let mut fill = start.clone();
-        let mut slots = vec![(0u32, 0i8); start[adj.edges.len()] as usize];
-        for (t, te) in adj.tri_edges.iter().enumerate() {
-            for &(e, d) in te {
-                if e != u32::MAX && d != 0 {
-                    slots[fill[e as usize] as usize] = (t as u32, d);
-                    fill[e as usize] += 1;
-                }
-            }
-        }
-        // Per triangle: normal and facing over the light (degenerate ones never face anything).
-        let tri_info: Vec<(DVec3, DVec3, Facing)> = mesh
-            .topology
+/// What the candidate search needs from one caster mesh's geometry alone: each edge's
+/// triangles with their direction, and each triangle's normal and first vertex (f64).
+struct MeshEdges {
+    /// Edge `e`'s triangles are `slots[start[e]..start[e + 1]]`.
+    start: Vec<u32>,
+    slots: Vec<(u32, i8)>,
+    /// Per triangle: `(v1 − v0) × (v2 − v0)` (zero for degenerate ones) and `v0`.
+    normals: Vec<(DVec3, DVec3)>,
+}
+
+/// [`MeshEdges`] of every caster mesh: built once per prepared scene (it depends on no light).
+pub struct EdgeTriangles {
+    meshes: Vec<Option<MeshEdges>>,
+}
+
+impl EdgeTriangles {
+    pub fn new(scene: &Scene, adjacency: &[Option<Adjacency>]) -> EdgeTriangles {
+        let meshes = scene
+            .meshes
             .iter()
-            .map(|tri| {
-                let p = tri.map(|i| mesh.positions[i as usize].as_dvec3());
-                let n = (p[1] - p[0]).cross(p[2] - p[0]);
-                let f = if n == DVec3::ZERO { Facing::Away } else { facing(n, p[0], light) };
-                (n, p[0], f)
+            .zip(adjacency)
+            .map(|(mesh, adj)| {
+                let adj = adj.as_ref()?;
+                // Edge → (triangle, direction) lists, counting sort by edge.
+                let mut start = vec![0u32; adj.edges.len() + 1];
+                for te in &adj.tri_edges {
+                    for &(e, d) in te {
+                        if e != u32::MAX && d != 0 {
+                            start[e as usize + 1] += 1;
+                        }
+                    }
+                }
+                for i in 0..adj.edges.len() {
+                    start[i + 1] += start[i];
+                }
+                let mut fill = start.clone();
+                let mut slots = vec![(0u32, 0i8); start[adj.edges.len()] as usize];
+                for (t, te) in adj.tri_edges.iter().enumerate() {
+                    for &(e, d) in te {
+                        if e != u32::MAX && d != 0 {
+                            slots[fill[e as usize] as usize] = (t as u32, d);
+                            fill[e as usize] += 1;
+                        }
+                    }
+                }
+                let normals = mesh
+                    .topology
+                    .iter()
+                    .map(|tri| {
+                        let p = tri.map(|i| mesh.positions[i as usize].as_dvec3());
+                        ((p[1] - p[0]).cross(p[2] - p[0]), p[0])
+                    })
+                    .collect();
+                Some(MeshEdges { start, slots, normals })
             })
             .collect();
+        EdgeTriangles { meshes }
+    }
+}
+
+/// Finds the potential silhouette edges of `light` over every caster mesh and builds their
+/// wedges. `adjacency[i]` is `Some` for every caster mesh `i`; `edges` is built from them.
+pub fn candidates(scene: &Scene, adjacency: &[Option<Adjacency>], edges: &EdgeTriangles, light: &Light) -> Candidates {
+    let mut out = Candidates::default();
+    for (mi, ((mesh, adj), me)) in scene.meshes.iter().zip(adjacency).zip(&edges.meshes).enumerate() {
+        let (Some(adj), Some(me)) = (adj, me) else { continue };
+        let two_sided = mesh.material.two_sided;
+        let (start, slots) = (&me.start, &me.slots);
+        // Per triangle: its facing over the light (degenerate ones never face anything).
+        let tri_info: Vec<(DVec3, DVec3, Facing)> =
+            me.normals.iter().map(|&(n, v0)| (n, v0, if n == DVec3::ZERO { Facing::Away } else { facing(n, v0, light) })).collect();
         for (e, ends) in adj.edges.iter().enumerate() {
             let list = &slots[start[e] as usize..start[e + 1] as usize];
             let mut mixed = false;
@@ -575,11 +606,6 @@ pub struct DcCounts {
     pub edge_updates: u64,
     /// Per-sample counter updates (`edge_updates × N`).
     pub sample_updates: u64,
-    /// Receivers that needed their samples (inside at least one contributing wedge).
-    pub sampled_pixels: u64,
-    /// Samples whose final count was negative (an inconsistency between the anchor and the
-    /// updates: ties).
-    pub negative_counts: u64,
     /// Pixels whose anchor was within rounding of an edge's plane, decided by counting rays.
     pub fallback_pixels: u64,
 }
@@ -637,7 +663,7 @@ pub fn render(
             (bins, rects)
         }
     };
-    let counters = [(); 6].map(|_| AtomicU64::new(0));
+    let counters = [(); 4].map(|_| AtomicU64::new(0));
     out.for_each_tile(sequential, |tc, tile| {
         let hv = hard.tile(tc.index);
         let gt = gbuf.pixels.tile(tc.index);
@@ -779,17 +805,15 @@ pub fn render(
                 if ups.is_empty() {
                     // The count is the same for the whole light: pass 1's, without p's own
                     // triangle (the convention of the updates and of the ray tracer).
+                    // (Only a shadowed pixel can be lit by leaving its own triangle out.)
                     let h = (1.0 - hv[i]).round() as i32;
-                    let own = own_counted(scene, (g.mesh, g.tri), light.center, view.eye);
-                    tile[i] = if h - own as i32 <= 0 { Vec3::ONE } else { dark };
+                    let lit = h <= 0 || (h == 1 && own_counted(scene, (g.mesh, g.tri), light.center, view.eye));
+                    tile[i] = if lit { Vec3::ONE } else { dark };
                     continue;
                 }
                 let p = receiver_point(view, x, y, g.t);
                 let sp = SamplePlane::new(light, p);
                 let q = anchor_coords(x, y, li, sp.sphere);
-                let qw = (sp.c + sp.u * q.0 + sp.v * q.1).as_dvec3();
-                let anchor = bvh.count(qw, p.as_dvec3(), (g.mesh, g.tri));
-                k.sampled_pixels += 1;
                 k.edge_updates += ups.len() as u64;
                 k.sample_updates += (ups.len() * n) as u64;
                 sc.sig.resize(n, 0.0);
@@ -820,10 +844,10 @@ pub fn render(
                         sc.d.push(bvh.count(s, pd, (g.mesh, g.tri)));
                     }
                 } else {
-                    sc.d.resize(n, anchor);
+                    let qw = (sp.c + sp.u * q.0 + sp.v * q.1).as_dvec3();
+                    sc.d.resize(n, bvh.count(qw, p.as_dvec3(), (g.mesh, g.tri)));
                     apply_updates(&mut sc.d, &sc.sig, &sc.tau, ups);
                 }
-                k.negative_counts += sc.d.iter().filter(|&&d| d < 0).count() as u64;
                 tile[i] = if textured {
                     let (mut vis, mut wsum) = (Vec3::ZERO, Vec3::ZERO);
                     for (&d, &w) in sc.d.iter().zip(&sc.w) {
@@ -839,14 +863,12 @@ pub fn render(
                 };
             }
         }
-        for (c, v) in
-            counters.iter().zip([k.pixels_tested, k.edge_updates, k.sample_updates, k.sampled_pixels, k.negative_counts, k.fallback_pixels])
-        {
+        for (c, v) in counters.iter().zip([k.pixels_tested, k.edge_updates, k.sample_updates, k.fallback_pixels]) {
             c.fetch_add(v, Relaxed);
         }
     });
-    let [a, b, c, d, e, f] = counters.map(|c| c.into_inner());
-    (out, DcCounts { pixels_tested: a, edge_updates: b, sample_updates: c, sampled_pixels: d, negative_counts: e, fallback_pixels: f })
+    let [a, b, c, d] = counters.map(|c| c.into_inner());
+    (out, DcCounts { pixels_tested: a, edge_updates: b, sample_updates: c, fallback_pixels: d })
 }
 
 /// Depth complexity sampling as a [`Visibility`] method (`ssv-dc:N`): silhouettes and pass 1
@@ -855,11 +877,12 @@ pub fn render(
 pub struct DepthComplexity {
     pub samples: u32,
     bvh: std::sync::OnceLock<anchor::AnchorBvh>,
+    edges: std::sync::OnceLock<EdgeTriangles>,
 }
 
 impl DepthComplexity {
     pub fn new(samples: u32) -> Self {
-        DepthComplexity { samples, bvh: Default::default() }
+        DepthComplexity { samples, bvh: Default::default(), edges: Default::default() }
     }
 }
 
@@ -894,8 +917,18 @@ impl Visibility for DepthComplexity {
             Some((v, _)) => v,
             None => TiledBuffer::new(ctx.view.width, ctx.view.height, 1.0),
         };
+        // One-off, per prepared scene: each edge's triangles and the triangle normals.
         let t = Instant::now();
-        let cands = candidates(ctx.scene, ctx.adjacency, light);
+        let mut fresh = false;
+        let edges = self.edges.get_or_init(|| {
+            fresh = true;
+            EdgeTriangles::new(ctx.scene, ctx.adjacency)
+        });
+        if fresh {
+            stats.time("setup", t.elapsed());
+        }
+        let t = Instant::now();
+        let cands = candidates(ctx.scene, ctx.adjacency, edges, light);
         stats.wedges += cands.wedges.len();
         stats.potential_silhouette_wedges += cands.wedges.len();
         stats.wedge_fallback_planes += cands.wedges.iter().map(|w| w.missing as usize).sum::<usize>();
