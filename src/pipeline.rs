@@ -34,9 +34,8 @@ pub enum Method {
     Rt { samples: u32 },
     /// Average of `samples` hard shadow images from points on the light (§5.1).
     Accum { samples: u32 },
-    /// Depth complexity sampling ([`crate::dc`]): pass 1's count at the light centre, then per
-    /// receiver the exact visibility of `rt:N`'s `samples` light samples from the wedges of the
-    /// potential silhouette edges.
+    /// Depth complexity sampling ([`crate::dc`]): per receiver the exact visibility of `rt:N`'s
+    /// `samples` light samples, from the wedges of the light's potential silhouette edges.
     SsvDc { samples: u32 },
 }
 

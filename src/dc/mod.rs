@@ -2,7 +2,8 @@
 //! Tracing", SIGGRAPH 2005; Forest, Barthe & Paulin, "Accurate Shadows by Depth Complexity
 //! Sampling", EG 2008): takes pass 1's integer count at the light centre, the light's potential
 //! silhouette edges and their wedges (§3.1's construction), produces per receiver point the
-//! exact visible fraction of the *same* `N` light samples `rt:N` shoots — without a ray.
+//! exact visible fraction of the *same* `N` light samples `rt:N` shoots — with one counting ray
+//! per penumbra pixel instead of `N` shadow rays.
 //!
 //! Removes the two approximations of the paper's §5.3 (one silhouette from the light centre;
 //! overlapping occluders' coverage added): instead of a coverage, every sample keeps its own
@@ -12,28 +13,33 @@
 //!   ones always, flipped), the rule [`crate::silhouette`] uses from the centre; `d(l)` counts the
 //!   cap triangles the segment `l → p` crosses. For closed meshes and two-sided sheets `d(l) = 0`
 //!   exactly when the segment hits no caster: the ray tracer's visibility.
-//! * **Anchor.** `d(c)` at the light centre is pass 1's count `H(p)` (its V-buffer holds `1 − H`).
-//! * **Changes.** Moving `l` from `c` to `s_j` on the light, `d` changes only where `p → l`
+//! * **Anchor.** Where no candidate edge changes `d` over the light, `d` everywhere is pass 1's
+//!   count `H(p)` at the centre `c` (its V-buffer holds `1 − H`). Elsewhere the anchor is `d(q)`
+//!   at a generic light point `q` drawn per pixel, by one counting ray ([`anchor`]): the centre
+//!   can lie in the plane of `p`'s own triangle, and pass 1 and the updates would take that tie
+//!   two ways.
+//! * **Changes.** Moving `l` from the anchor to `s_j` on the light, `d` changes only where `p → l`
 //!   sweeps over an edge `e = (a, b)`: a triangle of `e` enters or leaves the crossed set there.
 //!   At that moment `p`, the edge point and `l` are collinear, so a triangle of `e` faces `l` iff
 //!   it faces away from `p`: the change is `m_p(e) = Σ dir(T, e)` over the triangles of `e` that
 //!   face away from `p` (two-sided ones facing `p` count with `−dir`), for a crossing from the
-//!   negative to the positive side of the plane `(p, a, b)`, normal `(a − p) × (b − p)` (derived:
+//!   negative to the positive side of the plane `(p, a, b)`, normal `(a − p) × (b − a)` (derived:
 //!   a triangle `(a, b, w)` facing away from `p` has `w` on that positive side).
 //! * **Crossing test, without projecting.** With the part of `e` between `p` and the light plane
-//!   (`a'`, `b'`) and samples `s_j = c + σ_j u + τ_j v`, the segment `c → s_j` crosses the edge's
-//!   projection iff `c`, `s_j` straddle the plane `(p, a, b)` — `E(σ, τ) = n_e·(c − p) + σ n_e·u +
-//!   τ n_e·v` changes sign — and `a'`, `b'` straddle the plane `(p, c, s_j)` — the signs of
-//!   `A = σ ((c−p)×u)·(a'−p) + τ ((c−p)×v)·(a'−p)` and the same `B` for `b'` differ. Three affine
-//!   functions of the sample, no division: endpoints at infinity (an edge reaching `p`'s
-//!   plane) need no special case, and the sample loop is branch-free SIMD.
+//!   (`a'`, `b'`) and samples `s_j = c + σ_j u + τ_j v`, the segment `q → s_j` crosses the edge's
+//!   projection iff `q`, `s_j` straddle the plane `(p, a, b)` — `E(σ, τ) = n_e·(c − p) + σ n_e·u +
+//!   τ n_e·v` against its sign at `q` — and `a'`, `b'` straddle the plane `(p, q, s_j)` — the
+//!   signs of `A = ((q−p)×(s_j−p))·(a'−p)`, affine in `(σ, τ)`, and the same `B` for `b'` differ.
+//!   Three affine functions of the sample, no division: endpoints at infinity (an edge reaching
+//!   `p`'s plane) need no special case, and the sample loop is branch-free SIMD. Where `q` is
+//!   within rounding of an edge's plane, the pixel's samples are decided by counting rays.
 //! * **Candidates.** Only edges whose multiplicity from some light point is nonzero can change
 //!   `d`: per light, an edge is kept if one of its triangles' planes cuts the light, or its
 //!   (then constant) multiplicity over the light is nonzero. Each gets the paper's wedge, which
 //!   contains every `p` from which the edge overlaps the light, and goes through pass 2's tile
 //!   binning.
-//! * **Ties.** `p`'s own triangle is left out of `m_p` (the segment only touches it at its end):
-//!   the decision pass 1 took for it holds.
+//! * **Ties.** `p`'s own triangle is left out of `m_p` and of the anchor ray (the segment only
+//!   touches it at its end), as the ray tracer's offset origin leaves it out.
 //!
 //! `V(p) = Σ_j w_j [d_j = 0] / Σ_j w_j` with `rt:N`'s per-pixel stratified samples and weights
 //! (textured lights: per-texel radiance; sphere lights: the disk through the centre facing p).

@@ -23,6 +23,11 @@ pub fn linear_to_srgb8(x: f32) -> u8 {
     (linear_to_srgb(x) * 255.0).round().clamp(0.0, 255.0) as u8
 }
 
+/// Interleaved 8-bit sRGB bytes of linear RGB pixels.
+fn srgb8_bytes(linear_rgb: &[Vec3]) -> Vec<u8> {
+    linear_rgb.iter().flat_map(|c| [linear_to_srgb8(c.x), linear_to_srgb8(c.y), linear_to_srgb8(c.z)]).collect()
+}
+
 fn check_size(path: &Path, width: u32, height: u32, len: usize) -> Result<()> {
     if width == 0 || height == 0 {
         return Err(Error::invalid_in(path, format!("cannot write an empty {width}x{height} image")));
@@ -85,7 +90,7 @@ pub fn write_image(path: &Path, width: u32, height: u32, linear_rgb: &[Vec3]) ->
 /// Writes `linear_rgb` as an 8-bit sRGB JPEG (quality 95).
 pub fn write_jpeg(path: &Path, width: u32, height: u32, linear_rgb: &[Vec3]) -> Result<()> {
     check_size(path, width, height, linear_rgb.len())?;
-    let bytes: Vec<u8> = linear_rgb.iter().flat_map(|c| [linear_to_srgb8(c.x), linear_to_srgb8(c.y), linear_to_srgb8(c.z)]).collect();
+    let bytes = srgb8_bytes(linear_rgb);
     let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
     let mut w = std::io::BufWriter::new(file);
     image::codecs::jpeg::JpegEncoder::new_with_quality(&mut w, 95)
@@ -98,7 +103,7 @@ pub fn write_jpeg(path: &Path, width: u32, height: u32, linear_rgb: &[Vec3]) -> 
 /// Writes `linear_rgb` as an 8-bit sRGB PNG (values clamped to [0, 1]).
 pub fn write_png(path: &Path, width: u32, height: u32, linear_rgb: &[Vec3]) -> Result<()> {
     check_size(path, width, height, linear_rgb.len())?;
-    let bytes: Vec<u8> = linear_rgb.iter().flat_map(|c| [linear_to_srgb8(c.x), linear_to_srgb8(c.y), linear_to_srgb8(c.z)]).collect();
+    let bytes = srgb8_bytes(linear_rgb);
     image::save_buffer_with_format(path, &bytes, width, height, image::ColorType::Rgb8, image::ImageFormat::Png)
         .map_err(|e| image_error(path, e))
 }
