@@ -536,6 +536,29 @@ fn plan_with(scene: &Scene, method: &dyn Visibility) -> Plan {
     let casters: Vec<&crate::scene::Mesh> = scene.meshes.iter().filter(|m| m.material.casts_shadow).collect();
     p.stages.push(("depth".into(), format!("{} triangles, {}x{} in {}px tiles", scene.triangle_count(), w, h, crate::raster::tiles::TILE)));
     p.buffers.push(("G-buffer (depth f32 + mesh/triangle ids)".into(), px * 12));
+    let varying: Vec<&crate::scene::Mesh> = scene.meshes.iter().filter(|m| m.has_varying_color()).collect();
+    if varying.is_empty() {
+        p.left_out.push("albedo buffer: no mesh has a texture or vertex colours (base colours per material)".into());
+    } else {
+        // Textures shared by several meshes are counted once.
+        let mut textures: Vec<&crate::scene::texture::Texture> = Vec::new();
+        for t in varying.iter().filter(|m| !m.uvs.is_empty()).filter_map(|m| m.material.base_color_texture.as_deref()) {
+            if !textures.iter().any(|u| std::ptr::eq(*u, t)) {
+                textures.push(t);
+            }
+        }
+        let colored = varying.iter().filter(|m| !m.colors.is_empty()).count();
+        p.stages.push((
+            "albedo".into(),
+            format!(
+                "{} mesh(es) with a per-pixel base colour: {} texture(s) (bilinear or nearest, no mipmaps), {colored} with vertex colours",
+                varying.len(),
+                textures.len()
+            ),
+        ));
+        p.buffers.push(("albedo (RGB f32)".into(), px * 12));
+        p.buffers.push(("base colour textures (8-bit sRGB RGBA)".into(), textures.iter().map(|t| t.bytes()).sum()));
+    }
     p.stages.push(("shading".into(), format!("diffuse + specular from {} light centre(s), ambient", scene.lights.len())));
     p.buffers
         .push((format!("shading terms (ambient + {} x direct, RGB f32)", scene.lights.len()), px * 12 * (1 + scene.lights.len() as u64)));

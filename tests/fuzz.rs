@@ -2,7 +2,7 @@
 //! glTF (.gltf with a data-URI buffer, and .glb), TOML scene and PNG inputs, mutates them with a
 //! seeded generator (byte flips, inserted tokens such as `nan`, `-1`, `1e39`, `4294967295`,
 //! deletions, duplications, truncations, numbers replaced), and asserts that each of the
-//! 10,500 inputs per run gives an error or a valid scene — never a panic (caught with
+//! 11,250 inputs per run (a textured glTF among the seeds) gives an error or a valid scene — never a panic (caught with
 //! `catch_unwind`) and never a hang (the test would not finish). Every 25th valid scene is also
 //! rendered at 8×8 with `hard`, `ssv` and `rt:2` and its V-buffer checked to be finite in
 //! [0, 1]. A failure prints the case number and the input (clipped), reproducible from the seed.
@@ -11,7 +11,7 @@ mod common;
 
 use glam::Mat4;
 use penumbra::scene::obj::LoadedMesh;
-use penumbra::scene::{Material, Mesh};
+use penumbra::scene::{Material, Mesh, VertexData};
 use penumbra::{Method, RenderOptions};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
@@ -192,7 +192,28 @@ fn check_meshes(meshes: &[LoadedMesh]) -> Result<(), String> {
     for m in meshes {
         // Loaders guarantee in-range indices and finite positions; Mesh::new may still refuse a
         // coordinate beyond MAX_COORDINATE (an error, fine) but must not panic.
-        let _ = Mesh::new(m.name.clone(), m.positions.clone(), m.normals.clone(), m.indices.clone(), Mat4::IDENTITY, Material::default());
+        let data = VertexData { uvs: m.uvs.clone(), colors: m.colors.clone() };
+        let mat = Material { base_color_texture: m.texture.clone(), ..Material::default() };
+        if let Ok(mesh) = Mesh::with_vertex_data(
+            m.name.clone(),
+            m.positions.clone(),
+            m.normals.clone(),
+            data,
+            m.indices.clone(),
+            Mat4::IDENTITY,
+            mat,
+            40.0,
+        ) && mesh.has_varying_color()
+        {
+            // Every corner's colour, at the corners and the centre, is finite.
+            for t in 0..mesh.indices.len() {
+                for w in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0 / 3.0; 3]] {
+                    if !mesh.albedo(t, w).is_finite() {
+                        return Err(format!("mesh '{}': non-finite albedo", m.name));
+                    }
+                }
+            }
+        }
         if m.indices.iter().flatten().any(|&i| i as usize >= m.positions.len()) {
             return Err(format!("mesh '{}': index out of range accepted", m.name));
         }
@@ -221,9 +242,8 @@ fn check_scene(sc: &penumbra::Scene, render: bool) -> Result<(), String> {
 
 use common::{base64, glb, gltf_buffer, gltf_json};
 
-const CUBE_OBJ: &str = "mtllib cube.mtl\no cube\nv -0.5 0 -0.5\nv 0.5 0 -0.5\nv 0.5 1 -0.5\nv -0.5 1 -0.5\nv -0.5 0 0.5\nv 0.5 0 0.5\nv 0.5 1 0.5\nv -0.5 1 0.5\nvn 0 0 1\nvt 0 0\nvt 1 1\nusemtl red\nf 1 4 3 2\nf 5 6 7 8\nf 1 5 8 4\ng side\nf 2 3 7 6\nf 4 8 7 3\nf 1/1 2/2 6/1 5/2\n";
-const CUBE_MTL: &str =
-    "# material\nnewmtl red\nKa 0.1 0.1 0.1\nKd 0.8 0.1 0.1\nKs 0.5 0.5 0.5\nNs 32\nd 1.0\nillum 2\nnewmtl blue\nKd 0 0 1\n";
+const CUBE_OBJ: &str = "mtllib cube.mtl\no cube\nv -0.5 0 -0.5 1 0 0\nv 0.5 0 -0.5 0 1 0\nv 0.5 1 -0.5 0 0 1\nv -0.5 1 -0.5 1 1 1\nv -0.5 0 0.5 1 0 0\nv 0.5 0 0.5 0 1 0\nv 0.5 1 0.5 0 0 1\nv -0.5 1 0.5 1 1 1\nvn 0 0 1\nvt 0 0\nvt 1 1\nusemtl red\nf 1 4 3 2\nf 5 6 7 8\nf 1 5 8 4\ng side\nf 2 3 7 6\nf 4 8 7 3\nf 1/1 2/2 6/1 5/2\n";
+const CUBE_MTL: &str = "# material\nnewmtl red\nKa 0.1 0.1 0.1\nKd 0.8 0.1 0.1\nmap_Kd tex.png\nKs 0.5 0.5 0.5\nNs 32\nd 1.0\nillum 2\nnewmtl blue\nKd 0 0 1\n";
 const SCENE: &str = "ambient = [0.04, 0.04, 0.04]\nbackground = [0, 0, 0]\n[camera]\neye = [0, 3, 4.5]\ntarget = [0, 0.4, 0]\nfov_y = 40\nwidth = 16\nheight = 16\nnear = 0.01\n[[light]]\nkind = \"rect\"\ncenter = [0.5, 3, 0.5]\nu = [1, 0, 0]\nv = [0, 0, 1]\nintensity = 1\ntexture = \"tex.png\"\n[[light]]\nkind = \"sphere\"\ncenter = [-1, 2, 0]\nradius = 0.2\ncolor = [1, 0.5, 0.25]\n[[object]]\nprimitive = \"plane\"\nsize = [6, 6]\ncasts_shadow = false\n[[object]]\nprimitive = \"sphere\"\nradius = 0.4\nsegments = 8\nrings = 4\ntranslate = [0.2, 0.5, 0]\n[[object]]\nmesh = \"cube.obj\"\nscale = 0.5\nrotate = [0, 30, 0]\n[[object]]\nprimitive = \"torus\"\nradius = 0.5\ntube_radius = 0.1\nsegments = 6\nrings = 3\n";
 
 fn png_seed() -> Vec<u8> {
@@ -284,14 +304,16 @@ fn run_one(format: Format, input: &[u8], dir: &Path, render: bool) -> Result<boo
         match format {
             Format::Obj => {
                 let mtl = CUBE_MTL.as_bytes().to_vec();
-                match penumbra::scene::obj::parse_obj(name, input, &|_| Ok(mtl.clone())) {
+                match penumbra::scene::obj::parse_obj(name, input, &|p| Ok(if is_png(p) { png_seed() } else { mtl.clone() })) {
                     Ok(m) => check_meshes(&m).map(|_| true),
                     Err(e) => clip_ok(&e),
                 }
             }
             Format::Mtl => {
                 let input = input.to_vec();
-                match penumbra::scene::obj::parse_obj(name, CUBE_OBJ.as_bytes(), &|_| Ok(input.clone())) {
+                match penumbra::scene::obj::parse_obj(name, CUBE_OBJ.as_bytes(), &|p| {
+                    Ok(if is_png(p) { png_seed() } else { input.clone() })
+                }) {
                     Ok(m) => check_meshes(&m).map(|_| true),
                     Err(e) => clip_ok(&e),
                 }
@@ -327,6 +349,11 @@ fn run_one(format: Format, input: &[u8], dir: &Path, render: bool) -> Result<boo
     }
 }
 
+/// A texture file name (the OBJ loader reads textures through the same callback as MTLs).
+fn is_png(p: &Path) -> bool {
+    p.extension().is_some_and(|e| e == "png")
+}
+
 /// An error is fine when it names the input and stays short.
 fn clip_ok(e: &penumbra::Error) -> Result<bool, String> {
     let s = e.to_string();
@@ -339,6 +366,14 @@ fn clip_ok(e: &penumbra::Error) -> Result<bool, String> {
     Ok(false)
 }
 
+/// A quad with texture coordinates, vertex colours and a base colour texture, buffer and
+/// image in data URIs.
+fn textured_gltf() -> String {
+    let image = format!(r#"{{ "uri": "data:image/png;base64,{}" }}"#, base64(&common::png_2x2()));
+    let (json, bin) = common::quad_gltf(common::QUAD.map(|p| [p[0], p[1]]), Some([[0.5; 3]; 4]), [1.0; 4], 33648, true, &image, "BUF");
+    json.replace("BUF", &format!("data:application/octet-stream;base64,{}", base64(&bin)))
+}
+
 #[test]
 fn mutated_inputs_give_an_error_or_a_valid_scene_never_a_panic() {
     let dir = fuzz_dir();
@@ -349,6 +384,7 @@ fn mutated_inputs_give_an_error_or_a_valid_scene_never_a_panic() {
         (Format::Mtl, CUBE_MTL.as_bytes().to_vec(), 1500),
         (Format::Gltf, gltf_json(Some(&data_uri)).into_bytes(), 1250),
         (Format::Glb, glb(&gltf_json(None), &bin), 750),
+        (Format::Gltf, textured_gltf().into_bytes(), 750),
         (Format::Toml, SCENE.as_bytes().to_vec(), 2500),
         (Format::Png, png_seed(), 1500),
     ];

@@ -355,7 +355,14 @@ casts_shadow = false
     assert_eq!(m.name, "unit box");
     assert_eq!(
         m.material,
-        Material { base_color: Vec3::new(0.1, 0.9, 0.1), specular: 0.5, shininess: 10.0, casts_shadow: false, two_sided: false }
+        Material {
+            base_color: Vec3::new(0.1, 0.9, 0.1),
+            specular: 0.5,
+            shininess: 10.0,
+            casts_shadow: false,
+            two_sided: false,
+            base_color_texture: None
+        }
     );
     // Scale X by 2 first, then rotate 90° about Y: the long side ends up along Z.
     let b = m.bounds();

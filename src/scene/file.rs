@@ -241,8 +241,11 @@ struct ObjectDef {
     rotate: Option<F3>,
     /// Translation `[x, y, z]`, applied last.
     translate: Option<F3>,
-    /// Linear RGB base colour; overrides the file's (default 0.8 grey).
+    /// Linear RGB base colour; overrides the file's colour factor (default 0.8 grey). A file's
+    /// texture and vertex colours still multiply it (see `textures`).
     color: Option<F3>,
+    /// Mesh files: use the file's base colour texture and vertex colours (default true).
+    textures: Option<bool>,
     /// Blinn-Phong specular strength >= 0 (default 0).
     specular: Option<f32>,
     /// Blinn-Phong exponent > 0 (default 32).
@@ -693,6 +696,8 @@ struct Pending {
     orient: bool,
     /// Crease angle for normals the file does not give (degrees).
     crease: f32,
+    /// Texture coordinates and vertex colours.
+    data: super::VertexData,
 }
 
 impl Pending {
@@ -742,10 +747,11 @@ impl Pending {
             Some(by) => referenced_by(e, file, by),
         };
         if origin == DVec3::ZERO {
-            return Mesh::with_crease(
+            return Mesh::with_vertex_data(
                 self.name.clone(),
                 self.positions,
                 self.normals,
+                self.data,
                 self.indices,
                 self.transform,
                 self.material,
@@ -766,7 +772,8 @@ impl Pending {
         }
         let nm = self.transform.inverse().transpose();
         let normals = self.normals.map(|n| n.iter().map(|&v| nm.transform_vector3(v).normalize_or_zero()).collect());
-        Mesh::with_crease(self.name.clone(), local, normals, self.indices, Mat4::IDENTITY, self.material, self.crease).map_err(map)
+        Mesh::with_vertex_data(self.name.clone(), local, normals, self.data, self.indices, Mat4::IDENTITY, self.material, self.crease)
+            .map_err(map)
     }
 }
 
@@ -784,6 +791,7 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
             shininess: positive(file, &k("shininess"), o.shininess.unwrap_or(32.0))?,
             casts_shadow: o.casts_shadow.unwrap_or(true),
             two_sided: o.two_sided.unwrap_or(file_two_sided),
+            base_color_texture: None,
         })
     };
     // A mirroring scale flips the winding: flip it back so triangles stay CCW-outward.
@@ -792,6 +800,13 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
         (Some(_), Some(_)) => Err(Error::invalid_in(file, format!("object[{i}]: give either `mesh` or `primitive`, not both"))),
         (None, None) => Err(Error::invalid_in(file, format!("object[{i}]: needs `mesh = \"file\"` or `primitive = \"...\"`"))),
         (None, Some(kind)) => {
+            let mesh_keys = [("crease_angle", o.crease_angle.is_some()), ("fit", o.fit.is_some()), ("textures", o.textures.is_some())];
+            if let Some((key, _)) = mesh_keys.iter().find(|k| k.1) {
+                return Err(Error::invalid_in(
+                    file,
+                    format!("object[{i}]: key `{key}` is for `mesh` objects (files), not for primitives (which come with their normals)"),
+                ));
+            }
             let (positions, normals, indices) = build_primitive(file, i, o, kind)?;
             let name = o.name.clone().unwrap_or_else(|| kind.name().to_string());
             let material = material(None, false)?;
@@ -807,6 +822,7 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
                 by: None,
                 orient,
                 crease: super::weld::DEFAULT_CREASE_DEG,
+                data: Default::default(),
             });
             Ok(())
         }
@@ -841,9 +857,16 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
                     (transform * f.as_mat4(), transform64 * f)
                 }
             };
+            let use_textures = o.textures.unwrap_or(true);
             for m in loaded {
                 let name = if m.name.is_empty() { stem.clone() } else { format!("{stem}/{}", m.name) };
-                let mat = material(m.base_color, m.double_sided)?;
+                let mut mat = material(m.base_color, m.double_sided)?;
+                let data = if use_textures {
+                    mat.base_color_texture = m.texture.filter(|_| m.uvs.is_some());
+                    super::VertexData { uvs: m.uvs.filter(|_| mat.base_color_texture.is_some()), colors: m.colors }
+                } else {
+                    Default::default()
+                };
                 let by = Some(format!("object[{i}]"));
                 let orient = o.orient == Some(OrientDef::Auto);
                 out.push(Pending {
@@ -857,6 +880,7 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
                     by,
                     orient,
                     crease,
+                    data,
                 });
             }
             Ok(())

@@ -1,13 +1,18 @@
 //! glTF 2.0 loader: takes a `.gltf` (JSON, with `.bin` or data-URI buffers) or `.glb` path,
 //! produces one [`LoadedMesh`] per triangle primitive of every mesh node in the default scene,
 //! with the node's world transform (whole hierarchy) baked into positions and normals,
-//! plus `baseColorFactor` and `doubleSided`. Images are never loaded.
+//! plus the metallic-roughness material's `baseColorFactor` and `baseColorTexture` (its
+//! `TEXCOORD_n`, sampler wrap modes and filter; PNG or JPEG, sRGB), `COLOR_0` and
+//! `doubleSided`. Only the images a base colour texture uses are decoded, each once.
 
 use super::obj::LoadedMesh;
+use super::texture::{TexFilter, Texture, Wrap};
 use crate::error::{Error, Result};
-use glam::{Mat4, Vec3};
+use glam::{Mat4, Vec2, Vec3};
 use gltf::accessor::{DataType, Dimensions};
+use std::collections::HashMap;
 use std::path::Path;
+use std::sync::Arc;
 
 /// Deepest node hierarchy followed (guards against cyclic or absurd files).
 const MAX_DEPTH: usize = 256;
@@ -84,6 +89,10 @@ pub fn parse_gltf(path: &Path, bytes: &[u8], base: Option<&Path>) -> Result<Vec<
         }
     };
 
+    if document.extensions_used().any(|e| e == "KHR_texture_transform") {
+        eprintln!("warning: {}: KHR_texture_transform is not applied: textures may be placed wrongly", path.display());
+    }
+    let mut textures = Textures { root: document.as_json(), path, base, buffers: &buffers, decoded: HashMap::new() };
     let mut out = Vec::new();
     let mut visited = vec![false; document.nodes().len()];
     let mut stack: Vec<(gltf::Node, Mat4, usize)> = roots.into_iter().rev().map(|n| (n, Mat4::IDENTITY, 0)).collect();
@@ -108,7 +117,7 @@ pub fn parse_gltf(path: &Path, bytes: &[u8], base: Option<&Path>) -> Result<Vec<
         if let Some(mesh) = node.mesh() {
             let label = mesh.name().or(node.name()).map(str::to_owned).unwrap_or_else(|| format!("mesh{}", mesh.index()));
             for prim in mesh.primitives() {
-                if let Some(m) = load_primitive(path, &buffers, &prim, world, &label)? {
+                if let Some(m) = load_primitive(path, &buffers, &mut textures, &prim, world, &label)? {
                     out.push(m);
                 }
             }
@@ -124,18 +133,114 @@ pub fn parse_gltf(path: &Path, bytes: &[u8], base: Option<&Path>) -> Result<Vec<
     Ok(out)
 }
 
+/// The base colour textures of a file: each glTF texture decoded on first use (None: it could
+/// not be read, and a warning said so).
+struct Textures<'a> {
+    root: &'a gltf::json::Root,
+    path: &'a Path,
+    base: Option<&'a Path>,
+    buffers: &'a [&'a [u8]],
+    decoded: HashMap<usize, Option<Arc<Texture>>>,
+}
+
+impl Textures<'_> {
+    /// Texture `index` of the file, decoded on first use, with its sampler.
+    fn get(&mut self, index: usize) -> Option<Arc<Texture>> {
+        if let Some(t) = self.decoded.get(&index) {
+            return t.clone();
+        }
+        let t = match self.decode(index) {
+            Ok(mut t) => {
+                use gltf::json::validation::Checked::Valid;
+                use gltf::texture::{MagFilter, WrappingMode};
+                let sampler = self.root.textures[index].sampler.and_then(|s| self.root.samplers.get(s.value()));
+                let wrap = |w: Option<&gltf::json::validation::Checked<WrappingMode>>| match w {
+                    Some(Valid(WrappingMode::ClampToEdge)) => Wrap::ClampToEdge,
+                    Some(Valid(WrappingMode::MirroredRepeat)) => Wrap::MirroredRepeat,
+                    _ => Wrap::Repeat,
+                };
+                t.wrap_s = wrap(sampler.map(|s| &s.wrap_s));
+                t.wrap_t = wrap(sampler.map(|s| &s.wrap_t));
+                t.filter = match sampler.and_then(|s| s.mag_filter) {
+                    Some(Valid(MagFilter::Nearest)) => TexFilter::Nearest,
+                    _ => TexFilter::Linear,
+                };
+                Some(Arc::new(t))
+            }
+            Err(e) => {
+                eprintln!("warning: {}: base colour texture {index} not used ({e}); using the colour alone", self.path.display());
+                None
+            }
+        };
+        self.decoded.insert(index, t.clone());
+        t
+    }
+
+    /// The texture's image: its encoded bytes (buffer view, data URI or a file beside the
+    /// glTF), decoded. Read from the JSON directly (gltf's `Image::source` unwraps fields a
+    /// malformed file may lack).
+    fn decode(&self, index: usize) -> std::result::Result<Texture, String> {
+        let root = self.root;
+        let tj = root.textures.get(index).ok_or_else(|| format!("texture {index} does not exist"))?;
+        let ii = tj.source.value();
+        let image = root.images.get(ii).ok_or_else(|| format!("image {ii} does not exist"))?;
+        let shown = match (&image.name, &image.uri) {
+            (Some(n), _) => format!("image {ii} '{}'", crate::error::clip(n, 60)),
+            (None, Some(u)) if !u.starts_with("data:") => format!("image {ii} ({})", crate::error::clip(u, 80)),
+            _ => format!("image {ii}"),
+        };
+        let bytes: Vec<u8> = match (&image.buffer_view, &image.uri) {
+            (Some(v), _) => {
+                let view = root.buffer_views.get(v.value()).ok_or_else(|| format!("{shown}: buffer view {} does not exist", v.value()))?;
+                let data = self.buffers.get(view.buffer.value()).copied().unwrap_or(&[]);
+                let (offset, len) = (view.byte_offset.map_or(0, |o| o.0 as usize), view.byte_length.0 as usize);
+                let end = offset.checked_add(len).filter(|&e| e <= data.len());
+                let end = end.ok_or_else(|| format!("{shown}: buffer view {} runs past the end of its buffer", v.value()))?;
+                data[offset..end].to_vec()
+            }
+            (None, Some(uri)) => match uri.strip_prefix("data:") {
+                Some(rest) => {
+                    let (_, b64) = rest.split_once(";base64,").ok_or_else(|| format!("{shown}: a data URI that is not base64"))?;
+                    base64::decode(b64).map_err(|e| format!("{shown}: invalid base64 data: {e}"))?
+                }
+                None => {
+                    let rel = urlencoding::decode(uri).map_err(|e| format!("{shown}: invalid URI: {e}"))?;
+                    let base = self.base.ok_or_else(|| format!("{shown}: an external file, and the glTF was read from memory"))?;
+                    let file = base.join(&*rel);
+                    std::fs::read(&file).map_err(|e| format!("cannot read {}: {e}", file.display()))?
+                }
+            },
+            (None, None) => return Err(format!("{shown} has neither a uri nor a bufferView")),
+        };
+        let name = format!("{} ({shown})", self.path.display());
+        Texture::decode(Path::new(&name), &bytes).map_err(|e| e.to_string())
+    }
+}
+
 /// Checks an accessor before gltf's reader touches it (its debug assertions would panic on a
 /// malformed file): sparse-free, expected shape and type, and in bounds of its buffer.
-fn check_accessor(path: &Path, buffers: &[&[u8]], acc: &gltf::Accessor, what: &str, dims: Dimensions, types: &[DataType]) -> Result<()> {
+/// Normalized integers are accepted where `normalized_ok` (colours, texture coordinates).
+fn check_accessor(
+    path: &Path,
+    buffers: &[&[u8]],
+    acc: &gltf::Accessor,
+    what: &str,
+    dims: &[Dimensions],
+    types: &[DataType],
+    normalized_ok: bool,
+) -> Result<()> {
     let bad = |msg: String| Err(Error::invalid_in(path, format!("accessor {} ({what}): {msg}", acc.index())));
     if acc.sparse().is_some() {
         return bad("sparse accessors are not supported".into());
     }
-    if acc.dimensions() != dims || !types.contains(&acc.data_type()) {
+    if !dims.contains(&acc.dimensions()) || !types.contains(&acc.data_type()) {
         return bad(format!("has type {:?} {:?}, expected {dims:?} of {types:?}", acc.dimensions(), acc.data_type()));
     }
-    if acc.normalized() && what != "indices" {
+    if acc.normalized() && what != "indices" && !normalized_ok {
         return bad("normalized integer data is not supported".into());
+    }
+    if normalized_ok && acc.data_type() != DataType::F32 && !acc.normalized() {
+        return bad("integer data must be normalized here".into());
     }
     let Some(view) = acc.view() else {
         return bad("has no buffer view".into());
@@ -159,7 +264,14 @@ fn check_accessor(path: &Path, buffers: &[&[u8]], acc: &gltf::Accessor, what: &s
     Ok(())
 }
 
-fn load_primitive(path: &Path, buffers: &[&[u8]], prim: &gltf::Primitive, world: Mat4, label: &str) -> Result<Option<LoadedMesh>> {
+fn load_primitive(
+    path: &Path,
+    buffers: &[&[u8]],
+    textures: &mut Textures,
+    prim: &gltf::Primitive,
+    world: Mat4,
+    label: &str,
+) -> Result<Option<LoadedMesh>> {
     let name = format!("{label}#{}", prim.index());
     if prim.mode() != gltf::mesh::Mode::Triangles {
         eprintln!("warning: {}: primitive '{name}' has mode {:?}; only TRIANGLES are loaded, skipping it", path.display(), prim.mode());
@@ -169,17 +281,43 @@ fn load_primitive(path: &Path, buffers: &[&[u8]], prim: &gltf::Primitive, world:
         eprintln!("warning: {}: primitive '{name}' has no POSITION attribute, skipping it", path.display());
         return Ok(None);
     };
-    check_accessor(path, buffers, &pos_acc, "POSITION", Dimensions::Vec3, &[DataType::F32])?;
+    check_accessor(path, buffers, &pos_acc, "POSITION", &[Dimensions::Vec3], &[DataType::F32], false)?;
     let normals_ok = match prim.get(&gltf::Semantic::Normals) {
         Some(acc) => {
-            check_accessor(path, buffers, &acc, "NORMAL", Dimensions::Vec3, &[DataType::F32])?;
+            check_accessor(path, buffers, &acc, "NORMAL", &[Dimensions::Vec3], &[DataType::F32], false)?;
             true
         }
         None => false,
     };
     if let Some(acc) = prim.indices() {
-        check_accessor(path, buffers, &acc, "indices", Dimensions::Scalar, &[DataType::U8, DataType::U16, DataType::U32])?;
+        check_accessor(path, buffers, &acc, "indices", &[Dimensions::Scalar], &[DataType::U8, DataType::U16, DataType::U32], false)?;
     }
+    let unorm = [DataType::F32, DataType::U8, DataType::U16];
+    let colors_ok = match prim.get(&gltf::Semantic::Colors(0)) {
+        Some(acc) => {
+            check_accessor(path, buffers, &acc, "COLOR_0", &[Dimensions::Vec3, Dimensions::Vec4], &unorm, true)?;
+            true
+        }
+        None => false,
+    };
+    let material = prim.material();
+    let tex_info = material.pbr_metallic_roughness().base_color_texture();
+    let uv_set = tex_info.as_ref().map(|i| i.tex_coord());
+    let uvs_ok = match uv_set.and_then(|set| prim.get(&gltf::Semantic::TexCoords(set)).map(|a| (set, a))) {
+        Some((set, acc)) => {
+            check_accessor(path, buffers, &acc, &format!("TEXCOORD_{set}"), &[Dimensions::Vec2], &unorm, true)?;
+            true
+        }
+        None => {
+            if let Some(set) = uv_set {
+                eprintln!(
+                    "warning: {}: primitive '{name}' has a base colour texture but no TEXCOORD_{set}; using the colour alone",
+                    path.display()
+                );
+            }
+            false
+        }
+    };
     let reader = prim.reader(|b| buffers.get(b.index()).copied());
     let positions: Vec<Vec3> = match reader.read_positions() {
         Some(it) => it.map(|p| world.transform_point3(Vec3::from_array(p))).collect(),
@@ -204,12 +342,28 @@ fn load_primitive(path: &Path, buffers: &[&[u8]], prim: &gltf::Primitive, world:
     // A mirroring transform flips the winding: flip it back so triangles stay CCW-outward.
     let mirrored = world.determinant() < 0.0;
     let indices: Vec<[u32; 3]> = flat.chunks_exact(3).map(|c| if mirrored { [c[0], c[2], c[1]] } else { [c[0], c[1], c[2]] }).collect();
-    let material = prim.material();
     let base_color = material.index().map(|_| {
         let [r, g, b, _] = material.pbr_metallic_roughness().base_color_factor();
         Vec3::new(r, g, b)
     });
-    let mesh = LoadedMesh { name, positions, normals, indices, base_color, double_sided: material.double_sided() };
+    let n = positions.len();
+    let colors: Option<Vec<Vec3>> = if colors_ok {
+        reader.read_colors(0).map(|c| c.into_rgb_f32().map(Vec3::from_array).collect::<Vec<_>>()).filter(|c| c.len() == n)
+    } else {
+        None
+    };
+    let (uvs, texture) = match (uvs_ok, uv_set) {
+        (true, Some(set)) => match tex_info.as_ref().and_then(|i| textures.get(i.texture().index())) {
+            Some(t) => {
+                let uvs =
+                    reader.read_tex_coords(set).map(|c| c.into_f32().map(Vec2::from_array).collect::<Vec<_>>()).filter(|c| c.len() == n);
+                (uvs, Some(t))
+            }
+            None => (None, None),
+        },
+        _ => (None, None),
+    };
+    let mesh = LoadedMesh { name, positions, normals, indices, base_color, double_sided: material.double_sided(), uvs, colors, texture };
     mesh.check(path)?;
     Ok((!mesh.indices.is_empty()).then_some(mesh))
 }

@@ -10,10 +10,11 @@ pub mod gltf;
 pub mod obj;
 pub mod origin;
 pub mod primitives;
+pub mod texture;
 pub mod weld;
 
 use crate::error::{Error, Result};
-use glam::{Mat4, Vec3};
+use glam::{Mat4, Vec2, Vec3};
 use std::sync::Arc;
 
 /// Largest coordinate magnitude accepted for vertices, the camera and lights: far beyond any real
@@ -43,12 +44,32 @@ pub struct Material {
     /// A sheet that may face away from the light: triangles facing away are flipped for
     /// silhouette detection, so both faces cast. Closed meshes leave this off.
     pub two_sided: bool,
+    /// Colour texture multiplying `base_color` (glTF `baseColorTexture`, OBJ `map_Kd`), looked
+    /// up at the mesh's [`Mesh::uvs`]; ignored on a mesh without texture coordinates.
+    pub base_color_texture: Option<Arc<texture::Texture>>,
 }
 
 impl Default for Material {
     fn default() -> Self {
-        Material { base_color: Vec3::splat(0.8), specular: 0.0, shininess: 32.0, casts_shadow: true, two_sided: false }
+        Material {
+            base_color: Vec3::splat(0.8),
+            specular: 0.0,
+            shininess: 32.0,
+            casts_shadow: true,
+            two_sided: false,
+            base_color_texture: None,
+        }
     }
+}
+
+/// Optional per-vertex attributes beyond positions and normals (each, when given, one per
+/// position).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct VertexData {
+    /// Texture coordinates for [`Material::base_color_texture`].
+    pub uvs: Option<Vec<Vec2>>,
+    /// Linear RGB vertex colours multiplying the base colour (glTF `COLOR_0`, OBJ `v x y z r g b`).
+    pub colors: Option<Vec<Vec3>>,
 }
 
 /// A triangle mesh in world space.
@@ -66,6 +87,10 @@ pub struct Mesh {
     pub indices: Vec<[u32; 3]>,
     pub topology: Vec<[u32; 3]>,
     pub material: Material,
+    /// Per-vertex texture coordinates (same length as `positions`), or empty.
+    pub uvs: Vec<Vec2>,
+    /// Per-vertex linear RGB colours (same length as `positions`), or empty.
+    pub colors: Vec<Vec3>,
 }
 
 impl Mesh {
@@ -93,7 +118,39 @@ impl Mesh {
         material: Material,
         crease_deg: f32,
     ) -> Result<Mesh> {
+        Self::with_vertex_data(name, positions, normals, VertexData::default(), indices, transform, material, crease_deg)
+    }
+
+    /// [`Mesh::with_crease`] with texture coordinates and vertex colours (checked: one per
+    /// position, finite; colours >= 0).
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_vertex_data(
+        name: impl Into<String>,
+        positions: Vec<Vec3>,
+        normals: Option<Vec<Vec3>>,
+        data: VertexData,
+        indices: Vec<[u32; 3]>,
+        transform: Mat4,
+        material: Material,
+        crease_deg: f32,
+    ) -> Result<Mesh> {
         let name = name.into();
+        if let Some(uvs) = &data.uvs {
+            if uvs.len() != positions.len() {
+                return Err(Error::invalid(format!("mesh '{name}': {} texture coordinates for {} vertices", uvs.len(), positions.len())));
+            }
+            if let Some(i) = uvs.iter().position(|v| !v.is_finite()) {
+                return Err(Error::invalid(format!("mesh '{name}': texture coordinate {i} is not finite ({})", uvs[i])));
+            }
+        }
+        if let Some(colors) = &data.colors {
+            if colors.len() != positions.len() {
+                return Err(Error::invalid(format!("mesh '{name}': {} vertex colours for {} vertices", colors.len(), positions.len())));
+            }
+            if let Some(i) = colors.iter().position(|c| !(c.is_finite() && c.min_element() >= 0.0)) {
+                return Err(Error::invalid(format!("mesh '{name}': vertex colour {i} is {}: must be finite and >= 0", colors[i])));
+            }
+        }
         if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite()) {
             return Err(Error::invalid(format!("mesh '{name}': vertex {i} has a non-finite coordinate {p}")));
         }
@@ -114,16 +171,25 @@ impl Mesh {
             )));
         }
         let normal_matrix = transform.inverse().transpose();
-        let (positions, normals, indices) = match normals {
+        let VertexData { uvs, colors } = data;
+        let (positions, normals, indices, uvs, colors) = match normals {
             Some(n) if n.len() == positions.len() && n.iter().all(|v| v.is_finite()) => {
                 let n = n.iter().map(|&v| normal_matrix.transform_vector3(v).normalize_or_zero()).collect();
-                (positions, n, indices)
+                (positions, n, indices, uvs.unwrap_or_default(), colors.unwrap_or_default())
             }
-            // None given: smooth over the welded topology, sharp beyond the crease angle.
-            _ => weld::smooth_normals(&positions, &indices, crease_deg),
+            // None given: smooth over the welded topology, sharp beyond the crease angle. A
+            // vertex split at a crease keeps its texture coordinate and colour.
+            _ => {
+                let s = weld::smooth_normals_split(&positions, &indices, crease_deg);
+                fn gather<T: Copy>(a: Option<Vec<T>>, source: &[u32]) -> Vec<T> {
+                    a.map(|a| source.iter().map(|&i| a[i as usize]).collect()).unwrap_or_default()
+                }
+                let (uvs, colors) = (gather(uvs, &s.source), gather(colors, &s.source));
+                (s.positions, s.normals, s.indices, uvs, colors)
+            }
         };
         let topology = weld::weld(&positions, &indices);
-        Ok(Mesh { name, positions, normals, indices, topology, material })
+        Ok(Mesh { name, positions, normals, indices, topology, material, uvs, colors })
     }
 
     pub fn triangle(&self, t: usize) -> [Vec3; 3] {
@@ -133,6 +199,29 @@ impl Mesh {
 
     pub fn bounds(&self) -> Aabb {
         Aabb::from_points(self.positions.iter().copied())
+    }
+
+    /// Whether the base colour varies over the surface (a texture with coordinates to look it
+    /// up, or vertex colours): the shading pass then computes it per pixel ([`Mesh::albedo`]).
+    pub fn has_varying_color(&self) -> bool {
+        (self.material.base_color_texture.is_some() && !self.uvs.is_empty()) || !self.colors.is_empty()
+    }
+
+    /// The base colour at barycentric weights `w` (of the corners of triangle `tri`, in its
+    /// `indices` order): `base_color` × interpolated vertex colour × texture at the
+    /// interpolated texture coordinate, as far as the mesh has them.
+    pub fn albedo(&self, tri: usize, w: [f32; 3]) -> Vec3 {
+        let idx = self.indices[tri].map(|i| i as usize);
+        let mut c = self.material.base_color;
+        if !self.colors.is_empty() {
+            c *= self.colors[idx[0]] * w[0] + self.colors[idx[1]] * w[1] + self.colors[idx[2]] * w[2];
+        }
+        if let Some(t) = &self.material.base_color_texture
+            && !self.uvs.is_empty()
+        {
+            c *= t.sample(self.uvs[idx[0]] * w[0] + self.uvs[idx[1]] * w[1] + self.uvs[idx[2]] * w[2]);
+        }
+        c
     }
 }
 

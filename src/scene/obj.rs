@@ -1,10 +1,15 @@
 //! Wavefront OBJ loader: takes an `.obj` path (and its `.mtl`, when there is one), produces one
 //! [`LoadedMesh`] per OBJ object/group, triangulated, with a single index buffer, in the file's
-//! own coordinates, and the diffuse colour of its material as base colour.
+//! own coordinates, with the diffuse colour (`Kd`) and diffuse texture (`map_Kd`) of its
+//! material, texture coordinates (`vt`, `v` flipped to image rows) and vertex colours
+//! (`v x y z r g b`).
 
+use super::texture::Texture;
 use crate::error::{Error, Result};
-use glam::Vec3;
+use glam::{Vec2, Vec3};
+use std::collections::HashMap;
 use std::path::Path;
+use std::sync::Arc;
 
 /// A mesh as a file loader produces it, before the scene file's transform and material are
 /// applied (see [`super::Mesh::new`]).
@@ -24,6 +29,14 @@ pub struct LoadedMesh {
     pub base_color: Option<Vec3>,
     /// glTF `doubleSided`; always false for OBJ.
     pub double_sided: bool,
+    /// Texture coordinates (same length as `positions`), when the file has them for every
+    /// vertex. (0, 0) is the top-left of the texture image ([`Texture`]'s convention).
+    pub uvs: Option<Vec<Vec2>>,
+    /// Linear RGB vertex colours (same length as `positions`).
+    pub colors: Option<Vec<Vec3>>,
+    /// The base colour texture (OBJ `map_Kd`, glTF `baseColorTexture`), shared by the meshes
+    /// that use it.
+    pub texture: Option<Arc<Texture>>,
 }
 
 impl LoadedMesh {
@@ -63,6 +76,28 @@ impl LoadedMesh {
         {
             return Err(Error::invalid_in(path, format!("mesh '{}': base colour {c} is not finite", self.name)));
         }
+        if let Some(uv) = &self.uvs {
+            if uv.len() != len {
+                return Err(Error::invalid_in(path, format!("mesh '{}': {} texture coordinates for {len} vertices", self.name, uv.len())));
+            }
+            if let Some(i) = uv.iter().position(|v| !v.is_finite()) {
+                return Err(Error::invalid_in(
+                    path,
+                    format!("mesh '{}': texture coordinate {i} is not finite (NaN or infinite): {}", self.name, uv[i]),
+                ));
+            }
+        }
+        if let Some(c) = &self.colors {
+            if c.len() != len {
+                return Err(Error::invalid_in(path, format!("mesh '{}': {} vertex colours for {len} vertices", self.name, c.len())));
+            }
+            if let Some(i) = c.iter().position(|v| !(v.is_finite() && v.min_element() >= 0.0)) {
+                return Err(Error::invalid_in(
+                    path,
+                    format!("mesh '{}': vertex colour {i} is {}: must be finite and >= 0", self.name, c[i]),
+                ));
+            }
+        }
         Ok(())
     }
 }
@@ -72,12 +107,18 @@ fn to_vec3s(v: &[f32]) -> Vec<Vec3> {
 }
 
 /// Load an OBJ file: triangulated, single index buffer, one [`LoadedMesh`] per object/group.
-/// A missing or broken `.mtl` is a warning on stderr, not an error. Every parse problem,
-/// out-of-range index or NaN coordinate is an [`Error`] naming the file.
+/// A missing or broken `.mtl` or texture is a warning on stderr, not an error. Every parse
+/// problem, out-of-range index or NaN coordinate is an [`Error`] naming the file.
 pub fn load_obj(path: &Path) -> Result<Vec<LoadedMesh>> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let base = path.parent().unwrap_or(Path::new(".")).to_path_buf();
     parse_obj(path, &bytes, &|mtl: &Path| std::fs::read(base.join(mtl)).map_err(|e| e.to_string()))
+}
+
+/// The file name of a `map_Kd` value: its last word (the words before it are options such as
+/// `-bm 1` or `-s 1 1 1`, which are not applied).
+fn map_file(value: &str) -> &str {
+    value.split_whitespace().last().unwrap_or("")
 }
 
 /// Checks an `.mtl` before tobj parses it (tobj 4 panics on a colour line with fewer than three
@@ -101,7 +142,7 @@ pub fn check_mtl(text: &str) -> std::result::Result<(), String> {
 }
 
 /// [`load_obj`] on the file's bytes (`path` names it in messages; `read_mtl` reads a material
-/// library named in it, relative to the OBJ's folder).
+/// library or texture named in it, relative to the OBJ's folder).
 pub fn parse_obj(path: &Path, bytes: &[u8], read_mtl: &dyn Fn(&Path) -> std::result::Result<Vec<u8>, String>) -> Result<Vec<LoadedMesh>> {
     let options = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
     let mtl_loader = |p: &Path| -> tobj::MTLLoadResult {
@@ -134,6 +175,30 @@ pub fn parse_obj(path: &Path, bytes: &[u8], read_mtl: &dyn Fn(&Path) -> std::res
             Vec::new()
         }
     };
+    // Each material's texture, decoded once (None: none, or not readable: warned).
+    let mut textures: HashMap<String, Option<Arc<Texture>>> = HashMap::new();
+    let mut texture_of = |name: &str| -> Option<Arc<Texture>> {
+        let file = map_file(name);
+        if file.is_empty() {
+            return None;
+        }
+        textures
+            .entry(file.to_string())
+            .or_insert_with(|| {
+                let shown = path.parent().unwrap_or(Path::new("")).join(file);
+                let decoded = read_mtl(Path::new(file))
+                    .map_err(|e| crate::error::clip(&e, 100))
+                    .and_then(|bytes| Texture::decode(&shown, &bytes).map_err(|e| e.to_string()));
+                match decoded {
+                    Ok(t) => Some(Arc::new(t)),
+                    Err(e) => {
+                        eprintln!("warning: {}: texture map_Kd {} not used ({e}); using the colour alone", path.display(), shown.display());
+                        None
+                    }
+                }
+            })
+            .clone()
+    };
     let mut out = Vec::with_capacity(models.len());
     for model in models {
         let m = &model.mesh;
@@ -155,7 +220,14 @@ pub fn parse_obj(path: &Path, bytes: &[u8], read_mtl: &dyn Fn(&Path) -> std::res
             );
             base_color = None;
         }
-        let mesh = LoadedMesh { name: model.name.clone(), positions, normals, indices, base_color, double_sided: false };
+        let material = m.material_id.and_then(|id| materials.get(id));
+        let texture = material.and_then(|mat| mat.diffuse_texture.as_deref()).and_then(&mut texture_of);
+        // `vt`: v points up the image; the texture's rows go down.
+        let uvs = (texture.is_some() && m.texcoords.len() / 2 == positions.len())
+            .then(|| m.texcoords.chunks_exact(2).map(|c| Vec2::new(c[0], 1.0 - c[1])).collect());
+        let colors = (m.vertex_color.len() == m.positions.len()).then(|| to_vec3s(&m.vertex_color));
+        let mesh =
+            LoadedMesh { name: model.name.clone(), positions, normals, indices, base_color, double_sided: false, uvs, colors, texture };
         mesh.check(path)?;
         if !mesh.indices.is_empty() {
             out.push(mesh);

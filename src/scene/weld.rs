@@ -36,6 +36,22 @@ pub const DEFAULT_CREASE_DEG: f32 = 40.0;
 /// face. Corners of one vertex that end with different normals (a crease) become separate
 /// vertices. Returns new positions, unit normals and indices (same triangles, same order).
 pub fn smooth_normals(positions: &[Vec3], indices: &[[u32; 3]], crease_deg: f32) -> (Vec<Vec3>, Vec<Vec3>, Vec<[u32; 3]>) {
+    let s = smooth_normals_split(positions, indices, crease_deg);
+    (s.positions, s.normals, s.indices)
+}
+
+/// What [`smooth_normals_split`] returns: the new vertices (with, per new vertex, the input
+/// vertex it was made from, so that other attributes follow) and the triangles over them.
+pub struct SmoothNormals {
+    pub positions: Vec<Vec3>,
+    pub normals: Vec<Vec3>,
+    pub indices: Vec<[u32; 3]>,
+    /// Per output vertex, its input vertex.
+    pub source: Vec<u32>,
+}
+
+/// [`smooth_normals`], also saying which input vertex each output vertex copies.
+pub fn smooth_normals_split(positions: &[Vec3], indices: &[[u32; 3]], crease_deg: f32) -> SmoothNormals {
     let reps = representatives(positions);
     let ok = |t: &[u32; 3]| t.iter().all(|&i| (i as usize) < positions.len());
     // Per face: unit normal; per corner: its angle.
@@ -79,6 +95,7 @@ pub fn smooth_normals(positions: &[Vec3], indices: &[[u32; 3]], crease_deg: f32)
     let mut out_p = Vec::with_capacity(positions.len());
     let mut out_n = Vec::with_capacity(positions.len());
     let mut out_i = Vec::with_capacity(indices.len());
+    let mut source = Vec::with_capacity(positions.len());
     let mut key: HashMap<(u32, [u32; 3]), u32> = HashMap::with_capacity(positions.len());
     for (ti, t) in indices.iter().enumerate() {
         if !ok(t) {
@@ -100,12 +117,13 @@ pub fn smooth_normals(positions: &[Vec3], indices: &[[u32; 3]], crease_deg: f32)
             *key.entry(k).or_insert_with(|| {
                 out_p.push(positions[i as usize]);
                 out_n.push(n);
+                source.push(i);
                 (out_p.len() - 1) as u32
             })
         });
         out_i.push(tri);
     }
-    (out_p, out_n, out_i)
+    SmoothNormals { positions: out_p, normals: out_n, indices: out_i, source }
 }
 
 /// For every vertex, the index of its representative: the lowest-index vertex whose position is

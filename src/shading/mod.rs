@@ -46,6 +46,17 @@ impl TriFrame {
         let (p, n) = triangle_vertices(scene, mesh, tri);
         TriFrame::from_vertices(p[0], p[1], p[2], n)
     }
+    /// Barycentric weights of `p` (corners in `indices` order) for interpolating vertex
+    /// attributes: clamped to >= 0 and renormalized (a receiver point rounded just outside its
+    /// triangle extrapolates nothing); the centroid for a degenerate triangle.
+    #[inline]
+    fn weights(&self, p: Vec3) -> [f32; 3] {
+        let wa = self.cb.cross(p - self.b).dot(self.ng) / self.area2;
+        let wb = self.ac.cross(p - self.c).dot(self.ng) / self.area2;
+        let w = [wa.max(0.0), wb.max(0.0), (1.0 - wa - wb).max(0.0)];
+        let sum = w[0] + w[1] + w[2];
+        if self.area2 > 0.0 && sum > 0.0 && sum.is_finite() { w.map(|x| x / sum) } else { [1.0 / 3.0; 3] }
+    }
     /// [`shading_normal`] at `p`. Written without branches (selects), so that it vectorizes in
     /// [`shade_lanes`]; the barycentric weights of a degenerate triangle are computed and
     /// discarded.
@@ -204,10 +215,12 @@ trait FrameLanes {
     fn shininess(&self, i: usize) -> f32;
 }
 
-/// One triangle and material for every lane.
+/// One triangle and material for every lane; the base colour per lane (the material's in
+/// every lane, or the albedo buffer's for a textured or vertex-coloured mesh).
 struct Shared<'a> {
     f: TriFrame,
     mat: &'a Material,
+    base: V3,
 }
 
 impl FrameLanes for Shared<'_> {
@@ -244,8 +257,8 @@ impl FrameLanes for Shared<'_> {
         self.f.normals[k]
     }
     #[inline(always)]
-    fn base_color(&self, _: usize) -> Vec3 {
-        self.mat.base_color
+    fn base_color(&self, i: usize) -> Vec3 {
+        self.base.get(i)
     }
     #[inline(always)]
     fn specular(&self, _: usize) -> f32 {
@@ -422,12 +435,14 @@ impl Batch {
         };
         Batch { len: 0, at: [0; W], p: z, tri: [(0, 0); W], a: z, lanes }
     }
+    /// Adds a pixel: tile index, receiver point, what it sees, its base colour.
     #[inline]
-    fn push(&mut self, at: usize, p: Vec3, g: &GPixel) {
+    fn push(&mut self, at: usize, p: Vec3, g: &GPixel, base: Vec3) {
         let i = self.len;
         self.at[i] = at;
         self.p.set(i, p);
         self.tri[i] = (g.mesh, g.tri);
+        self.lanes.base_color.set(i, base);
         self.len += 1;
     }
     fn flush(&mut self, scene: &Scene, view: &View, light: &LightTerms, tile: &mut [Vec3]) {
@@ -452,7 +467,6 @@ impl Batch {
                 self.lanes.normals[k].set(i, m.normals[v]);
             }
             let mat = &m.material;
-            self.lanes.base_color.set(i, mat.base_color);
             self.lanes.specular[i] = mat.specular;
             self.lanes.shininess[i] = mat.shininess;
         }
@@ -472,15 +486,28 @@ impl Batch {
 /// `emission[i]`: the radiance scale of light i this frame (colour × intensity, times the mean
 /// texel radiance for a textured light: the V-buffer then holds the covered fraction per channel).
 pub fn shade(scene: &Scene, view: &View, gbuf: &GBuffer, emission: &[Vec3], sequential: bool) -> Shading {
+    // Base colours that vary over a surface (textures, vertex colours): one buffer, only for a
+    // scene that has such a mesh.
+    let varying: Vec<bool> = scene.meshes.iter().map(|m| m.has_varying_color()).collect();
+    let albedo = varying.contains(&true).then(|| albedo(scene, view, gbuf, &varying, sequential));
     // Ambient: an element-wise map of the G-buffer straight into a buffer of the same grid (one
     // pass instead of a fill and a tile pass over it; padding pixels are not hit and get the
     // background, as `TiledBuffer::new` gives them). Element-wise, so how rayon splits the map
     // cannot change a value; the sequential path maps on the calling thread.
     let ambient_of: Vec<Vec3> = scene.meshes.iter().map(|m| scene.ambient * m.material.base_color).collect();
     let amb = |g: &GPixel| if g.is_hit() { ambient_of[g.mesh as usize] } else { scene.background };
-    let data = if sequential { gbuf.pixels.data.iter().map(amb).collect() } else { gbuf.pixels.data.par_iter().map(amb).collect() };
+    let g = &gbuf.pixels.data;
+    let data = match &albedo {
+        None if sequential => g.iter().map(amb).collect(),
+        None => g.par_iter().map(amb).collect(),
+        Some(a) => {
+            let amb = |(g, a): (&GPixel, &Vec3)| if g.is_hit() && varying[g.mesh as usize] { scene.ambient * *a } else { amb(g) };
+            if sequential { g.iter().zip(&a.data).map(amb).collect() } else { g.par_iter().zip(&a.data).map(amb).collect() }
+        }
+    };
     let ambient = TiledBuffer { grid: gbuf.pixels.grid, data };
     let materials: Vec<&Material> = scene.meshes.iter().map(|m| &m.material).collect();
+    let surface = Surfaces { materials: &materials, varying: &varying, albedo: albedo.as_ref() };
     let direct = scene
         .lights
         .iter()
@@ -492,15 +519,62 @@ pub fn shade(scene: &Scene, view: &View, gbuf: &GBuffer, emission: &[Vec3], sequ
                 LightShape::Sphere { .. } => None,
             };
             let lt = LightTerms { center: light.center, emit_n, e };
-            buf.for_each_tile(sequential, |c, tile| shade_tile(scene, view, &lt, &materials, gbuf.pixels.tile(c.index), &c, tile));
+            buf.for_each_tile(sequential, |c, tile| shade_tile(scene, view, &lt, &surface, gbuf.pixels.tile(c.index), &c, tile));
             buf
         })
         .collect();
     Shading { ambient, direct }
 }
 
+/// The per-pixel base colour (tiled like the G-buffer) of the meshes marked `varying`
+/// ([`Mesh::albedo`] at the receiver point's barycentric weights, [`TriFrame::weights`]);
+/// other pixels get their material's colour, background pixels zero. The receiver point is the
+/// shading pass's own (`eye + dir·t` per tile row).
+///
+/// [`Mesh::albedo`]: crate::scene::Mesh::albedo
+pub fn albedo(scene: &Scene, view: &View, gbuf: &GBuffer, varying: &[bool], sequential: bool) -> TiledBuffer<Vec3> {
+    let mut buf = filled_tiled_buffer(view.width, view.height, Vec3::ZERO, sequential);
+    buf.for_each_tile(sequential, |c, tile| {
+        let g = gbuf.pixels.tile(c.index);
+        let cols = tile_columns(view, &c);
+        let mut last: Option<((u32, u32), TriFrame)> = None;
+        for y in c.y0..c.y1 {
+            let dirs = row_dirs(view, &cols, view.ray_row(y));
+            let base = c.local(c.x0, y);
+            for k in 0..(c.x1 - c.x0) as usize {
+                let gp = g[base + k];
+                if !gp.is_hit() {
+                    continue;
+                }
+                let m = &scene.meshes[gp.mesh as usize];
+                tile[base + k] = if varying[gp.mesh as usize] {
+                    let key = (gp.mesh, gp.tri);
+                    let frame = match last {
+                        Some((k, f)) if k == key => f,
+                        _ => TriFrame::new(scene, gp.mesh, gp.tri),
+                    };
+                    last = Some((key, frame));
+                    m.albedo(gp.tri as usize, frame.weights(view.eye + dirs.get(k) * gp.t))
+                } else {
+                    m.material.base_color
+                };
+            }
+        }
+    });
+    buf
+}
+
+/// What [`shade_tile`] reads of the surfaces: per mesh its material and whether its base
+/// colour varies, and then the frame's albedo buffer.
+struct Surfaces<'a> {
+    materials: &'a [&'a Material],
+    varying: &'a [bool],
+    albedo: Option<&'a TiledBuffer<Vec3>>,
+}
+
 /// The direct term of one light over one tile.
-fn shade_tile(scene: &Scene, view: &View, light: &LightTerms, materials: &[&Material], g: &[GPixel], c: &TileCoord, tile: &mut [Vec3]) {
+fn shade_tile(scene: &Scene, view: &View, light: &LightTerms, surf: &Surfaces, g: &[GPixel], c: &TileCoord, tile: &mut [Vec3]) {
+    let albedo = surf.albedo.map(|a| a.tile(c.index));
     let cols = tile_columns(view, c);
     let width = (c.x1 - c.x0) as usize;
     let mut batch = Batch::new();
@@ -521,7 +595,12 @@ fn shade_tile(scene: &Scene, view: &View, light: &LightTerms, materials: &[&Mate
             while j < width && grow[j].mesh == gp.mesh && grow[j].tri == gp.tri {
                 j += 1;
             }
-            let mat = materials[gp.mesh as usize];
+            let mat = surf.materials[gp.mesh as usize];
+            let varies = surf.varying[gp.mesh as usize];
+            let base_of = |k: usize| match albedo {
+                Some(a) if varies => a[base + k],
+                _ => mat.base_color,
+            };
             if j - i >= MIN_RUN {
                 // A run on one triangle (the frame is usually the previous run's: a large
                 // triangle spans whole rows).
@@ -539,8 +618,12 @@ fn shade_tile(scene: &Scene, view: &View, light: &LightTerms, materials: &[&Mate
                     p.z[k] = view.eye.z + dirs.z[k] * t;
                 }
                 let mut active: [u32; W] = std::array::from_fn(|k| mask(k >= i && k < j));
+                let mut colors = V3::ZERO;
+                for k in 0..W {
+                    colors.set(k, if k >= i && k < j { base_of(k) } else { mat.base_color });
+                }
                 let mut out = V3::ZERO;
-                shade_lanes(view, light, &Shared { f: frame, mat }, &p, &mut active, &mut out);
+                shade_lanes(view, light, &Shared { f: frame, mat, base: colors }, &p, &mut active, &mut out);
                 for k in i..j {
                     if active[k] != 0 {
                         tile[base + k] = out.get(k);
@@ -548,7 +631,7 @@ fn shade_tile(scene: &Scene, view: &View, light: &LightTerms, materials: &[&Mate
                 }
             } else {
                 for k in i..j {
-                    batch.push(base + k, view.eye + dirs.get(k) * grow[k].t, &gp);
+                    batch.push(base + k, view.eye + dirs.get(k) * grow[k].t, &gp, base_of(k));
                     if batch.len == W {
                         batch.flush(scene, view, light, tile);
                     }
@@ -597,8 +680,14 @@ mod tests {
             for x in 0..view.width {
                 let Some(h) = gbuf.hit(x, y) else { continue };
                 let i = ambient.index(x, y);
-                ambient.data[i] = scene.ambient * scene.meshes[h.mesh as usize].material.base_color;
                 let p = receiver_point(view, x, y, h.t);
+                let m = &scene.meshes[h.mesh as usize];
+                let base = if m.has_varying_color() {
+                    m.albedo(h.tri as usize, TriFrame::new(scene, h.mesh, h.tri).weights(p))
+                } else {
+                    m.material.base_color
+                };
+                ambient.data[i] = scene.ambient * base;
                 for ((light, &e), buf) in scene.lights.iter().zip(emission).zip(&mut direct) {
                     let emit_n = match light.shape {
                         LightShape::Rect { u, v } => Some(u.cross(v).normalize()),
@@ -616,7 +705,7 @@ mod tests {
                         continue;
                     }
                     let mat = &scene.meshes[h.mesh as usize].material;
-                    let mut col = mat.base_color * ndl;
+                    let mut col = base * ndl;
                     if mat.specular > 0.0 {
                         let hv = (l + (view.eye - p).normalize_or_zero()).normalize_or_zero();
                         col += Vec3::splat(mat.specular * n.dot(hv).max(0.0).powf(mat.shininess));
@@ -644,7 +733,26 @@ mod tests {
         mat.specular = 0.7;
         mat.shininess = 20.0;
         let meshes = std::sync::Arc::make_mut(&mut s.meshes);
-        meshes.push(Mesh::new("dense", sp, Some(sn), si, glam::Mat4::from_translation(Vec3::new(-0.4, 0.7, 0.3)), mat).unwrap());
+        meshes.push(Mesh::new("dense", sp, Some(sn), si, glam::Mat4::from_translation(Vec3::new(-0.4, 0.7, 0.3)), mat.clone()).unwrap());
+        // Textured and vertex-coloured meshes (the albedo buffer; runs and batches both), one
+        // of them dense.
+        let checker = crate::scene::texture::Texture {
+            name: "checker".into(),
+            width: 4,
+            height: 3,
+            texels: (0..12).map(|i| [(i * 20) as u8, (255 - i * 17) as u8, (i * 37 % 256) as u8, 255]).collect(),
+            wrap_s: crate::scene::texture::Wrap::Repeat,
+            wrap_t: crate::scene::texture::Wrap::MirroredRepeat,
+            filter: crate::scene::texture::TexFilter::Linear,
+        };
+        for (k, (rings, at)) in [(8u32, Vec3::new(0.9, 0.5, 0.9)), (120, Vec3::new(-1.2, 0.4, 1.0))].into_iter().enumerate() {
+            let (sp, sn, si) = primitives::sphere(0.35, rings * 2, rings);
+            let uvs = sp.iter().map(|p| glam::Vec2::new(p.x * 3.0 + p.z, p.y * 2.0)).collect();
+            let colors = sp.iter().map(|p| (*p + Vec3::splat(0.5)).abs()).collect();
+            let data = crate::scene::VertexData { uvs: Some(uvs), colors: (k == 1).then_some(colors) };
+            let tex_mat = Material { base_color_texture: Some(std::sync::Arc::new(checker.clone())), ..mat.clone() };
+            meshes.push(Mesh::with_vertex_data("tex", sp, Some(sn), data, si, glam::Mat4::from_translation(at), tex_mat, 40.0).unwrap());
+        }
         for (i, m) in meshes.iter_mut().enumerate() {
             if i % 2 == 0 {
                 m.material.specular = 0.4;

@@ -310,3 +310,78 @@ pub fn box_mesh(min: Vec3, max: Vec3, drop_bottom: bool) -> penumbra::scene::Mes
     }
     penumbra::scene::Mesh::new("box", p, None, f, glam::Mat4::IDENTITY, material(true)).unwrap()
 }
+
+// ---------------------------------------------------------------- a textured quad (materials, fuzz)
+
+/// The 2×2 texture's sRGB codes, row 0 = top row of the image.
+pub const TEXELS: [[u8; 3]; 4] = [[200, 30, 30], [30, 200, 30], [30, 30, 200], [220, 220, 40]];
+
+pub fn png_2x2() -> Vec<u8> {
+    let img = image::RgbImage::from_fn(2, 2, |x, y| image::Rgb(TEXELS[(y * 2 + x) as usize]));
+    let mut out = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png).unwrap();
+    out
+}
+
+/// The quad [-1, 1]² at z = 0 facing +z, corners TL, TR, BR, BL; triangles TL-BL-BR, TL-BR-TR.
+pub const QUAD: [[f32; 3]; 4] = [[-1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [1.0, -1.0, 0.0], [-1.0, -1.0, 0.0]];
+pub const QUAD_TRIS: [u16; 6] = [0, 3, 2, 0, 2, 1];
+
+/// A glTF of [`QUAD`] with texture coordinates `uv` (corner order) and optionally `COLOR_0`;
+/// its texture's image is `image` (a JSON image object), its sampler `wrap_gl` (the GL enum)
+/// and `linear`; its buffer at `buffer_uri` (a file name or a data URI).
+pub fn quad_gltf(
+    uv: [[f32; 2]; 4],
+    colors: Option<[[f32; 3]; 4]>,
+    factor: [f32; 4],
+    wrap_gl: u32,
+    linear: bool,
+    image: &str,
+    buffer_uri: &str,
+) -> (String, Vec<u8>) {
+    let mut bin = Vec::new();
+    for p in QUAD {
+        p.iter().for_each(|c| bin.extend_from_slice(&c.to_le_bytes()));
+    }
+    for _ in 0..4 {
+        [0f32, 0.0, 1.0].iter().for_each(|c| bin.extend_from_slice(&c.to_le_bytes()));
+    }
+    for t in uv {
+        t.iter().for_each(|c| bin.extend_from_slice(&c.to_le_bytes()));
+    }
+    for c in colors.unwrap_or([[1.0; 3]; 4]) {
+        c.iter().for_each(|c| bin.extend_from_slice(&c.to_le_bytes()));
+    }
+    QUAD_TRIS.iter().for_each(|i| bin.extend_from_slice(&i.to_le_bytes()));
+    assert_eq!(bin.len(), 48 + 48 + 32 + 48 + 12);
+    let color_attr = if colors.is_some() { r#", "COLOR_0": 3"# } else { "" };
+    let filter = if linear { 9729 } else { 9728 };
+    let json = format!(
+        r#"{{
+  "asset": {{ "version": "2.0" }},
+  "scene": 0, "scenes": [ {{ "nodes": [0] }} ], "nodes": [ {{ "mesh": 0 }} ],
+  "meshes": [ {{ "primitives": [ {{ "attributes": {{ "POSITION": 0, "NORMAL": 1, "TEXCOORD_0": 2{color_attr} }}, "indices": 4, "material": 0 }} ] }} ],
+  "materials": [ {{ "pbrMetallicRoughness": {{ "baseColorFactor": {factor:?}, "baseColorTexture": {{ "index": 0 }} }} }} ],
+  "textures": [ {{ "source": 0, "sampler": 0 }} ],
+  "samplers": [ {{ "magFilter": {filter}, "minFilter": {filter}, "wrapS": {w}, "wrapT": {w} }} ],
+  "images": [ {image} ],
+  "buffers": [ {{ "uri": "{buffer_uri}", "byteLength": {len} }} ],
+  "bufferViews": [
+    {{ "buffer": 0, "byteOffset": 0, "byteLength": 96 }},
+    {{ "buffer": 0, "byteOffset": 96, "byteLength": 32 }},
+    {{ "buffer": 0, "byteOffset": 128, "byteLength": 48 }},
+    {{ "buffer": 0, "byteOffset": 176, "byteLength": 12 }}
+  ],
+  "accessors": [
+    {{ "bufferView": 0, "byteOffset": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-1,-1,0], "max": [1,1,0] }},
+    {{ "bufferView": 0, "byteOffset": 48, "componentType": 5126, "count": 4, "type": "VEC3" }},
+    {{ "bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC2" }},
+    {{ "bufferView": 2, "componentType": 5126, "count": 4, "type": "VEC3" }},
+    {{ "bufferView": 3, "componentType": 5123, "count": 6, "type": "SCALAR" }}
+  ]
+}}"#,
+        w = wrap_gl,
+        len = bin.len()
+    );
+    (json, bin)
+}
