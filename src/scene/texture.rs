@@ -52,6 +52,10 @@ static SRGB_TO_LINEAR: LazyLock<[f32; 256]> = LazyLock::new(|| std::array::from_
 #[inline]
 fn wrap_index(i: i64, n: u32, wrap: Wrap) -> usize {
     let n = n as i64;
+    if (0..n).contains(&i) {
+        // Inside the image: every mode leaves it (and skips the divisions).
+        return i as usize;
+    }
     (match wrap {
         Wrap::Repeat => i.rem_euclid(n),
         Wrap::ClampToEdge => i.clamp(0, n - 1),
