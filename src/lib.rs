@@ -5,13 +5,15 @@
 //! The pipeline (see [`pipeline::render`]) reads like the paper:
 //! scene → [`raster`] (depth) → [`shading`] (diffuse + specular from the light centre) →
 //! [`silhouette`] (edges seen from the light centre) → [`pass1`] (hard shadow quads, §3.2.1) →
-//! [`pass2`] (penumbra wedges, §3.1 and §3.2.2, with [`coverage`]) → [`resolve`] (Figure 3) → image.
+//! [`pass2`] (penumbra wedges, §3.1 and §3.2.2, with [`coverage`]) → [`resolve`] (Figure 3) →
+//! [`emitters`] (the visible lights drawn as emissive geometry) → image.
 
 // `!(x > 0.0)` is used on purpose throughout: it also rejects NaN, which `x <= 0.0` would not.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod coverage;
 pub mod dc;
+pub mod emitters;
 pub mod error;
 #[cfg(feature = "gpu")]
 pub mod gpu;

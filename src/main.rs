@@ -453,6 +453,9 @@ fn stats_table(s: &Stats, render_time: Duration) -> String {
     if s.coverage_texture_bytes > 0 {
         row(&mut t, "coverage texture memory", format!("{:.2} MB", s.coverage_texture_bytes as f64 / 1e6));
     }
+    if s.emitter_pixels > 0 {
+        row(&mut t, "pixels showing a light (emitters)", grouped(s.emitter_pixels));
+    }
     row(&mut t, "eye-in-volume count", grouped(s.eye_volume_count));
     row(&mut t, "pixels, depth pass", grouped(s.pixels_depth));
     row(&mut t, "pixels, pass 1 (hard quads)", grouped(s.pixels_pass1));

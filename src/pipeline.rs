@@ -3,7 +3,7 @@
 //! colour, resolved V-buffer per light, receiver mask, stats). It reads like the paper: raster
 //! (depth) → shading → per light, the visibility method (for soft shadow volumes: silhouettes →
 //! pass 1, hard shadow quads, §3.2.1 → wedges → pass 2, §3.2.2; see [`crate::volumes`]) →
-//! resolve (Figure 3).
+//! resolve (Figure 3) → emitters (the visible lights drawn into the image, [`crate::emitters`]).
 
 use crate::error::Result;
 use crate::pass2::Kernel;
@@ -504,8 +504,16 @@ fn render_with(r: &Renderer, scene: &Scene, method: &dyn Visibility, opts: &Rend
         vbuffers.push(method.light(&ctx, li, &mut stats)?);
     }
     let t = Instant::now();
-    let color = resolve::resolve(&shade, &vbuffers);
+    let mut color = resolve::resolve(&shade, &vbuffers);
     stats.time("resolve", t.elapsed());
+
+    // Emitters: the visible lights drawn over the resolved image (colour only: no V-buffer,
+    // receiver or shadow pass sees them).
+    if scene.lights.iter().any(|l| l.visible) {
+        let t = Instant::now();
+        stats.emitter_pixels = crate::emitters::draw(scene, &view, &gbuf, &mut color, seq).pixels;
+        stats.time("emitters", t.elapsed());
+    }
     Ok(Frame { width: view.width, height: view.height, color, vbuffers, receiver, stats })
 }
 
@@ -568,6 +576,15 @@ fn plan_with(scene: &Scene, method: &dyn Visibility) -> Plan {
         method.plan_light(scene, i, &mut p);
     }
     p.stages.push(("resolve".into(), "clamp V to [0,1], modulate direct light, add ambient".into()));
+    let visible = scene.lights.iter().filter(|l| l.visible).count();
+    if visible > 0 {
+        p.stages.push((
+            "emitters".into(),
+            format!("{visible} visible light(s) drawn as emissive geometry, per pixel in their screen box (no shadows)"),
+        ));
+    } else if !scene.lights.is_empty() {
+        p.left_out.push("emitters: no light is visible (all hidden with visible = false)".into());
+    }
     p
 }
 

@@ -45,6 +45,8 @@ pub struct Stats {
     pub enclosed_lights: usize,
     /// Memory of the coverage textures used (0 for exact coverage).
     pub coverage_texture_bytes: u64,
+    /// Pixels showing a visible light ([`crate::emitters`]).
+    pub emitter_pixels: u64,
     /// Time per stage, in the order they ran. `setup` entries are one-off precomputations of a
     /// method (BVH build, coverage texture build) that later frames of a prepared scene reuse;
     /// `prepare` entries are geometry precomputations shared by methods (edge adjacency).

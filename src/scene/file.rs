@@ -26,6 +26,8 @@
 //! # video = "fire/%03d.png"       # rect only, optional: numbered PNG frames (printf-style %d,
 //! #                              # %0Nd) or a folder of PNGs (sorted by name); overrides texture
 //! # fps = 24.0                   # video frame rate, default 24
+//! visible = true                 # optional: drawn as emissive geometry (a rect from its
+//! #                              # emitting side only); false hides it. Never casts shadows
 //!
 //! [[object]]                     # at least one
 //! mesh = "models/bunny.obj"      # .obj, .gltf or .glb, relative to the scene file
@@ -157,6 +159,8 @@ struct LightDef {
     video: Option<String>,
     /// Video frame rate in frames per second (default 24).
     fps: Option<f32>,
+    /// Drawn in the image as emissive geometry (default true); never casts a shadow.
+    visible: Option<bool>,
 }
 
 /// A number or a list of numbers (`size`).
@@ -497,6 +501,7 @@ fn light(file: &Path, base_dir: &Path, i: usize, l: &LightDef) -> Result<Light> 
         intensity: non_negative(file, &k("intensity"), l.intensity.unwrap_or(1.0))?,
         texture,
         video,
+        visible: l.visible.unwrap_or(true),
     })
 }
 

@@ -225,14 +225,17 @@ pub struct Light {
     pub texture: Option<Arc<LightTexture>>,
     /// Optional video texture (rect lights only); overrides `texture` when rendering frames.
     pub video: Option<VideoTexture>,
+    /// Drawn in the image as emissive geometry ([`crate::emitters`]; a rect from its emitting
+    /// side only). Never casts a shadow either way.
+    pub visible: bool,
 }
 
 impl Light {
     pub fn rect(center: Vec3, u: Vec3, v: Vec3) -> Light {
-        Light { center, shape: LightShape::Rect { u, v }, color: Vec3::ONE, intensity: 1.0, texture: None, video: None }
+        Light { center, shape: LightShape::Rect { u, v }, color: Vec3::ONE, intensity: 1.0, texture: None, video: None, visible: true }
     }
     pub fn sphere(center: Vec3, radius: f32) -> Light {
-        Light { center, shape: LightShape::Sphere { radius }, color: Vec3::ONE, intensity: 1.0, texture: None, video: None }
+        Light { center, shape: LightShape::Sphere { radius }, color: Vec3::ONE, intensity: 1.0, texture: None, video: None, visible: true }
     }
     /// Radiance scale: colour × intensity.
     pub fn emission(&self) -> Vec3 {
