@@ -545,3 +545,44 @@ fn aa_filters_the_light_edges_like_its_sub_pixels() {
     assert!(partial > 40, "edge pixels are partly covered: {partial}");
     assert!(out <= 3, "{out} pixels left out");
 }
+
+/// The GPU backend (its own depth pass, the shared emitter stage): the occlusion scene's light
+/// pixels as the oracle has them, away from the wall's border by 1.5 pixel footprints (there
+/// the GPU's rasterization rules may pick the other side; its `t` elsewhere is within f32
+/// rounding, and the lights are 20% of the depth away from the wall). Skips without an adapter
+/// unless `CI=true`.
+#[cfg(feature = "gpu")]
+#[test]
+fn the_gpu_backend_draws_the_lights_over_its_own_depth_pass() {
+    if let Err(e) = penumbra::gpu::context() {
+        assert!(!std::env::var("CI").is_ok_and(|v| v == "true"), "CI=true and no GPU: {e}");
+        eprintln!("skipped (no GPU adapter): {e}");
+        return;
+    }
+    let (x0, x1) = (-1.37, 0.41);
+    let mut before = Light::sphere(Vec3::new(-1.2, 0.6, 1.0), 0.45);
+    before.color = Vec3::new(0.9, 0.9, 0.2);
+    let sc = scene(vec![wall(x0, x1)], vec![front_rect(Vec3::new(0.3, 1.1, -1.0), 1.6, 0.8), before], 160, 120);
+    let opts = RenderOptions { backend: penumbra::pipeline::Backend::Gpu, ..RenderOptions::default() };
+    let r = Renderer::new(&sc).unwrap();
+    let gpu = r.render(&r.params(), &opts).unwrap();
+    let base = render(&hidden(&sc), 0.0).color;
+    let wt = |x, y| wall_t(&sc.camera, (x0 as f64, x1 as f64), 1.5 * 0.036, x, y);
+    let want = expected(&sc, &base, wt, |i, _, _| sc.lights[i].emission());
+    let (mut lit, mut unlit) = (0, 0);
+    for (k, (g, e)) in gpu.color.iter().zip(&want).enumerate() {
+        let is_light = |c: &Vec3| sc.lights.iter().any(|l| *c == l.emission());
+        match e {
+            Some(e) if is_light(e) => {
+                assert_eq!(g, e, "pixel {k}: the light");
+                lit += 1;
+            }
+            Some(_) => {
+                assert!(!is_light(g), "pixel {k}: no light in front, yet {g}");
+                unlit += 1;
+            }
+            None => {}
+        }
+    }
+    assert!(lit > 500 && unlit > 5000, "{lit} light pixels, {unlit} others compared");
+}

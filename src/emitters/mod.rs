@@ -132,11 +132,6 @@ fn texel_at(tex: &crate::scene::LightTexture, (s, t): (f64, f64)) -> Vec3 {
     tex.texels[idx(t, tex.height) * tex.width as usize + idx(s, tex.width)]
 }
 
-/// The visible lights of `scene` (indices).
-pub fn visible_lights(scene: &Scene) -> Vec<usize> {
-    scene.lights.iter().enumerate().filter(|(_, l)| l.visible).map(|(i, _)| i).collect()
-}
-
 /// Pixel range `[x0, x1) × [y0, y1)` whose centre rays may hit a convex set with these corner
 /// points (the whole image when one is not in front of the near plane).
 fn screen_box(view: &View, corners: &[DVec3]) -> (u32, u32, u32, u32) {

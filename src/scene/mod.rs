@@ -197,8 +197,10 @@ pub enum LightShape {
     Sphere { radius: f32 },
 }
 
-/// An RGB light texture: `width × height` linear radiance texels, row 0 at the `-v/2` edge... see
-/// [`LightTexture::texel_center`]. Each texel acts as a small rectangular light.
+/// An RGB light texture: `width × height` linear radiance texels; texel `(i, j)` is
+/// `texels[j·width + i]`, column `i` along `+u` from the `-u/2` edge, row `j` along `+v` from the
+/// `-v/2` edge (the shadow code, the references and the drawn emitter all use this). Each texel
+/// acts as a small rectangular light.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LightTexture {
     pub width: u32,
