@@ -12,7 +12,6 @@
 //! may round to different sides; they differ by ~1e-15 relative, `EDGE` = 1e-9 is a million
 //! times that. Each test counts the pixels so left out and requires it to be tiny.
 
-mod common;
 use glam::{DVec3, Mat4, Vec3};
 use penumbra::pipeline::{Frame, FrameParams};
 use penumbra::scene::{Camera, Light, LightShape, LightTexture, Material, Mesh, Scene, VideoTexture};
