@@ -559,13 +559,13 @@ fn plan_with(scene: &Scene, method: &dyn Visibility) -> Plan {
         p.stages.push((
             "albedo".into(),
             format!(
-                "{} mesh(es) with a per-pixel base colour: {} texture(s) (bilinear or nearest, no mipmaps), {colored} with vertex colours",
+                "{} mesh(es) with a per-pixel base colour: {} texture(s) (bilinear or nearest, trilinear over mip levels when minified), {colored} with vertex colours",
                 varying.len(),
                 textures.len()
             ),
         ));
         p.buffers.push(("albedo (RGB f32)".into(), px * 12));
-        p.buffers.push(("base colour textures (8-bit sRGB RGBA)".into(), textures.iter().map(|t| t.bytes()).sum()));
+        p.buffers.push(("base colour textures and mip levels (8-bit sRGB RGBA)".into(), textures.iter().map(|t| t.bytes()).sum()));
     }
     p.stages.push(("shading".into(), format!("diffuse + specular from {} light centre(s), ambient", scene.lights.len())));
     p.buffers

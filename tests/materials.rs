@@ -381,3 +381,39 @@ fn khronos_assets_render_with_their_textures_if_present() {
         assert!((mean - Vec3::splat(0.8)).abs().max_element() > 0.1, "{file}: mean colour {mean} is the untextured grey");
     }
 }
+
+/// A 1-texel black-and-white checker of `n`² texels, as a PNG.
+fn checker_png(n: u32) -> Vec<u8> {
+    let img = image::RgbImage::from_fn(n, n, |x, y| image::Rgb(if (x + y) % 2 == 0 { [0; 3] } else { [255; 3] }));
+    let mut out = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png).unwrap();
+    out
+}
+
+/// Minification: a 256² one-texel checker on the quad (≈ 37 pixels across, ≈ 7 texels per
+/// pixel, level of detail ≈ 2.8). With the default sampler (mipmaps) every pixel is the mean of
+/// black and white in linear light as the pyramid stores it — 0.5 encoded to 8-bit sRGB (code
+/// 188) and decoded, 0.50289 — to f32 rounding of the blend; with `minFilter: LINEAR` (the
+/// file asks for no mipmaps) the same pixels alias, each a bilinear sample somewhere between
+/// black and white.
+#[test]
+fn minified_textures_are_filtered_by_their_mip_pyramid() {
+    let mean = srgb(188);
+    for mipmaps in [true, false] {
+        let dir = temp_dir("mip");
+        std::fs::write(dir.join("checker.png"), checker_png(256)).unwrap();
+        let (json, bin) = quad_gltf(corner_uvs(0.0, 1.0), None, [1.0; 4], Wrap::Repeat, true, r#"{ "uri": "checker.png" }"#);
+        // quad_gltf writes minFilter = magFilter (LINEAR); without it glTF leaves the choice to
+        // the renderer, and this one mipmaps.
+        let json = if mipmaps { json.replace(r#""minFilter": 9729, "#, "") } else { json };
+        std::fs::write(dir.join("quad.gltf"), json).unwrap();
+        std::fs::write(dir.join("quad.bin"), bin).unwrap();
+        let (n, worst) = check(&dir, &scene_toml("quad.gltf", ""), 0.02, &|_| false, &|_| DVec3::splat(mean));
+        assert!(n > 1200, "{n}");
+        if mipmaps {
+            assert!(worst < 1e-6, "mipmapped: worst {worst}");
+        } else {
+            assert!(worst > 0.2, "without mipmaps the checker should alias (worst {worst})");
+        }
+    }
+}

@@ -152,7 +152,7 @@ impl Textures<'_> {
         let t = match self.decode(index) {
             Ok(mut t) => {
                 use gltf::json::validation::Checked::Valid;
-                use gltf::texture::{MagFilter, WrappingMode};
+                use gltf::texture::{MagFilter, MinFilter, WrappingMode};
                 let sampler = self.root.textures[index].sampler.and_then(|s| self.root.samplers.get(s.value()));
                 let wrap = |w: Option<&gltf::json::validation::Checked<WrappingMode>>| match w {
                     Some(Valid(WrappingMode::ClampToEdge)) => Wrap::ClampToEdge,
@@ -165,6 +165,11 @@ impl Textures<'_> {
                     Some(Valid(MagFilter::Nearest)) => TexFilter::Nearest,
                     _ => TexFilter::Linear,
                 };
+                // minFilter NEAREST or LINEAR: no mipmaps (the file asks for level 0 only);
+                // absent or a *_MIPMAP_* filter: trilinear.
+                if let Some(Valid(MinFilter::Nearest | MinFilter::Linear)) = sampler.and_then(|s| s.min_filter) {
+                    t.mips.clear();
+                }
                 Some(Arc::new(t))
             }
             Err(e) => {

@@ -211,6 +211,14 @@ impl Mesh {
     /// `indices` order): `base_color` × interpolated vertex colour × texture at the
     /// interpolated texture coordinate, as far as the mesh has them.
     pub fn albedo(&self, tri: usize, w: [f32; 3]) -> Vec3 {
+        self.albedo_footprint(tri, w, None)
+    }
+
+    /// [`Mesh::albedo`] with the texture filtered over the pixel's footprint: `next` holds the
+    /// barycentric weights (on the triangle's plane, not clamped) of the points the pixel to the
+    /// right and the pixel below see, whose texture coordinates bound the footprint
+    /// ([`texture::Texture::sample_footprint`]). `None`: the texture at full resolution.
+    pub fn albedo_footprint(&self, tri: usize, w: [f32; 3], next: Option<[[f32; 3]; 2]>) -> Vec3 {
         let idx = self.indices[tri].map(|i| i as usize);
         let mut c = self.material.base_color;
         if !self.colors.is_empty() {
@@ -219,9 +227,19 @@ impl Mesh {
         if let Some(t) = &self.material.base_color_texture
             && !self.uvs.is_empty()
         {
-            c *= t.sample(self.uvs[idx[0]] * w[0] + self.uvs[idx[1]] * w[1] + self.uvs[idx[2]] * w[2]);
+            let uv = |w: [f32; 3]| self.uvs[idx[0]] * w[0] + self.uvs[idx[1]] * w[1] + self.uvs[idx[2]] * w[2];
+            let at = uv(w);
+            c *= match next {
+                Some([wx, wy]) => t.sample_footprint(at, uv(wx) - at, uv(wy) - at),
+                None => t.sample(at),
+            };
         }
         c
+    }
+
+    /// Whether [`Mesh::albedo_footprint`] uses its `next` weights (a texture with mip levels).
+    pub fn has_mipmapped_texture(&self) -> bool {
+        !self.uvs.is_empty() && self.material.base_color_texture.as_ref().is_some_and(|t| !t.mips.is_empty())
     }
 }
 

@@ -57,6 +57,19 @@ impl TriFrame {
         let sum = w[0] + w[1] + w[2];
         if self.area2 > 0.0 && sum > 0.0 && sum.is_finite() { w.map(|x| x / sum) } else { [1.0 / 3.0; 3] }
     }
+    /// Barycentric weights (not clamped) of the point where the ray `eye + t·d` meets the
+    /// triangle's plane; NaN where it meets it at no positive `t` (parallel or behind the eye).
+    #[inline]
+    fn plane_weights(&self, eye: Vec3, d: Vec3) -> [f32; 3] {
+        let t = self.ng.dot(self.b - eye) / self.ng.dot(d);
+        if !(t > 0.0 && t.is_finite()) {
+            return [f32::NAN; 3];
+        }
+        let p = eye + d * t;
+        let wa = self.cb.cross(p - self.b).dot(self.ng) / self.area2;
+        let wb = self.ac.cross(p - self.c).dot(self.ng) / self.area2;
+        [wa, wb, 1.0 - wa - wb]
+    }
     /// [`shading_normal`] at `p`. Written without branches (selects), so that it vectorizes in
     /// [`shade_lanes`]; the barycentric weights of a degenerate triangle are computed and
     /// discarded.
@@ -533,6 +546,8 @@ pub fn shade(scene: &Scene, view: &View, gbuf: &GBuffer, emission: &[Vec3], sequ
 ///
 /// [`Mesh::albedo`]: crate::scene::Mesh::albedo
 pub fn albedo(scene: &Scene, view: &View, gbuf: &GBuffer, varying: &[bool], sequential: bool) -> TiledBuffer<Vec3> {
+    let mipmapped: Vec<bool> = scene.meshes.iter().map(|m| m.has_mipmapped_texture()).collect();
+    let steps = pixel_steps(view);
     let mut buf = filled_tiled_buffer(view.width, view.height, Vec3::ZERO, sequential);
     buf.for_each_tile(sequential, |c, tile| {
         let g = gbuf.pixels.tile(c.index);
@@ -554,7 +569,7 @@ pub fn albedo(scene: &Scene, view: &View, gbuf: &GBuffer, varying: &[bool], sequ
                         _ => TriFrame::new(scene, gp.mesh, gp.tri),
                     };
                     last = Some((key, frame));
-                    m.albedo(gp.tri as usize, frame.weights(view.eye + dirs.get(k) * gp.t))
+                    pixel_albedo(m, gp.tri, &frame, view.eye, dirs.get(k), gp.t, mipmapped[gp.mesh as usize].then_some(steps))
                 } else {
                     m.material.base_color
                 };
@@ -562,6 +577,22 @@ pub fn albedo(scene: &Scene, view: &View, gbuf: &GBuffer, varying: &[bool], sequ
         }
     });
     buf
+}
+
+/// The change of the camera ray direction from one pixel to the next one right and down
+/// ([`View::ray_dir`] is affine in the pixel coordinates).
+pub(crate) fn pixel_steps(view: &View) -> [Vec3; 2] {
+    [(view.ray_col(1) - view.ray_col(0)).as_vec3(), (view.ray_row(1) - view.ray_row(0)).as_vec3()]
+}
+
+/// One pixel's base colour: the mesh's albedo at the receiver point `eye + dir·t` of triangle
+/// `tri`, its texture filtered over the footprint the neighbouring pixels' rays (`dir + step`)
+/// bound on the triangle's plane when `steps` are given (a mipmapped texture).
+#[inline]
+fn pixel_albedo(m: &crate::scene::Mesh, tri: u32, frame: &TriFrame, eye: Vec3, dir: Vec3, t: f32, steps: Option<[Vec3; 2]>) -> Vec3 {
+    let w = frame.weights(eye + dir * t);
+    let next = steps.map(|[sx, sy]| [frame.plane_weights(eye, dir + sx), frame.plane_weights(eye, dir + sy)]);
+    m.albedo_footprint(tri as usize, w, next)
 }
 
 /// What [`shade_tile`] reads of the surfaces: per mesh its material and whether its base
@@ -683,7 +714,9 @@ mod tests {
                 let p = receiver_point(view, x, y, h.t);
                 let m = &scene.meshes[h.mesh as usize];
                 let base = if m.has_varying_color() {
-                    m.albedo(h.tri as usize, TriFrame::new(scene, h.mesh, h.tri).weights(p))
+                    let frame = TriFrame::new(scene, h.mesh, h.tri);
+                    let steps = m.has_mipmapped_texture().then(|| pixel_steps(view));
+                    pixel_albedo(m, h.tri, &frame, view.eye, view.ray_dir(x, y), h.t, steps)
                 } else {
                     m.material.base_color
                 };
@@ -744,7 +777,9 @@ mod tests {
             wrap_s: crate::scene::texture::Wrap::Repeat,
             wrap_t: crate::scene::texture::Wrap::MirroredRepeat,
             filter: crate::scene::texture::TexFilter::Linear,
-        };
+            mips: Vec::new(),
+        }
+        .with_mipmaps();
         for (k, (rings, at)) in [(8u32, Vec3::new(0.9, 0.5, 0.9)), (120, Vec3::new(-1.2, 0.4, 1.0))].into_iter().enumerate() {
             let (sp, sn, si) = primitives::sphere(0.35, rings * 2, rings);
             let uvs = sp.iter().map(|p| glam::Vec2::new(p.x * 3.0 + p.z, p.y * 2.0)).collect();
