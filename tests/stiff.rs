@@ -200,6 +200,21 @@ fn cases() -> Vec<Case> {
         note: "the quad scene moved by 2^20 ≈ 1e6 on every axis",
     });
 
+    // A small light far away (a sun): 0.5 × 0.5 at 1000, off to one side, over the 0.8 quad;
+    // the camera looks at the far penumbra (≈ 8e-4 wide on the ground) from below the quad.
+    // Receivers ~4000 light half-sizes from the light: pass 2 evaluates them in f64.
+    let sun = down_light(Vec3::new(300.0, 1000.0, 0.0), 0.5, 0.5);
+    let edge = -0.4 - 1.5 * (300.0 + 0.4) / (1000.0 - 1.5);
+    let scam =
+        penumbra::scene::Camera { eye: Vec3::new(edge + 0.05, 0.5, 0.3), target: Vec3::new(edge, 0.0, 0.0), fov_y: 0.15, ..cam.clone() };
+    out.push(Case {
+        family: "distant small light (a sun)",
+        scene: scene(vec![ground(3.0), q.clone()], scam, sun),
+        oracle: Oracle::Convex { verts: qv.clone(), ground: 0.0 },
+        methods: soft(1e-3, 1e-2, 1e-2),
+        note: "0.5 × 0.5 light 1000 away over the 0.8 quad, camera on the far penumbra",
+    });
+
     // Light inside a closed box: nothing outside is lit (V = 0).
     let (b, c) = box_mesh("closed box", Vec3::new(-0.7, 2.5, -0.7), Vec3::new(0.7, 3.5, 0.7), false);
     out.push(Case {

@@ -240,6 +240,13 @@ impl Coverage for Exact {
                         s,
                         inside,
                     ),
+                };
+                // Receivers far from a small light: f64 instead (rare; see `LightFrame::is_far`).
+                for i in 0..LANES {
+                    let (r, col) = (2 * k + i / TILE, i % TILE);
+                    if inside[i] != 0 && l.is_far(tp.light_point(r, col)) {
+                        out[i] = l.far_coverage(tp.point(r, col), w.quad.e0, w.quad.e1, s[i]);
+                    }
                 }
             }
             _ => eval_lanes(self, w, tp, k, inside, s, out),
@@ -254,6 +261,7 @@ impl Coverage for Exact {
     #[inline]
     fn eval(&self, w: &Wedge, p: Vec3, pl: [f32; 3], s: f32) -> f32 {
         match &self.0 {
+            Emitter::Rect(l) if l.is_far(pl) => l.far_coverage(p, w.quad.e0, w.quad.e1, s),
             Emitter::Rect(l) => rect_edge_coverage(l.hu, l.hv, pl, w.e0l, w.e1l, s),
             Emitter::Sphere { c, r } => {
                 let f = sphere_frame(*c, p);
