@@ -207,12 +207,24 @@ fn cases() -> Vec<Case> {
     let edge = -0.4 - 1.5 * (300.0 + 0.4) / (1000.0 - 1.5);
     let scam =
         penumbra::scene::Camera { eye: Vec3::new(edge + 0.05, 0.5, 0.3), target: Vec3::new(edge, 0.0, 0.0), fov_y: 0.15, ..cam.clone() };
+    let sun_scene = scene(vec![ground(3.0), q.clone()], scam, sun);
     out.push(Case {
         family: "distant small light (a sun)",
-        scene: scene(vec![ground(3.0), q.clone()], scam, sun),
+        scene: sun_scene.clone(),
         oracle: Oracle::Convex { verts: qv.clone(), ground: 0.0 },
         methods: soft(1e-3, 1e-2, 1e-2),
         note: "0.5 × 0.5 light 1000 away over the 0.8 quad, camera on the far penumbra",
+    });
+
+    // The same with a sphere light of radius 0.25 (disk coverage, also in f64 that far).
+    let mut sphere_sun = sun_scene.clone();
+    sphere_sun.lights[0] = penumbra::scene::Light::sphere(Vec3::new(300.0, 1000.0, 0.0), 0.25);
+    out.push(Case {
+        family: "distant small light (a sun)",
+        scene: sphere_sun,
+        oracle: Oracle::Rt(2048),
+        methods: vec![("ssv", Some(2e-3)), ("rt:256", Some(4e-3))],
+        note: "sphere light of radius 0.25 1000 away, the same view; brute force: rt:2048",
     });
 
     // Light inside a closed box: nothing outside is lit (V = 0).

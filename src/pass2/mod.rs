@@ -265,6 +265,13 @@ impl Coverage for Exact {
             Emitter::Rect(l) => rect_edge_coverage(l.hu, l.hv, pl, w.e0l, w.e1l, s),
             Emitter::Sphere { c, r } => {
                 let f = sphere_frame(*c, p);
+                // Far from a small sphere (more than FAR_LIGHT_SIZES diameters): f64, as for
+                // rects (`LightFrame::is_far`).
+                let reach = 2.0 * r * crate::pass2::wedge::FAR_LIGHT_SIZES;
+                if !((p - *c).length_squared() <= reach * reach) {
+                    let (p, e0, e1) = (f.to_light64(p), f.to_light64(w.quad.e0), f.to_light64(w.quad.e1));
+                    return disk_edge_coverage(*r as f64, p, e0, e1, s as f64) as f32;
+                }
                 disk_edge_coverage(*r, f.to_light(p), f.to_light(w.quad.e0), f.to_light(w.quad.e1), s)
             }
         }
