@@ -1,7 +1,8 @@
 //! Stiff-case suite (issue 13): takes scenes built to stress the numerics — edges towards the
 //! light centre, contact shadows, a tiny (1e-6) and a huge (500×) light, a light close to its
 //! caster, grazing light, the eye in the umbra, 1:10000 slivers, flipped and non-manifold
-//! meshes, a scene far from the origin, a light inside a closed mesh — and produces, per case
+//! meshes, a scene far from the origin, a small light far away (rect and sphere), a light
+//! inside a closed mesh — and produces, per case
 //! and method, the mean absolute V-buffer error against an f64 analytic answer (one convex
 //! occluder under a rect light) or a brute-force one (`rt:1024`), asserted within a stated
 //! tolerance. `cargo test --release --test stiff -- --ignored --nocapture table` prints the
