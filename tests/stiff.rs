@@ -203,7 +203,8 @@ fn cases() -> Vec<Case> {
 
     // A small light far away (a sun): 0.5 × 0.5 at 1000, off to one side, over the 0.8 quad;
     // the camera looks at the far penumbra (≈ 8e-4 wide on the ground) from below the quad.
-    // Receivers ~4000 light half-sizes from the light: pass 2 evaluates them in f64.
+    // Receivers ~4000 light half-sizes from the light: pass 2 evaluates them in f64, and both
+    // passes measure the side of the quad plane from the edge (`ShadowQuad::anchor`).
     let sun = down_light(Vec3::new(300.0, 1000.0, 0.0), 0.5, 0.5);
     let edge = -0.4 - 1.5 * (300.0 + 0.4) / (1000.0 - 1.5);
     let scam =
@@ -213,7 +214,7 @@ fn cases() -> Vec<Case> {
         family: "distant small light (a sun)",
         scene: sun_scene.clone(),
         oracle: Oracle::Convex { verts: qv.clone(), ground: 0.0 },
-        methods: soft(1e-3, 1e-2, 1e-2),
+        methods: soft(1e-4, 5e-3, 5e-3),
         note: "0.5 × 0.5 light 1000 away over the 0.8 quad, camera on the far penumbra",
     });
 
@@ -224,7 +225,7 @@ fn cases() -> Vec<Case> {
         family: "distant small light (a sun)",
         scene: sphere_sun,
         oracle: Oracle::Rt(2048),
-        methods: vec![("ssv", Some(2e-3)), ("rt:256", Some(4e-3))],
+        methods: vec![("ssv", Some(1e-3)), ("rt:256", Some(5e-3))],
         note: "sphere light of radius 0.25 1000 away, the same view; brute force: rt:2048",
     });
 

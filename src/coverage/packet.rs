@@ -229,7 +229,8 @@ pub fn rect_coverage_row_portable(
 /// one per tile row) with `valid[i]` (0 or 1),
 /// `inside[i]` (0 or 1) marks those inside every plane, with the expression of
 /// [`crate::pass2::Wedge::contains`], and `s[i] = ±1` is the side of the point w.r.t. the quad
-/// plane `n·(p − lc)` as [`crate::pass1::ShadowQuad::side`] computes it (so every decision
+/// plane `n·(p − lc)` (`lc`: [`crate::pass1::ShadowQuad::anchor`]) as
+/// [`crate::pass1::ShadowQuad::side`] computes it (so every decision
 /// equals the scalar one). Returns (lanes tested, lanes inside).
 ///
 /// `planes` is the wedge's full plane array: unused slots are zero (`0 ≥ 0` keeps every finite

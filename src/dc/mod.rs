@@ -712,7 +712,7 @@ pub fn render(
                     let (tested, n_in) = classify_row(
                         &w.planes,
                         w.quad.n,
-                        w.quad.lc,
+                        w.quad.anchor(),
                         TilePoints::pair(&wp[0], pair),
                         TilePoints::pair(&wp[1], pair),
                         TilePoints::pair(&wp[2], pair),

@@ -228,7 +228,7 @@ impl GpuShadows {
                 None => QuadG::default(),
                 Some(s) => QuadG {
                     n_delta: v4(q.n, s.delta),
-                    lc_eye: v4(q.lc, if s.eye_positive { 1.0 } else { 0.0 }),
+                    lc_eye: v4(q.anchor(), if s.eye_positive { 1.0 } else { 0.0 }),
                     ea: s.edges.map(|e| e.a),
                     eb: s.edges.map(|e| e.b),
                     ec: s.edges.map(|e| e.c),
@@ -275,7 +275,7 @@ impl GpuShadows {
                         WedgeG {
                             planes: w.planes.map(|p| p.to_array()),
                             n_mult: v4(w.quad.n, w.quad.mult as f32),
-                            lc: v4(w.quad.lc, 0.0),
+                            lc: v4(w.quad.anchor(), 0.0),
                             e0l: [w.e0l[0], w.e0l[1], w.e0l[2], 0.0],
                             e1l: [w.e1l[0], w.e1l[1], w.e1l[2], 0.0],
                             e0: v4(w.quad.e0, 0.0),

@@ -36,11 +36,20 @@ impl ShadowQuad {
         let n = ((e.e0 - lc).as_dvec3().cross((e.e1 - lc).as_dvec3())).as_vec3();
         ShadowQuad { e0: e.e0, e1: e.e1, lc, n, mult: e.mult }
     }
+    /// The point the side test measures from: the edge's first endpoint, on the plane like the
+    /// light centre, but near the receivers the edge shadows. Measured from the light centre,
+    /// `p − lc` rounds at the light's distance: a light 1000 away put receivers up to ~6e-5 on
+    /// the wrong side (a band of pixels along the hard shadow boundary, V off by up to 0.05 in
+    /// the far-light stiff case); from `e0` the error is that of the receiver-to-edge distance.
+    #[inline]
+    pub fn anchor(&self) -> Vec3 {
+        self.e0
+    }
     /// Signed side of `p` w.r.t. the quad's plane (≥ 0: outside the volume, "positive half
-    /// space"). The one definition both passes use.
+    /// space"): `n·(p − e0)` in f32. The one definition both passes (and the GPU's) use.
     #[inline]
     pub fn side(&self, p: Vec3) -> f32 {
-        self.n.dot(p - self.lc)
+        self.n.dot(p - self.anchor())
     }
 }
 
@@ -198,11 +207,11 @@ pub fn plane_range(n: Vec3, d: f32, b: &Aabb) -> (f32, f32) {
 /// centres: affine, so their extremes over the tile are there).
 fn quad_may_touch(s: &QuadRaster, q: &ShadowQuad, bounds: &Option<Aabb>, r: &PixelRect) -> bool {
     let Some(b) = bounds else { return false };
-    let (lo, hi) = plane_range(q.n, -q.n.dot(q.lc), b);
-    // The per-pixel test is `q.side(p) = n·(p − lc)` in f32; the box range is computed another
+    let (lo, hi) = plane_range(q.n, -q.n.dot(q.anchor()), b);
+    // The per-pixel test is `q.side(p) = n·(p − e0)` in f32; the box range is computed another
     // way, so widen it by a margin far above both roundings (a pixel culled here that the
     // per-pixel test would count would break the agreement with pass 2's sign).
-    let margin = 1e-4 * q.n.abs().dot(b.min.abs().max(b.max.abs()) + q.lc.abs());
+    let margin = 1e-4 * q.n.abs().dot(b.min.abs().max(b.max.abs()) + q.anchor().abs());
     let far_side_reachable = if s.eye_positive { lo < margin } else { hi >= -margin };
     if !far_side_reachable {
         return false;
@@ -292,7 +301,7 @@ fn crossings_row(
     v: &mut [f32; TILE],
 ) -> u32 {
     let (tie_pos, tie_neg) = (s.tie_pos, s.tie_neg);
-    let (n, lc) = (q.n, q.lc);
+    let (n, lc) = (q.n, q.anchor());
     let mut tested = 0;
     for i in 0..TILE {
         let lane = valid[i] != 0 && i0 <= i && i < i1;

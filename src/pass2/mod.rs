@@ -404,7 +404,7 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
             let weight = w.quad.mult as f32;
             let r = wr.intersect(&PixelRect { x0: c.x0, y0: c.y0, x1: c.x1, y1: c.y1 });
             let (i0, i1) = ((r.x0 - c.x0) as usize, (r.x1 - c.x0) as usize);
-            let (lc, n) = (w.quad.lc, w.quad.n);
+            let (lc, n) = (w.quad.anchor(), w.quad.n);
             // Row pairs (2k, 2k + 1) of the tile, each row's lanes limited to the wedge's
             // rectangle (a row outside it gets an empty range).
             let (ry0, ry1) = ((r.y0 - c.y0) as usize, (r.y1 - c.y0) as usize);

@@ -15,7 +15,8 @@ struct Params {
 struct Quad {
     // xyz: plane normal n = (e0 − lc) × (e1 − lc); w: delta added on a crossing.
     n_delta: vec4<f32>,
-    // xyz: light point lc; w: 1 when the eye is on the positive side.
+    // xyz: the side test's anchor on the plane (ShadowQuad::anchor, the edge's e0; named lc
+    // for the light point it replaced); w: 1 when the eye is on the positive side.
     lc_eye: vec4<f32>,
     // Edge function k: E = a[k]·x + (b[k]·y + c[k]).
     ea: vec4<f32>,

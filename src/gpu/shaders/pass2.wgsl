@@ -52,6 +52,7 @@ struct Wedge {
     planes: array<vec4<f32>, 7>,
     // xyz: quad plane normal; w: multiplicity.
     n_mult: vec4<f32>,
+    // xyz: the side test's anchor on the quad plane (ShadowQuad::anchor, the edge's e0).
     lc: vec4<f32>,
     // Edge endpoints in the rect light's frame.
     e0l: vec4<f32>,
