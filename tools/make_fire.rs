@@ -1,7 +1,7 @@
 //! make-fire: writes a procedural fire animation (numbered PNG frames) for the video-textured
 //! light demo (paper Figure 1). Deterministic: the same arguments give the same files.
 //!
-//! Usage: cargo run --release --bin make-fire -- [DIR] [FRAMES] [SIZE]
+//! Usage: `cargo run --release --bin make-fire -- [DIR] [FRAMES] [SIZE]`
 //! (defaults: scenes/fire 24 32; `--help` explains).
 
 use clap::Parser;

@@ -192,7 +192,7 @@ fn row_body(
     out
 }
 
-/// [`row_body`] compiled for the best SIMD extension of the running CPU (run-time detection).
+/// `row_body` compiled for the best SIMD extension of the running CPU (run-time detection).
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
 #[allow(clippy::too_many_arguments)]
 pub fn rect_coverage_row(
@@ -208,7 +208,7 @@ pub fn rect_coverage_row(
     row_body(hu, hv, e, px, py, hp, s, live)
 }
 
-/// [`row_body`] for the baseline target only (SSE2 on x86-64): the portable reference the
+/// `row_body` for the baseline target only (SSE2 on x86-64): the portable reference the
 /// dispatched build must equal bit for bit.
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]

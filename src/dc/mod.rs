@@ -134,7 +134,7 @@ struct MeshEdges {
     normals: Vec<(DVec3, DVec3)>,
 }
 
-/// [`MeshEdges`] of every caster mesh: built once per prepared scene (it depends on no light).
+/// `MeshEdges` of every caster mesh: built once per prepared scene (it depends on no light).
 pub struct EdgeTriangles {
     meshes: Vec<Option<MeshEdges>>,
 }

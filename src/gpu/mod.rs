@@ -6,7 +6,7 @@
 //! Design (paper §4 maps the algorithm onto 2003 hardware; this maps it onto compute shaders):
 //! * **Depth** (`shaders/depth.wgsl`): a render pipeline rasterizes every triangle with the CPU
 //!   rasterizer's pixel mapping, infinite reversed-Z and a Greater depth test, writing the view
-//!   depth `t` and the (mesh, triangle) id; the result is read back as a [`GBuffer`], so the
+//!   depth `t` and the (mesh, triangle) id; the result is read back as a [`GBuffer`](crate::raster::GBuffer), so the
 //!   CPU shading reads it unchanged.
 //! * **Silhouettes, shadow quads, wedges and their tile bins stay on the CPU**
 //!   ([`crate::silhouette`], [`crate::pass1::bin`], [`crate::pass2::bin`]) and are uploaded as

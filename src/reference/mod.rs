@@ -1,4 +1,4 @@
-//! Ground-truth visibility: takes a [`Scene`], the eye-view [`GBuffer`] and a light, produces
+//! Ground-truth visibility: takes a [`Scene`], the eye-view [`GBuffer`](crate::raster::GBuffer) and a light, produces
 //! reference V-buffers (visible fraction of the light, RGB, row-major, background = 1) that the
 //! soft shadow volume output is measured against:
 //! * [`rt`]: ray-traced, `N` stratified shadow rays per pixel through an obvhs BVH;

@@ -540,7 +540,7 @@ pub fn shade(scene: &Scene, view: &View, gbuf: &GBuffer, emission: &[Vec3], sequ
 }
 
 /// The per-pixel base colour (tiled like the G-buffer) of the meshes marked `varying`
-/// ([`Mesh::albedo`] at the receiver point's barycentric weights, [`TriFrame::weights`]);
+/// ([`Mesh::albedo`] at the receiver point's barycentric weights, clamped to the triangle);
 /// other pixels get their material's colour, background pixels zero. The receiver point is the
 /// shading pass's own (`eye + dir·t` per tile row).
 ///
