@@ -12,10 +12,9 @@ mod common;
 use glam::{DVec2, DVec3, Vec3};
 use penumbra::pipeline::{Method, RenderOptions, render};
 use penumbra::scene::file::load_scene;
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::path::Path;
 
-use common::{QUAD, TEXELS, png_2x2};
+use common::{QUAD, TEXELS, png_2x2, temp_dir};
 
 /// [`common::quad_gltf`] with its buffer in `quad.bin`.
 fn quad_gltf(
@@ -27,14 +26,6 @@ fn quad_gltf(
     image: &str,
 ) -> (String, Vec<u8>) {
     common::quad_gltf(uv, colors, factor, wrap.gl(), linear, image, "quad.bin")
-}
-
-fn temp_dir(tag: &str) -> PathBuf {
-    static N: AtomicUsize = AtomicUsize::new(0);
-    let d = std::env::temp_dir().join(format!("penumbra-materials-{}-{tag}-{}", std::process::id(), N.fetch_add(1, Ordering::Relaxed)));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 fn srgb(c: u8) -> f64 {
@@ -149,6 +140,18 @@ fn check(dir: &Path, toml: &str, margin: f64, avoid: &dyn Fn(DVec2) -> bool, wan
     (n, worst)
 }
 
+/// The per-corner values `c` (corner order TL, TR, BR, BL) interpolated at quad point `p`
+/// linearly within p's triangle (TL-BL-BR below the diagonal y = -x, TL-BR-TR above), in f64.
+fn quad_interpolate(c: [DVec3; 4], p: DVec2) -> DVec3 {
+    let q = QUAD.map(|v| DVec2::new(v[0] as f64, v[1] as f64));
+    let tri = if p.y < -p.x { [0, 3, 2] } else { [0, 2, 1] };
+    let (a, b, cc) = (q[tri[0]], q[tri[1]], q[tri[2]]);
+    let area = (b - a).perp_dot(cc - a);
+    let wa = (b - p).perp_dot(cc - p) / area;
+    let wb = (cc - p).perp_dot(a - p) / area;
+    c[tri[0]] * wa + c[tri[1]] * wb + c[tri[2]] * (1.0 - wa - wb)
+}
+
 /// Texture coordinate of quad point `p` when the corners TL, BR have `lo`, `hi`.
 fn uv_at(p: DVec2, lo: f64, hi: f64) -> DVec2 {
     let s = DVec2::new((p.x + 1.0) * 0.5, (1.0 - p.y) * 0.5);
@@ -234,20 +237,11 @@ fn glb_image_in_a_buffer_view_and_vertex_colours() {
             ),
         );
     std::fs::write(dir.join("quad.glb"), common::glb(&json, &bin)).unwrap();
-    // Colour at p: the barycentric interpolation of the vertex colours within p's triangle
-    // (TL-BL-BR below the diagonal y = -x, TL-BR-TR above), times the bilinear texture.
-    let vertex_color = |p: DVec2| -> DVec3 {
-        let c = colors.map(|c| DVec3::from_array(c.map(|v| v as f64)));
-        let q = QUAD.map(|v| DVec2::new(v[0] as f64, v[1] as f64));
-        let tri = if p.y < -p.x { [0, 3, 2] } else { [0, 2, 1] };
-        let (a, b, cc) = (q[tri[0]], q[tri[1]], q[tri[2]]);
-        let area = (b - a).perp_dot(cc - a);
-        let wa = (b - p).perp_dot(cc - p) / area;
-        let wb = (cc - p).perp_dot(a - p) / area;
-        c[tri[0]] * wa + c[tri[1]] * wb + c[tri[2]] * (1.0 - wa - wb)
-    };
-    let (n, worst) =
-        check(&dir, &scene_toml("quad.glb", ""), 0.02, &|_| false, &|p| vertex_color(p) * sample(uv_at(p, 0.0, 1.0), Wrap::Clamp, true));
+    // Colour at p: the interpolated vertex colour times the bilinear texture.
+    let c = colors.map(|c| DVec3::from_array(c.map(|v| v as f64)));
+    let (n, worst) = check(&dir, &scene_toml("quad.glb", ""), 0.02, &|_| false, &|p| {
+        quad_interpolate(c, p) * sample(uv_at(p, 0.0, 1.0), Wrap::Clamp, true)
+    });
     assert!(n > 1200, "{n}");
     assert!(worst < LINEAR_TOL, "worst {worst}");
     // `textures = false`: the file's factor alone (1), no texture, no vertex colours.
@@ -274,15 +268,7 @@ fn obj_map_kd_flips_v_and_vertex_colours_multiply() {
     let obj = "v -1 1 0 1 0 0\nv 1 1 0 0 1 0\nv 1 -1 0 0 0 1\nv -1 -1 0 1 1 1\nvn 0 0 1\nf 1//1 4//1 3//1\nf 1//1 3//1 2//1\n";
     std::fs::write(dir.join("vc.obj"), obj).unwrap();
     let c = [DVec3::X, DVec3::Y, DVec3::Z, DVec3::ONE];
-    let (n, worst) = check(&dir, &scene_toml("vc.obj", ""), 0.02, &|_| false, &|p| {
-        let q = QUAD.map(|v| DVec2::new(v[0] as f64, v[1] as f64));
-        let tri = if p.y < -p.x { [0, 3, 2] } else { [0, 2, 1] };
-        let (a, b, cc) = (q[tri[0]], q[tri[1]], q[tri[2]]);
-        let area = (b - a).perp_dot(cc - a);
-        let wa = (b - p).perp_dot(cc - p) / area;
-        let wb = (cc - p).perp_dot(a - p) / area;
-        (c[tri[0]] * wa + c[tri[1]] * wb + c[tri[2]] * (1.0 - wa - wb)) * 0.8
-    });
+    let (n, worst) = check(&dir, &scene_toml("vc.obj", ""), 0.02, &|_| false, &|p| quad_interpolate(c, p) * 0.8);
     assert!(n > 1200, "{n}");
     // The default colour 0.8 × the interpolated vertex colour; f32 weights of a rounded point.
     assert!(worst < LINEAR_TOL, "worst {worst}");

@@ -277,22 +277,7 @@ mod tests {
         }
     }
 
-    /// xorshift64*: deterministic test randomness.
-    struct Rng(u64);
-    impl Rng {
-        fn f(&mut self) -> f32 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 40) as f32 / (1u64 << 24) as f32
-        }
-        fn r(&mut self, a: f32, b: f32) -> f32 {
-            a + (b - a) * self.f()
-        }
-        fn v(&mut self, s: f32) -> Vec3 {
-            Vec3::new(self.r(-s, s), self.r(-s, s), self.r(-s, s))
-        }
-    }
+    use crate::raster::tests::Rng;
 
     /// Random rect and sphere lights around (and some behind, beside and around) the eye, a
     /// sphere and a ground plane to occlude them.

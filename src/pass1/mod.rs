@@ -237,11 +237,19 @@ pub struct TilePoints {
     pub light: [[[f32; TILE]; TILE]; 3],
     /// 1 where the pixel sees a surface, else 0.
     pub valid: [[u32; TILE]; TILE],
+    /// Some receiver is far from the light for f32 coverage ([`crate::pass2::LightFrame::is_far`]):
+    /// decided once per tile, so the wedges of the other tiles skip the per-lane check.
+    pub any_far: bool,
 }
 
 impl TilePoints {
     pub fn new(view: &View, gbuf: &GBuffer, c: TileCoord, frame: Option<&crate::pass2::LightFrame>) -> TilePoints {
-        let mut tp = TilePoints { world: [[[f32::NAN; TILE]; TILE]; 3], light: [[[f32::NAN; TILE]; TILE]; 3], valid: [[0; TILE]; TILE] };
+        let mut tp = TilePoints {
+            world: [[[f32::NAN; TILE]; TILE]; 3],
+            light: [[[f32::NAN; TILE]; TILE]; 3],
+            valid: [[0; TILE]; TILE],
+            any_far: false,
+        };
         let g = gbuf.pixels.tile(c.index);
         for y in c.y0..c.y1 {
             let r = (y - c.y0) as usize;
@@ -257,9 +265,11 @@ impl TilePoints {
                     tp.world[k][r][i] = p[k];
                 }
                 if let Some(f) = frame {
-                    for (k, q) in f.to_light(p).into_iter().enumerate() {
+                    let q = f.to_light(p);
+                    for (k, q) in q.into_iter().enumerate() {
                         tp.light[k][r][i] = q;
                     }
+                    tp.any_far |= f.is_far(q);
                 }
             }
         }

@@ -242,10 +242,12 @@ impl Coverage for Exact {
                     ),
                 };
                 // Receivers far from a small light: f64 instead (rare; see `LightFrame::is_far`).
-                for i in 0..LANES {
-                    let (r, col) = (2 * k + i / TILE, i % TILE);
-                    if inside[i] != 0 && l.is_far(tp.light_point(r, col)) {
-                        out[i] = l.far_coverage(tp.point(r, col), w.quad.e0, w.quad.e1, s[i]);
+                if tp.any_far {
+                    for i in 0..LANES {
+                        let (r, col) = (2 * k + i / TILE, i % TILE);
+                        if inside[i] != 0 && l.is_far(tp.light_point(r, col)) {
+                            out[i] = l.far_coverage(tp.point(r, col), w.quad.e0, w.quad.e1, s[i]);
+                        }
                     }
                 }
             }

@@ -234,25 +234,25 @@ pub fn rasterize(scene: &Scene, view: &View, sequential: bool) -> (GBuffer, u64)
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::scene::{Material, Mesh, primitives};
     use depth::{RECT_MARGIN, rect_hi, rect_lo};
     use glam::Mat4;
 
-    /// xorshift64*: deterministic test randomness.
-    struct Rng(u64);
+    /// xorshift64*: deterministic test randomness (also the emitter tests').
+    pub(crate) struct Rng(pub(crate) u64);
     impl Rng {
-        fn f(&mut self) -> f32 {
+        pub(crate) fn f(&mut self) -> f32 {
             self.0 ^= self.0 >> 12;
             self.0 ^= self.0 << 25;
             self.0 ^= self.0 >> 27;
             (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 40) as f32 / (1u64 << 24) as f32
         }
-        fn r(&mut self, a: f32, b: f32) -> f32 {
+        pub(crate) fn r(&mut self, a: f32, b: f32) -> f32 {
             a + (b - a) * self.f()
         }
-        fn v(&mut self, s: f32) -> Vec3 {
+        pub(crate) fn v(&mut self, s: f32) -> Vec3 {
             Vec3::new(self.r(-s, s), self.r(-s, s), self.r(-s, s))
         }
     }

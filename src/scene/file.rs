@@ -556,13 +556,7 @@ pub fn load_light_texture(path: &Path) -> Result<LightTexture> {
 /// [`load_light_texture`] on the file's bytes (`path` names it in messages). The size is read
 /// from the header and checked before anything is decoded.
 pub fn decode_light_texture(path: &Path, bytes: &[u8]) -> Result<LightTexture> {
-    let bad = |e: image::ImageError| Error::parse(path, format!("cannot decode light texture: {e}"));
-    let reader = || image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().map_err(|e| Error::io(path, e));
-    let (width, height) = reader()?.into_dimensions().map_err(bad)?;
-    if width == 0 || height == 0 || width > MAX_IMAGE_SIDE || height > MAX_IMAGE_SIDE {
-        return Err(Error::invalid_in(path, format!("light texture size {width}x{height} must be 1..={MAX_IMAGE_SIDE} per side")));
-    }
-    let img = reader()?.decode().map_err(bad)?;
+    let img = super::texture::decode_image(path, bytes, "light texture")?;
     let (width, height) = (img.width(), img.height());
     let rgb = img.to_rgb16();
     let texels = rgb.pixels().map(|p| Vec3::from_array(p.0.map(|c| srgb_to_linear(c as f32 / 65535.0)))).collect();

@@ -85,17 +85,23 @@ fn wrap_index(i: i64, n: u32, wrap: Wrap) -> usize {
 /// a coordinate this far out is as meaningful as any; clamp is unaffected.
 const MAX_TEXEL_COORD: f64 = 1e15;
 
+/// Decodes an image (format from the bytes) after reading its size from the header and checking
+/// it (1 to [`MAX_IMAGE_SIDE`] per side), so an absurd size is refused before any allocation.
+/// `path` names it in errors, `what` says what the image is for ("texture", "light texture").
+pub fn decode_image(path: &Path, bytes: &[u8], what: &str) -> Result<image::DynamicImage> {
+    let bad = |e: image::ImageError| Error::parse(path, format!("cannot decode {what}: {e}"));
+    let reader = || image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().map_err(|e| Error::io(path, e));
+    let (width, height) = reader()?.into_dimensions().map_err(bad)?;
+    if width == 0 || height == 0 || width > MAX_IMAGE_SIDE || height > MAX_IMAGE_SIDE {
+        return Err(Error::invalid_in(path, format!("{what} size {width}x{height} must be 1..={MAX_IMAGE_SIDE} per side")));
+    }
+    reader()?.decode().map_err(bad)
+}
+
 impl Texture {
-    /// Decodes a PNG or JPEG (format from the bytes). `path` names it in errors; the size is
-    /// read from the header and checked (1 to [`MAX_IMAGE_SIDE`] per side) before decoding.
+    /// Decodes a PNG or JPEG ([`decode_image`]) and builds its mip pyramid.
     pub fn decode(path: &Path, bytes: &[u8]) -> Result<Texture> {
-        let bad = |e: image::ImageError| Error::parse(path, format!("cannot decode texture: {e}"));
-        let reader = || image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().map_err(|e| Error::io(path, e));
-        let (width, height) = reader()?.into_dimensions().map_err(bad)?;
-        if width == 0 || height == 0 || width > MAX_IMAGE_SIDE || height > MAX_IMAGE_SIDE {
-            return Err(Error::invalid_in(path, format!("texture size {width}x{height} must be 1..={MAX_IMAGE_SIDE} per side")));
-        }
-        let img = reader()?.decode().map_err(bad)?.to_rgba8();
+        let img = decode_image(path, bytes, "texture")?.to_rgba8();
         let (width, height) = (img.width(), img.height());
         let texels = img.pixels().map(|p| p.0).collect();
         Ok(Texture {

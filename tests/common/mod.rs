@@ -385,3 +385,14 @@ pub fn quad_gltf(
     );
     (json, bin)
 }
+
+/// A fresh, unique temp directory for one test (`tag` in its name; removed first if a
+/// previous run left it).
+pub fn temp_dir(tag: &str) -> std::path::PathBuf {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static N: AtomicUsize = AtomicUsize::new(0);
+    let d = std::env::temp_dir().join(format!("penumbra-test-{}-{tag}-{}", std::process::id(), N.fetch_add(1, Ordering::Relaxed)));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
