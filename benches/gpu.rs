@@ -24,6 +24,7 @@ use penumbra::pipeline::Backend;
 use penumbra::raster::{View, rasterize};
 use penumbra::scene::bench;
 use penumbra::visibility::{FrameContext, Stats};
+use penumbra::volumes::{CoverageMode, VolumeMethod};
 use penumbra::{Method, RenderOptions, Renderer, Scene};
 use std::time::{Duration, Instant};
 
@@ -42,7 +43,6 @@ fn with_context<R>(scene: &Scene, f: impl FnOnce(&FrameContext) -> R) -> R {
         tile_bounds: &tile_bounds,
         receiver: &receiver,
         adjacency: &adjacency,
-        frame_time: 0.0,
         sequential: false,
         progress: false,
     };
@@ -78,8 +78,8 @@ fn gpu(c: &mut Criterion) {
         });
         group.bench_function(format!("{name}/depth-wall"), |b| b.iter(|| penumbra::gpu::rasterize(scene, &view).expect("GPU depth")));
         with_context(scene, |ctx| {
-            let hard = GpuShadows::new(Method::Hard, 32);
-            let ssv = GpuShadows::new(Method::Ssv, 32);
+            let hard = GpuShadows::new(VolumeMethod::hard());
+            let ssv = GpuShadows::new(VolumeMethod::soft(CoverageMode::Exact, 32, Default::default()));
             let run = |m: &GpuShadows| -> PassTimes { m.run(ctx, 0, &mut Stats::default()).expect("GPU passes").1 };
             let pick = |n: u64, m: &GpuShadows, f: &dyn Fn(&PassTimes) -> Duration| -> Duration { (0..n).map(|_| f(&run(m))).sum() };
             group.bench_function(format!("{name}/pass1"), |b| b.iter_custom(|n| pick(n, &hard, &|t| t.pass1.unwrap_or(t.gpu_wall))));

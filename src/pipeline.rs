@@ -8,9 +8,10 @@
 use crate::error::Result;
 use crate::pass2::Kernel;
 use crate::reference::rt::ShadowBvh;
-use crate::scene::{Camera, Light, Scene};
+pub use crate::scene::FrameParams;
+use crate::scene::{Light, Scene};
 use crate::silhouette::Adjacency;
-use crate::visibility::{FrameContext, Visibility, light_texture, texture_mean};
+use crate::visibility::{FrameContext, Visibility};
 pub use crate::visibility::{Plan, Stats};
 use glam::Vec3;
 use std::sync::{Arc, Mutex, OnceLock};
@@ -85,6 +86,35 @@ impl Method {
             _ => Err(format!("unknown method '{s}': expected hard, ssv, ssv-tex[:N[:FILTER]], ssv-dc[:N], rt[:N] or accum[:N]")),
         }
     }
+    /// The shadow volume method this is (passes, coverage, V-buffer bits, kernel), for either
+    /// backend; `None` for the methods that are not shadow volumes (rt, accum, ssv-dc).
+    pub fn volume_method(&self, vbuffer_bits: u8, kernel: Kernel) -> Option<crate::volumes::VolumeMethod> {
+        use crate::volumes::{CoverageMode, VolumeMethod};
+        match *self {
+            Method::Hard => Some(VolumeMethod::hard()),
+            Method::Ssv => Some(VolumeMethod::soft(CoverageMode::Exact, vbuffer_bits, kernel)),
+            Method::SsvTex { n, filter } => Some(VolumeMethod::soft(CoverageMode::Texture { n, filter }, vbuffer_bits, kernel)),
+            _ => None,
+        }
+    }
+    /// Light samples per pixel of the sampling methods (rt, accum, ssv-dc); `None` for the
+    /// others.
+    pub fn samples(&self) -> Option<u32> {
+        match *self {
+            Method::Rt { samples } | Method::Accum { samples } | Method::SsvDc { samples } => Some(samples),
+            _ => None,
+        }
+    }
+    /// The same method with `n` samples (the sampling methods; the others are returned as they
+    /// are).
+    pub fn with_samples(&self, n: u32) -> Method {
+        match self {
+            Method::Rt { .. } => Method::Rt { samples: n },
+            Method::Accum { .. } => Method::Accum { samples: n },
+            Method::SsvDc { .. } => Method::SsvDc { samples: n },
+            other => other.clone(),
+        }
+    }
     /// The method's [`Visibility`] implementation for these V-buffer bits and kernel.
     /// `bvh`: the prepared scene's shared BVH slot for ray-traced methods (None: a new one).
     pub fn instantiate(&self, vbuffer_bits: u8, kernel: Kernel, bvh: Option<&Arc<OnceLock<ShadowBvh>>>) -> Arc<dyn Visibility> {
@@ -146,34 +176,36 @@ impl Backend {
     }
 }
 
-/// The method of `opts` on the GPU backend (or, built without the `gpu` feature, one whose
-/// frames fail with an error saying so).
+/// The method of `opts` on the GPU backend: a shadow volume method's GPU executor, or one
+/// whose frames fail with an error saying why not (a method the GPU does not run, or a build
+/// without the `gpu` feature).
 fn gpu_method(opts: &RenderOptions) -> Arc<dyn Visibility> {
+    let Some(vm) = opts.method.volume_method(opts.vbuffer_bits, opts.kernel) else {
+        return Arc::new(Unavailable(format!(
+            "--backend gpu covers the methods hard, ssv and ssv-tex; {} runs on the CPU backend only (--backend cpu)",
+            opts.method.label()
+        )));
+    };
     #[cfg(feature = "gpu")]
     {
-        Arc::new(crate::gpu::GpuShadows::new(opts.method.clone(), opts.vbuffer_bits).with_kernel(opts.kernel))
+        Arc::new(crate::gpu::GpuShadows::new(vm))
     }
     #[cfg(not(feature = "gpu"))]
     {
-        let _ = opts;
-        Arc::new(NoGpu)
+        let _ = vm;
+        Arc::new(Unavailable("--backend gpu: this build has no GPU backend (rebuild with `cargo build --release --features gpu`)".into()))
     }
 }
 
-#[cfg(not(feature = "gpu"))]
-const NO_GPU: &str = "--backend gpu: this build has no GPU backend (rebuild with `cargo build --release --features gpu`)";
+/// A method that cannot run here: its plan says why, its frames fail with that error.
+struct Unavailable(String);
 
-/// Stand-in for the GPU backend in a build without the `gpu` feature.
-#[cfg(not(feature = "gpu"))]
-struct NoGpu;
-
-#[cfg(not(feature = "gpu"))]
-impl Visibility for NoGpu {
-    fn plan_light(&self, _: &Scene, _: usize, p: &mut Plan) {
-        p.left_out.push(NO_GPU.into());
+impl Visibility for Unavailable {
+    fn plan_light(&self, _: &Scene, i: usize, p: &mut Plan) {
+        p.left_out.push(format!("light {i}: {}", self.0));
     }
     fn light(&self, _: &FrameContext, _: usize, _: &mut Stats) -> Result<Vec<Vec3>> {
-        Err(crate::Error::invalid(NO_GPU))
+        Err(crate::Error::invalid(self.0.clone()))
     }
 }
 
@@ -287,24 +319,8 @@ impl Frame {
     }
 }
 
-/// Pixels of the tile-padded buffers for a camera (what one full-screen buffer holds).
-pub fn padded_pixels(camera: &Camera) -> u64 {
-    use crate::raster::tiles::{TILE_PIXELS, TileGrid};
-    (TileGrid::new(camera.width, camera.height).tile_count() * TILE_PIXELS) as u64
-}
-
 /// A created method with the options it was created for: (method, V-buffer bits, kernel).
 type MethodEntry = (Method, u8, Kernel, Arc<dyn Visibility>, Backend);
-
-/// What changes between frames of a prepared scene: the camera, the lights, the time (a video
-/// light's frame). Geometry does not.
-#[derive(Clone, Debug)]
-pub struct FrameParams {
-    pub camera: Camera,
-    pub lights: Vec<Light>,
-    /// Seconds into the animation.
-    pub time: f64,
-}
 
 /// A prepared scene: the geometry and everything computed from it alone — the casters' edge
 /// adjacency (built on first use by a shadow volume method), and per visibility method its own
@@ -378,7 +394,7 @@ impl Renderer {
     /// is the one it shows at `time` (the video frame), which is what the references read.
     fn frame_scene(&self, p: &FrameParams) -> Scene {
         use crate::scene::origin::{camera_rebased, light_rebased};
-        let lights = p.lights.iter().map(|l| Light { texture: light_texture(l, p.time), ..light_rebased(l, self.origin) }).collect();
+        let lights = p.lights.iter().map(|l| Light { texture: l.texture_at(p.time), ..light_rebased(l, self.origin) }).collect();
         Scene {
             meshes: self.scene.meshes.clone(),
             camera: camera_rebased(&p.camera, self.origin),
@@ -391,7 +407,6 @@ impl Renderer {
     pub fn plan(&self, p: &FrameParams, opts: &RenderOptions) -> Plan {
         plan_with(&self.frame_scene(p), &*self.method(opts))
     }
-    /// Renders one frame.
     /// [`Renderer::render`] with `n × n` samples per pixel (anti-aliasing, any method): the frame
     /// is rendered at `n` times the camera's width and height and box-filtered down
     /// ([`Frame::downsample`]). `n = 1` is `render`.
@@ -415,6 +430,8 @@ impl Renderer {
         Ok(self.render(&big, opts)?.downsample(n))
     }
 
+    /// Renders one frame of the prepared scene: `p`'s camera, lights and time (the video frame),
+    /// with `opts`'s method, kept with its precomputations for the next frame.
     pub fn render(&self, p: &FrameParams, opts: &RenderOptions) -> Result<Frame> {
         let scene = self.frame_scene(p);
         scene.validate()?;
@@ -422,12 +439,12 @@ impl Renderer {
             return Err(crate::Error::invalid(format!("vbuffer_bits = {}: must be 32 or 8", opts.vbuffer_bits)));
         }
         let method = self.method(opts);
-        render_with(self, &scene, &*method, opts, p.time)
+        render_with(self, &scene, &*method, opts)
     }
 }
 
 /// The frame, stage by stage (see the module doc).
-fn render_with(r: &Renderer, scene: &Scene, method: &dyn Visibility, opts: &RenderOptions, time: f64) -> Result<Frame> {
+fn render_with(r: &Renderer, scene: &Scene, method: &dyn Visibility, opts: &RenderOptions) -> Result<Frame> {
     use crate::{raster, resolve, shading};
     let seq = opts.sequential;
     let mut stats = Stats { triangles: scene.triangle_count(), ..Stats::default() };
@@ -446,7 +463,7 @@ fn render_with(r: &Renderer, scene: &Scene, method: &dyn Visibility, opts: &Rend
 
     // Shading: diffuse + specular from each light's centre, ambient.
     let t = Instant::now();
-    let emission: Vec<Vec3> = scene.lights.iter().map(|l| l.emission() * l.texture.as_deref().map_or(Vec3::ONE, texture_mean)).collect();
+    let emission: Vec<Vec3> = scene.lights.iter().map(Light::total_emission).collect();
     let shade = shading::shade(scene, &view, &gbuf, &emission, seq);
     stats.time("shading", t.elapsed());
 
@@ -469,7 +486,6 @@ fn render_with(r: &Renderer, scene: &Scene, method: &dyn Visibility, opts: &Rend
         tile_bounds: &tile_bounds,
         receiver: &receiver,
         adjacency,
-        frame_time: time,
         sequential: seq,
         progress: opts.progress,
     };
@@ -484,21 +500,6 @@ fn render_with(r: &Renderer, scene: &Scene, method: &dyn Visibility, opts: &Rend
         if bounds.as_ref().is_some_and(|b| emits_away(light, b)) {
             stats.lights_skipped += 1;
             vbuffers.push(all_lit());
-            continue;
-        }
-        // A light whose centre is enclosed by a closed caster lights nothing outside it. The
-        // shadow volume methods see no silhouette from inside (every triangle faces away), so
-        // they are told: with the eye outside that mesh every visible receiver is outside it (or
-        // on its outer surface), V = 0 in the channels the light emits. With the eye inside too,
-        // the methods run as usual (the enclosing mesh casts nothing on its own inside).
-        if method.needs_adjacency()
-            && let Some(m) = crate::silhouette::enclosing_caster(scene, light.center)
-            && crate::silhouette::winding_number(&scene.meshes[m], view.eye).abs() <= 0.5
-        {
-            let dark =
-                light_texture(light, time).map_or(Vec3::ZERO, |t| Vec3::select(texture_mean(&t).cmple(Vec3::ZERO), Vec3::ONE, Vec3::ZERO));
-            stats.enclosed_lights += 1;
-            vbuffers.push(receiver.iter().map(|&r| if r { dark } else { Vec3::ONE }).collect());
             continue;
         }
         vbuffers.push(method.light(&ctx, li, &mut stats)?);
@@ -519,13 +520,7 @@ fn render_with(r: &Renderer, scene: &Scene, method: &dyn Visibility, opts: &Rend
 
 /// Does a rect light emit away from everything in `bounds` (so it lights none of it)?
 fn emits_away(light: &Light, bounds: &crate::scene::Aabb) -> bool {
-    match &light.shape {
-        crate::scene::LightShape::Rect { u, v } => {
-            let n = u.cross(*v).normalize();
-            crate::pass1::plane_range(n, -n.dot(light.center), bounds).1 <= 0.0
-        }
-        crate::scene::LightShape::Sphere { .. } => false,
-    }
+    light.emitting_normal().is_some_and(|n| bounds.plane_range(n, -n.dot(light.center)).1 <= 0.0)
 }
 
 /// The plan `render` follows for `scene` and `opts` (cheap: no rendering).
@@ -540,7 +535,7 @@ pub fn plan(scene: &Scene, opts: &RenderOptions) -> Plan {
 fn plan_with(scene: &Scene, method: &dyn Visibility) -> Plan {
     let mut p = Plan::default();
     let (w, h) = (scene.camera.width, scene.camera.height);
-    let px = padded_pixels(&scene.camera);
+    let px = crate::raster::tiles::padded_pixels(scene.camera.width, scene.camera.height);
     let casters: Vec<&crate::scene::Mesh> = scene.meshes.iter().filter(|m| m.material.casts_shadow).collect();
     p.stages.push(("depth".into(), format!("{} triangles, {}x{} in {}px tiles", scene.triangle_count(), w, h, crate::raster::tiles::TILE)));
     p.buffers.push(("G-buffer (depth f32 + mesh/triangle ids)".into(), px * 12));

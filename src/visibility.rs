@@ -2,11 +2,12 @@
 //! G-buffer and its per-tile receiver bounds) and the prepared geometry, and a method produces
 //! one light's V-buffer (visible fraction of the light per pixel, RGB, row-major, background 1).
 //!
-//! Every method — hard shadow volumes, soft shadow volumes (exact or coverage texture), the
-//! ray-traced reference, accumulated hard shadows (paper §5.1), and later the GPU backend — is a
-//! type implementing [`Visibility`]; [`crate::pipeline`] owns the frame, the methods own their
-//! own precomputations (BVH, coverage textures). This module depends on no method, so the
-//! pipeline and the references do not depend on each other.
+//! Every method — hard shadow volumes, soft shadow volumes (exact or coverage texture, CPU or
+//! GPU), depth complexity sampling, the ray-traced reference, accumulated hard shadows (paper
+//! §5.1) — is a type implementing [`Visibility`]; the frame (`pipeline`) owns the frame, the
+//! methods own their own precomputations (BVH, coverage textures). This module depends on no
+//! method, so the frame and the methods do not depend on each other. The frame's scene carries
+//! each light's texture as shown this frame (a video light's frame resolved once, by the frame).
 
 use crate::error::Result;
 use crate::raster::{GBuffer, View};
@@ -108,8 +109,6 @@ pub struct FrameContext<'a> {
     pub receiver: &'a [bool],
     /// Edge adjacency of every caster mesh (empty unless [`Visibility::needs_adjacency`]).
     pub adjacency: &'a [Option<Adjacency>],
-    /// Seconds into an animation (selects a video light's frame).
-    pub frame_time: f64,
     /// The sequential gold path (no rayon) instead of rayon's current pool.
     pub sequential: bool,
     /// Show a progress bar on long work.
@@ -126,21 +125,4 @@ pub trait Visibility: Send + Sync {
     fn plan_light(&self, scene: &Scene, li: usize, plan: &mut Plan);
     /// V-buffer of light `li`: row-major RGB, 1 on background pixels, clamped to [0, 1].
     fn light(&self, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Result<Vec<Vec3>>;
-}
-
-/// The texture a light shows at `frame_time` seconds: the video frame playing then, else the
-/// still texture.
-pub fn light_texture(light: &crate::scene::Light, frame_time: f64) -> Option<std::sync::Arc<crate::scene::LightTexture>> {
-    match &light.video {
-        Some(v) if !v.frames.is_empty() => {
-            let i = ((frame_time * v.fps as f64).floor().max(0.0) as usize) % v.frames.len();
-            Some(v.frames[i].clone())
-        }
-        _ => light.texture.clone(),
-    }
-}
-
-/// Mean texel radiance of a light texture (what the light emits in total, per channel).
-pub fn texture_mean(t: &crate::scene::LightTexture) -> Vec3 {
-    t.texels.iter().copied().sum::<Vec3>() / t.texels.len().max(1) as f32
 }

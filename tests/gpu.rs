@@ -145,7 +145,6 @@ fn with_context<R>(sc: &Scene, f: impl FnOnce(&FrameContext) -> R) -> R {
         tile_bounds: &tile_bounds,
         receiver: &receiver,
         adjacency: &adjacency,
-        frame_time: 0.0,
         sequential: false,
         progress: false,
     };
@@ -188,7 +187,7 @@ fn shadow_passes_on_the_cpu_g_buffer_match_the_cpu() {
                 }
             }
             for (label, cpu_m, method, bits, kernel) in cases {
-                let g = penumbra::gpu::GpuShadows::new(method, bits).with_kernel(kernel);
+                let g = penumbra::gpu::GpuShadows::new(method.volume_method(bits, kernel).expect("a shadow volume method"));
                 let (mut s_cpu, mut s_gpu) = (Stats::default(), Stats::default());
                 let cpu = cpu_m.light(ctx, 0, &mut s_cpu).unwrap();
                 let gpu = g.light(ctx, 0, &mut s_gpu).unwrap();
@@ -302,7 +301,7 @@ fn eye_inside_a_shadow_volume_matches_the_cpu() {
         ] {
             let mut s = Stats::default();
             let cpu = cpu_m.light(ctx, 0, &mut Stats::default()).unwrap();
-            let gpu = penumbra::gpu::GpuShadows::new(method.clone(), 32).light(ctx, 0, &mut s).unwrap();
+            let gpu = penumbra::gpu::GpuShadows::new(method.volume_method(32, Default::default()).unwrap()).light(ctx, 0, &mut s).unwrap();
             assert_eq!(s.eye_volume_count, 1, "the eye is inside the box's shadow volume");
             let (mae, max, _) = diff(&cpu, &gpu, |i| ctx.receiver[i]);
             eprintln!("eye inside, {}: MAE {mae:.2e} max {max:.2e}", method.label());
@@ -352,4 +351,47 @@ fn no_adapter_is_an_error_not_a_panic() {
     assert_eq!(out.status.code(), Some(1), "stderr: {err}");
     assert!(err.contains("no GPU adapter found"), "stderr: {err}");
     assert!(!err.contains("panicked"), "stderr: {err}");
+}
+
+/// One front end for both backends: a 1024² light texture is box-filtered to the same 128²
+/// copy before the coverage texture is built on the CPU and on the GPU (the GPU used to build
+/// from the full texture: another table, other V, and seconds of build). Both backends then
+/// read the same table with the same expressions: the per-stage tolerances apply, on the
+/// CPU's G-buffer, for `ssv` (a textured light's 32² quadrilinear table) and `ssv-tex:16`.
+#[test]
+fn large_light_texture_gives_the_cpu_v_buffer_on_the_gpu() {
+    if !gpu() {
+        return;
+    }
+    let n = 1024u32;
+    // A gradient across the light plus a 2×2-texel checker (detail below the 128² copy).
+    let texels: Vec<Vec3> = (0..n * n)
+        .map(|k| {
+            let (x, y) = (k % n, k / n);
+            let g = x as f32 / n as f32;
+            let checker = if (x / 2 + y / 2) % 2 == 0 { 0.3 } else { 0.0 };
+            Vec3::new(0.2 + g + checker, 0.5, 1.2 - g)
+        })
+        .collect();
+    let h = 1.5;
+    let q = [Vec3::new(-0.4, h, -0.4), Vec3::new(-0.4, h, 0.4), Vec3::new(0.4, h, 0.4), Vec3::new(0.4, h, -0.4)];
+    let mut sc = scene(vec![ground(4.0), polygon(&q, material(true))], camera(96, 72), down_light(Vec3::new(0.3, 3.0, 0.2), 1.2, 1.2));
+    sc.lights[0].texture = Some(std::sync::Arc::new(penumbra::scene::LightTexture { width: n, height: n, texels }));
+    use penumbra::coverage::texture::Filter;
+    with_context(&sc, |ctx| {
+        for (label, mode) in
+            [("ssv", CoverageMode::Exact), ("ssv-tex:16:quad", CoverageMode::Texture { n: 16, filter: Filter::Quadrilinear })]
+        {
+            let (mut s_cpu, mut s_gpu) = (Stats::default(), Stats::default());
+            let cpu = SoftShadowVolumes::new(mode, 32, Default::default()).light(ctx, 0, &mut s_cpu).unwrap();
+            let vm = penumbra::volumes::VolumeMethod::soft(mode, 32, Default::default());
+            let gpu = penumbra::gpu::GpuShadows::new(vm).light(ctx, 0, &mut s_gpu).unwrap();
+            let (mae, max, px) = diff(&cpu, &gpu, |i| ctx.receiver[i]);
+            eprintln!("1024² light texture, {label}: MAE {mae:.2e}, max {max:.2e} over {px} px");
+            assert!(mae <= MAE_TOL && max <= MAX_TOL, "{label}: MAE {mae:.2e}, max {max:.2e}");
+            assert_eq!(s_cpu.coverage_texture_bytes, s_gpu.coverage_texture_bytes, "{label}: the same table size");
+            // The light is not uniform in this view: a coloured penumbra, not a grey one.
+            assert!(cpu.iter().any(|v| (v.x - v.z).abs() > 0.05), "{label}: the texture's colour shows in the V-buffer");
+        }
+    });
 }

@@ -25,8 +25,11 @@
 //! `−m·s·cov` per wedge. When the projected edge misses L, cov = 0 (L is convex and contains O),
 //! so only points in the edge's penumbra volume need evaluating: that is what wedges bound.
 
+pub mod light;
 pub mod packet;
 pub mod texture;
+
+pub use light::{Emitter, FAR_LIGHT_SIZES, LightFrame};
 
 /// The scalar operations the coverage kernel needs, for `f32` (the renderer) and `f64`
 /// (the accuracy oracle).

@@ -225,48 +225,6 @@ pub fn rect_coverage_row_portable(
     row_body(hu, hv, e, px, py, hp, s, live)
 }
 
-/// In-wedge and side tests of one packet: of the lanes in `ranges` (two half-open lane ranges,
-/// one per tile row) with `valid[i]` (0 or 1),
-/// `inside[i]` (0 or 1) marks those inside every plane, with the expression of
-/// [`crate::pass2::Wedge::contains`], and `s[i] = ±1` is the side of the point w.r.t. the quad
-/// plane `n·(p − lc)` (`lc`: [`crate::pass1::ShadowQuad::anchor`]) as
-/// [`crate::pass1::ShadowQuad::side`] computes it (so every decision
-/// equals the scalar one). Returns (lanes tested, lanes inside).
-///
-/// `planes` is the wedge's full plane array: unused slots are zero (`0 ≥ 0` keeps every finite
-/// point), so every call does the same fixed work and the compiler vectorizes across lanes.
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
-#[allow(clippy::too_many_arguments)]
-pub fn classify_row(
-    planes: &[glam::Vec4; crate::pass2::wedge::MAX_PLANES],
-    n: glam::Vec3,
-    lc: glam::Vec3,
-    x: &[f32; LANES],
-    y: &[f32; LANES],
-    z: &[f32; LANES],
-    valid: &[u32; LANES],
-    (a0, a1): (u32, u32),
-    (b0, b1): (u32, u32),
-    inside: &mut [u32; LANES],
-    s: &mut [f32; LANES],
-) -> (u32, u32) {
-    let (mut tested, mut count) = (0, 0);
-    for i in 0..LANES {
-        let j = i as u32;
-        let lane = valid[i] & ((a0 <= j && j < a1) || (b0 <= j && j < b1)) as u32;
-        tested += lane;
-        let mut ok = lane;
-        for pl in planes {
-            ok &= (pl.x * x[i] + pl.y * y[i] + pl.z * z[i] + pl.w >= 0.0) as u32;
-        }
-        inside[i] = ok;
-        count += ok;
-        let side = n.x * (x[i] - lc.x) + n.y * (y[i] - lc.y) + n.z * (z[i] - lc.z);
-        s[i] = if side >= 0.0 { 1.0 } else { -1.0 };
-    }
-    (tested, count)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -46,10 +46,11 @@
 
 pub mod anchor;
 
-use crate::coverage::packet::{LANES, classify_row};
+use crate::coverage::packet::LANES;
 use crate::error::Result;
 use crate::pass1::ShadowQuad;
 use crate::pass1::TilePoints;
+use crate::pass2::classify_row;
 use crate::pass2::{self, Emitter, Wedge};
 use crate::raster::tiles::{Bins, PixelRect, TILE, TILE_PIXELS, TiledBuffer};
 use crate::raster::{GBuffer, View, receiver_point};
@@ -225,7 +226,7 @@ pub fn candidates(scene: &Scene, adjacency: &[Option<Adjacency>], edges: &EdgeTr
             out.edges.push(Candidate { a, b, t0, t1: out.tris.len() as u32 });
         }
     }
-    let emitter = emitter(light);
+    let emitter = Emitter::of(light);
     out.wedges = {
         use rayon::prelude::*;
         out.edges
@@ -237,14 +238,6 @@ pub fn candidates(scene: &Scene, adjacency: &[Option<Adjacency>], edges: &EdgeTr
             .collect()
     };
     out
-}
-
-/// The light as the wedge construction sees it.
-pub fn emitter(light: &Light) -> Emitter {
-    match &light.shape {
-        LightShape::Rect { u, v } => Emitter::Rect(pass2::LightFrame::rect(light.center, *u, *v)),
-        LightShape::Sphere { radius } => Emitter::Sphere { c: light.center, r: *radius },
-    }
 }
 
 /// One edge's update for one receiver point, as three affine functions of the sample
@@ -649,10 +642,7 @@ pub fn render(
     let n = (nu * nv) as usize;
     let textured = matches!(sampler, LightSampler::Rect { texture: Some(_), .. });
     // A pixel no wedge changes keeps its anchor: lit, or dark in the channels the light emits.
-    let dark = match light.texture.as_deref() {
-        Some(t) => Vec3::select(crate::visibility::texture_mean(t).cmple(Vec3::ZERO), Vec3::ONE, Vec3::ZERO),
-        None => Vec3::ZERO,
-    };
+    let dark = Vec3::select(light.dark_channels(), Vec3::ONE, Vec3::ZERO);
     let mut out = TiledBuffer::new(view.width, view.height, Vec3::ONE);
     let (bins, rects) = match crate::raster::union_of(tile_bounds) {
         None => (Bins { lists: vec![Vec::new(); out.grid.tile_count()] }, Vec::new()),
@@ -664,7 +654,7 @@ pub fn render(
             };
             let bins = Bins::build_with(&out.grid, &rects, |i, t| {
                 let Some(b) = &tile_bounds[t] else { return false };
-                cands.wedges[i].planes().iter().all(|pl| crate::pass1::plane_range(pl.truncate(), pl.w, b).1 >= 0.0)
+                cands.wedges[i].planes().iter().all(|pl| b.plane_range(pl.truncate(), pl.w).1 >= 0.0)
             });
             (bins, rects)
         }
@@ -898,7 +888,7 @@ impl Visibility for DepthComplexity {
     }
     fn plan_light(&self, scene: &Scene, i: usize, p: &mut Plan) {
         let l = &scene.lights[i];
-        let shape = crate::volumes::shape_name(l);
+        let shape = l.shape_name();
         crate::volumes::plan_volumes(p, scene, i);
         p.stages.push((
             format!("light {i}: potential silhouettes"),
@@ -910,7 +900,10 @@ impl Visibility for DepthComplexity {
             format!("{} samples per receiver inside a wedge (rt:{}'s sample set), a counter each", self.samples, self.samples),
         ));
         let textured = l.texture.is_some() || l.video.is_some();
-        p.buffers.push((format!("light {i}: V-buffer (f32 RGB) + pass-1 count (f32)"), crate::pipeline::padded_pixels(&scene.camera) * 16));
+        p.buffers.push((
+            format!("light {i}: V-buffer (f32 RGB) + pass-1 count (f32)"),
+            crate::raster::tiles::padded_pixels(scene.camera.width, scene.camera.height) * 16,
+        ));
         p.buffers.push((format!("light {i}: per-thread sample counters"), self.samples as u64 * 16));
         p.left_out.push(format!("light {i}: coverage computation and coverage textures (samples instead)"));
         if !textured {
@@ -918,6 +911,9 @@ impl Visibility for DepthComplexity {
         }
     }
     fn light(&self, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Result<Vec<Vec3>> {
+        if let Some(v) = crate::volumes::enclosed_light(ctx, li, stats) {
+            return Ok(v);
+        }
         let light = &ctx.scene.lights[li];
         let hard = match crate::volumes::hard_pass(ctx, li, stats) {
             Some((v, _)) => v,

@@ -19,7 +19,6 @@
 
 use crate::raster::{GBuffer, View};
 use crate::scene::{Light, LightShape, Scene};
-use crate::visibility::texture_mean;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
@@ -118,7 +117,7 @@ pub fn light_hit(view: &View, light: &Light, x: u32, y: u32) -> Option<LightHit>
 pub fn radiance_at(light: &Light, st: (f64, f64)) -> Vec3 {
     match (&light.shape, light.texture.as_deref()) {
         (LightShape::Rect { .. }, Some(tex)) => light.emission() * texel_at(tex, st),
-        (_, Some(tex)) => light.emission() * texture_mean(tex),
+        (_, Some(tex)) => light.emission() * tex.mean(),
         (_, None) => light.emission(),
     }
 }

@@ -24,10 +24,14 @@
 //!   inside a volume needs nothing else.
 //! * **Resolve** (clamp, modulate the CPU's shading) runs on the CPU after the read-back.
 //!
-//! Covered: methods `hard` and `ssv` (exact coverage, the scalar kernel), rect and sphere
-//! lights, the 32-bit and the 8-bit (§4.2) V-buffer. Not covered (a clear error): textured and
-//! video lights and `ssv-tex` (the 4D coverage texture), `rt`/`accum`. A machine without a GPU
-//! adapter gets `no GPU adapter found: ...`.
+//! * **One front end.** What stays on the CPU is [`crate::volumes::FrontEnd`], the same code and
+//!   coverage texture cache the CPU backend uses; [`GpuShadows`] only runs passes 1 and 2.
+//!
+//! Covered: `hard`, `ssv` (both rect kernels, the packet kernel's Green's-theorem form and the
+//! scalar clipping), `ssv-tex:N:FILTER` (the §3.3 coverage texture, with the CPU's downsampling
+//! of large light textures), rect, sphere, textured and video lights, the 32-bit and the 8-bit
+//! (§4.2) V-buffer. Not covered (a clear error): `rt`, `accum`, `ssv-dc` (they run on the CPU).
+//! A machine without a GPU adapter gets `no GPU adapter found: ...`.
 
 mod depth;
 mod shadows;
@@ -109,8 +113,12 @@ impl Gpu {
         let module = |name: &str, src: &str| {
             device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(name), source: wgpu::ShaderSource::Wgsl(src.into()) })
         };
-        let pass1 = compute_pipeline(&device, &module("pass1", include_str!("shaders/pass1.wgsl")), &[]);
-        let pass2_module = module("pass2", include_str!("shaders/pass2.wgsl"));
+        let pass1 = compute_pipeline(
+            &device,
+            &module("pass1", concat!(include_str!("shaders/prelude.wgsl"), include_str!("shaders/pass1.wgsl"))),
+            &[],
+        );
+        let pass2_module = module("pass2", concat!(include_str!("shaders/prelude.wgsl"), include_str!("shaders/pass2.wgsl")));
         let depth = depth::pipeline(&device, &module("depth", include_str!("shaders/depth.wgsl")));
         let gpu = Gpu { device, queue, info, timestamps, depth, pass1, pass2_module, pass2: Mutex::new(Vec::new()), errors };
         // The common mode compiled now, so a shader that does not build fails here.

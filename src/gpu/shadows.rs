@@ -4,40 +4,38 @@
 //! (`shaders/pass2.wgsl`) as compute shaders over the receiver points, read back and clamped.
 
 use super::{Gpu, context, csr};
+use crate::coverage::Emitter;
 use crate::coverage::texture::{CoverageTexture, Filter, Sampling};
 use crate::error::{Error, Result};
-use crate::pass2::{Emitter, LightFrame};
-use crate::pipeline::Method;
-use crate::raster::receiver_point;
-use crate::raster::tiles::{TILE, TILE_PIXELS, TiledBuffer};
-use crate::scene::{LightShape, LightTexture, Scene};
-use crate::visibility::{FrameContext, Plan, Stats, Visibility, light_texture, texture_mean};
-use crate::{pass1, pass2, resolve, silhouette};
+use crate::raster::tiles::{Bins, TILE, TILE_PIXELS, TileGrid, TiledBuffer, padded_pixels};
+use crate::raster::{View, receiver_point};
+use crate::scene::{Aabb, Scene};
+use crate::visibility::{FrameContext, Plan, Stats, Visibility};
+use crate::volumes::{CoverageSource, FrontEnd, LightVolumes, VolumeMethod, count_pass2, enclosed_light};
+use crate::{pass1, pass2, resolve};
 use glam::Vec3;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The shadow volume methods on the GPU: `hard` (pass 1), `ssv` (both passes, exact coverage;
 /// a textured light through a 32² quadrilinear coverage texture, as on the CPU) and
-/// `ssv-tex:N:FILTER`, with a 32-bit or an 8-bit (§4.2) V-buffer.
+/// `ssv-tex:N:FILTER`, with a 32-bit or an 8-bit (§4.2) V-buffer. The front end (silhouettes,
+/// quads, wedges, coverage textures) is the CPU's ([`crate::volumes::FrontEnd`]); this type
+/// runs passes 1 and 2.
 pub struct GpuShadows {
-    pub method: Method,
-    pub vbuffer_bits: u8,
-    /// Pass 2's rect kernel: the packet kernel's Green's-theorem form (default) or the scalar
-    /// polygon clipping, each the CPU kernel of that name.
-    pub kernel: crate::pass2::Kernel,
-    /// Coverage textures built and uploaded: (n, light half sizes, light texture identity).
-    textures: Mutex<Vec<TextureEntry>>,
+    front: FrontEnd,
+    /// Coverage textures uploaded: the front end's table (kept alive, so its address is its
+    /// identity) and its GPU copy.
+    uploads: Mutex<Vec<(Arc<CoverageTexture>, Arc<wgpu::Buffer>)>>,
 }
-
-type TextureEntry = ((usize, [u32; 2], usize), Arc<CoverageTexture>, Arc<wgpu::Buffer>);
 
 /// GPU time of each shadow pass of one light (timestamp queries; `None` where the adapter has
 /// none), and the CPU time of what stays on the CPU.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct PassTimes {
+    /// The front end on the CPU: silhouettes, quads, wedges, coverage texture (when built).
     pub silhouettes: Duration,
-    /// Quad setup, wedge construction, binning and upload.
+    /// Shader records, binning and upload.
     pub setup: Duration,
     pub pass1: Option<Duration>,
     pub pass2: Option<Duration>,
@@ -49,7 +47,9 @@ pub struct PassTimes {
 #[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
 struct QuadG {
     n_delta: [f32; 4],
-    lc_eye: [f32; 4],
+    /// The side test's anchor ([`pass1::ShadowQuad::anchor`], the edge's `e0`) and, in `w`,
+    /// whether the eye is on the quad's positive side.
+    anchor_eye: [f32; 4],
     ea: [f32; 4],
     eb: [f32; 4],
     ec: [f32; 4],
@@ -62,7 +62,8 @@ struct QuadG {
 struct WedgeG {
     planes: [[f32; 4]; 7],
     n_mult: [f32; 4],
-    lc: [f32; 4],
+    /// The side test's anchor ([`pass1::ShadowQuad::anchor`]).
+    anchor: [f32; 4],
     e0l: [f32; 4],
     e1l: [f32; 4],
     e0: [f32; 4],
@@ -119,219 +120,56 @@ fn v4(v: Vec3, w: f32) -> [f32; 4] {
 }
 
 impl GpuShadows {
-    pub fn new(method: Method, vbuffer_bits: u8) -> GpuShadows {
-        GpuShadows { method, vbuffer_bits, kernel: Default::default(), textures: Mutex::new(Vec::new()) }
+    /// The GPU executor of a shadow volume method (see [`VolumeMethod`]).
+    pub fn new(method: VolumeMethod) -> GpuShadows {
+        GpuShadows { front: FrontEnd::new(method), uploads: Mutex::new(Vec::new()) }
     }
 
-    /// The same with pass 2's rect kernel `kernel`.
-    pub fn with_kernel(self, kernel: crate::pass2::Kernel) -> GpuShadows {
-        GpuShadows { kernel, ..self }
+    pub fn method(&self) -> VolumeMethod {
+        self.front.method
     }
 
-    /// The coverage texture size and filter for a light, if any (as [`crate::volumes`]).
-    fn texture_mode(&self, textured: bool) -> Option<(u32, Filter)> {
-        match self.method {
-            Method::SsvTex { n, filter } => Some((n, filter)),
-            Method::Ssv if textured => Some((32, Filter::Quadrilinear)),
-            _ => None,
+    /// The GPU copy of the front end's coverage texture `ct`, uploaded on first use.
+    fn upload(&self, gpu: &Gpu, ct: &Arc<CoverageTexture>) -> Result<Arc<wgpu::Buffer>> {
+        let mut cache = self.uploads.lock().map_err(|_| Error::invalid("GPU coverage texture cache poisoned"))?;
+        if let Some(e) = cache.iter().find(|e| Arc::ptr_eq(&e.0, ct)) {
+            return Ok(e.1.clone());
         }
-    }
-
-    /// The coverage texture of `frame` (and light texture `tex`) with its GPU copy, built and
-    /// uploaded on first use.
-    fn texture(
-        &self,
-        gpu: &Gpu,
-        n: usize,
-        frame: &LightFrame,
-        tex: Option<&Arc<LightTexture>>,
-        stats: &mut Stats,
-    ) -> Result<(Arc<CoverageTexture>, Arc<wgpu::Buffer>)> {
-        let key = (n, [frame.hu.to_bits(), frame.hv.to_bits()], tex.map_or(0, |t| Arc::as_ptr(t) as usize));
-        let mut cache = self.textures.lock().map_err(|_| Error::invalid("GPU coverage texture cache poisoned"))?;
-        if let Some(e) = cache.iter().find(|e| e.0 == key) {
-            return Ok((e.1.clone(), e.2.clone()));
-        }
-        let channels = if tex.is_some() { 3 } else { 1 };
-        let bytes = (n as u64).pow(4) * channels * 4;
-        let limit = gpu.device.limits().max_storage_buffer_binding_size;
-        if bytes > limit {
-            return Err(Error::invalid(format!(
-                "--backend gpu: a {n}^4 x {channels} coverage texture is {:.0} MB, more than the adapter binds ({:.0} MB); use a smaller N",
-                bytes as f64 / 1e6,
-                limit as f64 / 1e6
-            )));
-        }
-        let t = Instant::now();
-        let ct = Arc::new(CoverageTexture::build_sampled(n, frame.hu, frame.hv, tex.map(|t| &**t), Sampling::Nodes));
         let buf = Arc::new(gpu.storage("coverage texture", bytemuck::cast_slice(ct.data())));
-        stats.time("setup", t.elapsed());
-        if cache.len() >= 4 {
+        if cache.len() >= 8 {
             cache.remove(0);
         }
-        cache.push((key, ct.clone(), buf.clone()));
-        Ok((ct, buf))
-    }
-
-    /// What the GPU path does not cover for light `li` of `scene` (an error message), if any.
-    pub fn unsupported(&self, scene: &Scene, li: usize, frame_time: f64) -> Option<String> {
-        let soft = match self.method {
-            Method::Hard => false,
-            Method::Ssv | Method::SsvTex { .. } => true,
-            ref m => {
-                return Some(format!(
-                    "--backend gpu covers the methods hard, ssv and ssv-tex; {} runs on the CPU backend only (--backend cpu)",
-                    m.label()
-                ));
-            }
-        };
-        let l = &scene.lights[li];
-        let textured = light_texture(l, frame_time).is_some() || l.video.is_some();
-        if soft && self.texture_mode(textured).is_some() {
-            if matches!(l.shape, LightShape::Sphere { .. }) {
-                return Some(format!("light {li}: coverage textures need a rect light (a sphere light uses exact coverage)"));
-            }
-            if textured && self.vbuffer_bits == 8 {
-                return Some(format!("light {li}: the 8-bit V-buffer holds one channel; textured lights need 32 bits"));
-            }
-        }
-        None
+        cache.push((ct.clone(), buf.clone()));
+        Ok(buf)
     }
 
     /// Light `li`'s V-buffer (row-major, clamped, 1 off receivers) and the time per pass.
     pub fn run(&self, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Result<(Vec<Vec3>, PassTimes)> {
-        if let Some(e) = self.unsupported(ctx.scene, li, ctx.frame_time) {
+        let mut times = PassTimes::default();
+        if let Some(e) = self.front.method.unsupported(&ctx.scene.lights[li], li) {
             return Err(Error::invalid(e));
         }
+        if let Some(v) = enclosed_light(ctx, li, stats) {
+            return Ok((v, times));
+        }
         let gpu = context()?;
-        let mut times = PassTimes::default();
-        let light = &ctx.scene.lights[li];
-        let view = ctx.view;
         let t = Instant::now();
-        let sil = silhouette::find(ctx.scene, ctx.adjacency, light.center, view.eye);
-        stats.silhouette_edges += sil.edges.len();
-        stats.eye_volume_count += sil.eye_count as i64;
+        let limit = gpu.device.limits().max_storage_buffer_binding_size;
+        let vol = self.front.prepare(ctx, li, stats, limit)?;
         times.silhouettes = t.elapsed();
-        stats.time("silhouettes", times.silhouettes);
-        if sil.edges.is_empty() && sil.eye_count == 0 {
-            return Ok((vec![Vec3::ONE; ctx.receiver.len()], times));
-        }
+        let Some(vol) = vol else { return Ok((vec![Vec3::ONE; ctx.receiver.len()], times)) };
         let t = Instant::now();
-        let grid = crate::raster::tiles::TileGrid::new(view.width, view.height);
-        let quads: Vec<pass1::ShadowQuad> = sil.edges.iter().map(|e| pass1::ShadowQuad::new(e, light.center)).collect();
-        let (setups, qbins) = pass1::bin(&quads, view, ctx.tile_bounds, &grid)
-            .unwrap_or_else(|| (vec![None; quads.len()], crate::raster::tiles::Bins { lists: vec![Vec::new(); grid.tile_count()] }));
-        let qg: Vec<QuadG> = quads
-            .iter()
-            .zip(&setups)
-            .map(|(q, s)| match s {
-                None => QuadG::default(),
-                Some(s) => QuadG {
-                    n_delta: v4(q.n, s.delta),
-                    lc_eye: v4(q.anchor(), if s.eye_positive { 1.0 } else { 0.0 }),
-                    ea: s.edges.map(|e| e.a),
-                    eb: s.edges.map(|e| e.b),
-                    ec: s.edges.map(|e| e.c),
-                    ties: std::array::from_fn(|k| s.tie_pos[k] as u32 | (s.tie_neg[k] as u32) << 1),
-                    rect: [s.rect.x0, s.rect.y0, s.rect.x1, s.rect.y1],
-                },
-            })
-            .collect();
-        // Receiver points, tile-major, exactly as the CPU passes compute them.
-        let mut points = vec![[0.0f32; 4]; grid.tile_count() * TILE_PIXELS];
-        for ti in 0..grid.tile_count() {
-            let c = grid.coord(ti);
-            let g = ctx.gbuf.pixels.tile(ti);
-            for y in c.y0..c.y1 {
-                for x in c.x0..c.x1 {
-                    let gp = g[c.local(x, y)];
-                    if gp.is_hit() {
-                        points[ti * TILE_PIXELS + c.local(x, y)] = v4(receiver_point(view, x, y, gp.t), 1.0);
-                    }
-                }
-            }
-        }
-        let soft = self.method != Method::Hard;
-        let emitter = match &light.shape {
-            LightShape::Rect { u, v } => Emitter::Rect(LightFrame::rect(light.center, *u, *v)),
-            LightShape::Sphere { radius } => Emitter::Sphere { c: light.center, r: *radius },
+        let (view, grid) = (ctx.view, TileGrid::new(ctx.view.width, ctx.view.height));
+        let (qg, qbins) = quad_records(&vol, view, ctx.tile_bounds, &grid);
+        let points = receiver_points(ctx, &grid);
+        let wedge_data = vol.coverage.is_some().then(|| wedge_records(&vol, view, ctx.tile_bounds, &grid, ctx.sequential));
+        let method = self.front.method;
+        let mut p2 = pass2_params(&method, &vol, &grid, view);
+        let table = match &vol.coverage {
+            Some(CoverageSource::Texture { table, .. }) => Some((table.clone(), self.upload(gpu, table)?)),
+            _ => None,
         };
-        let mut wedge_data = None;
-        if soft {
-            let tw = Instant::now();
-            let wedges = pass2::build_wedges(&quads, &emitter);
-            stats.wedges += wedges.len();
-            stats.wedge_fallback_planes += wedges.iter().map(|w| w.missing as usize).sum::<usize>();
-            stats.time("wedges", tw.elapsed());
-            let (rects, wbins) = pass2::bin(&wedges, view, ctx.tile_bounds, &grid, ctx.sequential)
-                .unwrap_or_else(|| (vec![None; wedges.len()], crate::raster::tiles::Bins { lists: vec![Vec::new(); grid.tile_count()] }));
-            let wg: Vec<WedgeG> = wedges
-                .iter()
-                .zip(&rects)
-                .map(|(w, r)| match r {
-                    None => WedgeG::default(),
-                    Some(r) => {
-                        let pe = crate::coverage::packet::PacketEdge::new(w.e0l, w.e1l);
-                        WedgeG {
-                            planes: w.planes.map(|p| p.to_array()),
-                            n_mult: v4(w.quad.n, w.quad.mult as f32),
-                            lc: v4(w.quad.anchor(), 0.0),
-                            e0l: [w.e0l[0], w.e0l[1], w.e0l[2], 0.0],
-                            e1l: [w.e1l[0], w.e1l[1], w.e1l[2], 0.0],
-                            e0: v4(w.quad.e0, 0.0),
-                            e1: v4(w.quad.e1, 0.0),
-                            pe0: pe.map_or([0.0; 4], |e| [e.e0[0], e.e0[1], e.e0[2], 1.0]),
-                            pe1: pe.map_or([0.0; 4], |e| [e.e1[0], e.e1[1], e.e1[2], 0.0]),
-                            rect: [r.x0, r.y0, r.x1, r.y1],
-                        }
-                    }
-                })
-                .collect();
-            wedge_data = Some((wg, wbins));
-        }
-        let mut p2 = Params2 {
-            width: view.width,
-            height: view.height,
-            tiles_x: grid.tiles_x,
-            bits8: (self.vbuffer_bits == 8) as u32,
-            channels: 1,
-            tex_n: 1,
-            ..Default::default()
-        };
-        match emitter {
-            Emitter::Rect(f) => {
-                p2.kind = if self.kernel == crate::pass2::Kernel::Packet { 3 } else { 0 };
-                (p2.lc, p2.u_hat, p2.v_hat, p2.n) = (v4(f.lc, 0.0), v4(f.u_hat, 0.0), v4(f.v_hat, 0.0), v4(f.n, 0.0));
-                p2.size = [f.hu, f.hv, 0.0, f32::INFINITY];
-            }
-            Emitter::Sphere { c, r } => {
-                // The per-point frame is built in the shader; this one only feeds `pl`, unused.
-                p2.kind = 1;
-                (p2.lc, p2.u_hat, p2.v_hat, p2.n) = (v4(c, 0.0), [1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]);
-                p2.size = [0.0, 0.0, r, f32::INFINITY];
-            }
-        }
-        // The coverage texture, if this light's pass 2 uses one.
-        let lt = light_texture(light, ctx.frame_time);
-        let mut table = None;
-        if let (true, Some((n, filter)), Emitter::Rect(frame)) = (soft, self.texture_mode(lt.is_some()), &emitter) {
-            let (ct, buf) = self.texture(gpu, n as usize, frame, lt.as_ref(), stats)?;
-            stats.coverage_texture_bytes += ct.memory_bytes() as u64;
-            p2.kind = 2;
-            p2.tex_n = n;
-            p2.channels = ct.channels() as u32;
-            p2.tex_filter = match filter {
-                Filter::Nearest => 0,
-                Filter::Bilinear => 1,
-                Filter::Quadrilinear => 2,
-            };
-            p2.sampling = match ct.sampling() {
-                Sampling::Centres => 0,
-                Sampling::Nodes => 1,
-            };
-            table = Some((ct, buf));
-        }
-        let start = vec![1.0 - sil.eye_count as f32; grid.tile_count() * TILE_PIXELS];
+        let start = vec![1.0 - vol.eye_count as f32; grid.tile_count() * TILE_PIXELS];
         let p1 = Params1 { width: view.width, height: view.height, tiles_x: grid.tiles_x, pad: 0 };
         let mut capacity = 1u32 << 14;
         let (v, counts, gpu_times, fallbacks) = loop {
@@ -353,17 +191,9 @@ impl GpuShadows {
             stats.time("pass1", d);
         }
         stats.time("shadow passes (submit to read-back)", times.gpu_wall);
-        if soft {
-            stats.pixels_pass2 += counts[2] as u64;
-            stats.pixel_wedge_evaluations += counts[3] as u64;
-            let vb = if p2.channels == 3 {
-                12
-            } else if self.vbuffer_bits == 8 {
-                2
-            } else {
-                4
-            };
-            stats.shadow_bandwidth_bytes += counts[2] as u64 * 4 + counts[3] as u64 * 2 * vb;
+        if vol.coverage.is_some() {
+            let vb = method.vbuffer_value_bytes(p2.channels as usize);
+            count_pass2(stats, counts[2] as u64, counts[3] as u64, vb);
             if let Some(d) = gpu_times[1] {
                 stats.time("pass2", d);
             }
@@ -379,19 +209,124 @@ impl GpuShadows {
                 let c = ct.exact([f.ab[0], f.ab[1]], [f.ab[2], f.ab[3]]);
                 rgb.data[f.idx as usize] += Vec3::from(c) * f.weight[0];
             }
-            let lt = lt.expect("a 3-channel table comes from a light texture");
-            let dark = texture_mean(&lt).cmple(Vec3::ZERO);
-            let out = rgb
-                .to_row_major()
-                .iter()
-                .zip(ctx.receiver)
-                .map(|(v, &r)| if r { Vec3::select(dark, Vec3::ONE, v.clamp(Vec3::ZERO, Vec3::ONE)) } else { Vec3::ONE })
-                .collect();
-            return Ok((out, times));
+            return Ok((resolve::rgb_to_rgb(&rgb, ctx.receiver, vol.dark), times));
         }
         let vb = TiledBuffer { grid, data: v };
         Ok((resolve::scalar_to_rgb(&vb, ctx.receiver), times))
     }
+}
+
+/// Pass 1's quads as the shader reads them, and their tile lists (the CPU's [`pass1::bin`]).
+fn quad_records(vol: &LightVolumes, view: &View, tile_bounds: &[Option<Aabb>], grid: &TileGrid) -> (Vec<QuadG>, Bins) {
+    let quads = &vol.quads;
+    let (setups, qbins) = pass1::bin(quads, view, tile_bounds, grid)
+        .unwrap_or_else(|| (vec![None; quads.len()], Bins { lists: vec![Vec::new(); grid.tile_count()] }));
+    let qg = quads
+        .iter()
+        .zip(&setups)
+        .map(|(q, s)| match s {
+            None => QuadG::default(),
+            Some(s) => QuadG {
+                n_delta: v4(q.n, s.delta),
+                anchor_eye: v4(q.anchor(), if s.eye_positive { 1.0 } else { 0.0 }),
+                ea: s.edges.map(|e| e.a),
+                eb: s.edges.map(|e| e.b),
+                ec: s.edges.map(|e| e.c),
+                ties: std::array::from_fn(|k| s.tie_pos[k] as u32 | (s.tie_neg[k] as u32) << 1),
+                rect: [s.rect.x0, s.rect.y0, s.rect.x1, s.rect.y1],
+            },
+        })
+        .collect();
+    (qg, qbins)
+}
+
+/// Receiver points, tile-major, exactly as the CPU passes compute them.
+fn receiver_points(ctx: &FrameContext, grid: &TileGrid) -> Vec<[f32; 4]> {
+    let mut points = vec![[0.0f32; 4]; grid.tile_count() * TILE_PIXELS];
+    for ti in 0..grid.tile_count() {
+        let c = grid.coord(ti);
+        let g = ctx.gbuf.pixels.tile(ti);
+        for y in c.y0..c.y1 {
+            for x in c.x0..c.x1 {
+                let gp = g[c.local(x, y)];
+                if gp.is_hit() {
+                    points[ti * TILE_PIXELS + c.local(x, y)] = v4(receiver_point(ctx.view, x, y, gp.t), 1.0);
+                }
+            }
+        }
+    }
+    points
+}
+
+/// Pass 2's wedges as the shader reads them, and their tile lists (the CPU's [`pass2::bin`]).
+fn wedge_records(vol: &LightVolumes, view: &View, tile_bounds: &[Option<Aabb>], grid: &TileGrid, seq: bool) -> (Vec<WedgeG>, Bins) {
+    let wedges = &vol.wedges;
+    let (rects, wbins) = pass2::bin(wedges, view, tile_bounds, grid, seq)
+        .unwrap_or_else(|| (vec![None; wedges.len()], Bins { lists: vec![Vec::new(); grid.tile_count()] }));
+    let wg = wedges
+        .iter()
+        .zip(&rects)
+        .map(|(w, r)| match r {
+            None => WedgeG::default(),
+            Some(r) => {
+                let pe = crate::coverage::packet::PacketEdge::new(w.e0l, w.e1l);
+                WedgeG {
+                    planes: w.planes.map(|p| p.to_array()),
+                    n_mult: v4(w.quad.n, w.quad.mult as f32),
+                    anchor: v4(w.quad.anchor(), 0.0),
+                    e0l: [w.e0l[0], w.e0l[1], w.e0l[2], 0.0],
+                    e1l: [w.e1l[0], w.e1l[1], w.e1l[2], 0.0],
+                    e0: v4(w.quad.e0, 0.0),
+                    e1: v4(w.quad.e1, 0.0),
+                    pe0: pe.map_or([0.0; 4], |e| [e.e0[0], e.e0[1], e.e0[2], 1.0]),
+                    pe1: pe.map_or([0.0; 4], |e| [e.e1[0], e.e1[1], e.e1[2], 0.0]),
+                    rect: [r.x0, r.y0, r.x1, r.y1],
+                }
+            }
+        })
+        .collect();
+    (wg, wbins)
+}
+
+/// Pass 2's uniform: image and tile sizes, the emitter, the coverage kind and its texture.
+fn pass2_params(method: &VolumeMethod, vol: &LightVolumes, grid: &TileGrid, view: &View) -> Params2 {
+    let mut p2 = Params2 {
+        width: view.width,
+        height: view.height,
+        tiles_x: grid.tiles_x,
+        bits8: (method.vbuffer_bits == 8) as u32,
+        channels: 1,
+        tex_n: 1,
+        ..Default::default()
+    };
+    match vol.emitter {
+        Emitter::Rect(f) => {
+            p2.kind = if method.kernel == crate::pass2::Kernel::Packet { 3 } else { 0 };
+            (p2.lc, p2.u_hat, p2.v_hat, p2.n) = (v4(f.lc, 0.0), v4(f.u_hat, 0.0), v4(f.v_hat, 0.0), v4(f.n, 0.0));
+            p2.size = [f.hu, f.hv, 0.0, f32::INFINITY];
+        }
+        Emitter::Sphere { c, r } => {
+            // The per-point frame is built in the shader; this one only feeds `pl`, unused.
+            p2.kind = 1;
+            (p2.lc, p2.u_hat, p2.v_hat, p2.n) = (v4(c, 0.0), [1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]);
+            p2.size = [0.0, 0.0, r, f32::INFINITY];
+        }
+    }
+    if let Some(CoverageSource::Texture { table, filter, .. }) = &vol.coverage {
+        p2.kind = 2;
+        p2.tex_n = table.n() as u32;
+        p2.channels = table.channels() as u32;
+        p2.tex_filter = match filter {
+            Filter::Nearest => 0,
+            Filter::Bilinear => 1,
+            Filter::Quadrilinear => 2,
+        };
+        p2.sampling = match table.sampling() {
+            Sampling::Centres => 0,
+            Sampling::Nodes => 1,
+        };
+    }
+    p2
 }
 
 /// What pass 2 reads besides the receiver points and pass 1's V-buffer.
@@ -540,24 +475,9 @@ impl Visibility for GpuShadows {
         true
     }
     fn plan_light(&self, scene: &Scene, i: usize, p: &mut Plan) {
-        if let Some(e) = self.unsupported(scene, i, 0.0) {
-            p.left_out.push(format!("light {i}: {e}"));
-            return;
-        }
-        p.stages.push((format!("light {i}: silhouettes (CPU)"), "from the light centre".into()));
-        p.stages.push((format!("light {i}: pass 1 (GPU)"), "compute shader over the receiver points, CPU tile bins".into()));
-        if self.method != Method::Hard {
-            let l = &scene.lights[i];
-            let how = match self.texture_mode(l.texture.is_some() || l.video.is_some()) {
-                Some((n, f)) => format!("compute shader: in-wedge test, {n}^4 coverage texture ({f:?}), exact near the centre line"),
-                None => "compute shader: in-wedge test and exact coverage".into(),
-            };
-            p.stages.push((format!("light {i}: wedges (CPU)"), "one per silhouette edge".into()));
-            p.stages.push((format!("light {i}: pass 2 (GPU)"), how));
-        }
-        let px = crate::pipeline::padded_pixels(&scene.camera);
+        self.front.plan_light(scene, i, p, " (GPU)");
+        let px = padded_pixels(scene.camera.width, scene.camera.height);
         p.buffers.push((format!("light {i}: receiver points (GPU, vec4 f32)"), px * 16));
-        p.buffers.push((format!("light {i}: V-buffer (GPU, f32)"), px * 4));
     }
     fn light(&self, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Result<Vec<Vec3>> {
         self.run(ctx, li, stats).map(|r| r.0)

@@ -1,6 +1,7 @@
 //! Image output: takes linear RGB pixel buffers (row-major, `width * height`, (0,0) top-left),
 //! produces 8-bit sRGB PNG and JPEG files and linear float32 RGB OpenEXR files (and reads EXR
-//! back); the format follows the file's extension ([`write_image`]).
+//! back); the format follows the file's extension ([`write_image`]). Also the progress bar long
+//! work shows on stderr.
 
 use crate::error::{Error, Result};
 use glam::Vec3;
@@ -221,4 +222,17 @@ mod tests {
         let e = write_png(Path::new("w.png"), 2, 2, &[Vec3::ONE]).unwrap_err().to_string();
         assert!(e.contains("w.png") && e.contains("4"), "{e}");
     }
+}
+
+/// An indicatif bar on stderr (hidden when `show` is false or stderr is not a terminal).
+pub fn progress_bar(show: bool, len: u64, label: &str) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::with_draw_target(Some(len), indicatif::ProgressDrawTarget::stderr());
+    if let Ok(style) = indicatif::ProgressStyle::with_template("{prefix} [{elapsed_precise}] {bar:40} {pos}/{len} (eta {eta})") {
+        bar.set_style(style);
+    }
+    bar.set_prefix(label.to_string());
+    bar
 }

@@ -192,22 +192,12 @@ pub fn setup_quad(view: &View, q: &ShadowQuad, receivers: &Aabb) -> Option<QuadR
     Some(QuadRaster { edges, eye_positive, delta, rect, tie_pos, tie_neg })
 }
 
-/// Min and max of an affine function `n·x + d` over a box.
-#[inline]
-pub fn plane_range(n: Vec3, d: f32, b: &Aabb) -> (f32, f32) {
-    let c = (b.min + b.max) * 0.5;
-    let h = (b.max - b.min) * 0.5;
-    let mid = n.dot(c) + d;
-    let r = n.abs().dot(h);
-    (mid - r, mid + r)
-}
-
 /// Can the quad change any pixel of tile `t`? Its receivers must reach the far side of the quad's
 /// plane, and the footprint must not miss the tile (edge functions at the tile's corner pixel
 /// centres: affine, so their extremes over the tile are there).
 fn quad_may_touch(s: &QuadRaster, q: &ShadowQuad, bounds: &Option<Aabb>, r: &PixelRect) -> bool {
     let Some(b) = bounds else { return false };
-    let (lo, hi) = plane_range(q.n, -q.n.dot(q.anchor()), b);
+    let (lo, hi) = b.plane_range(q.n, -q.n.dot(q.anchor()));
     // The per-pixel test is `q.side(p) = n·(p − e0)` in f32; the box range is computed another
     // way, so widen it by a margin far above both roundings (a pixel culled here that the
     // per-pixel test would count would break the agreement with pass 2's sign).
@@ -237,13 +227,13 @@ pub struct TilePoints {
     pub light: [[[f32; TILE]; TILE]; 3],
     /// 1 where the pixel sees a surface, else 0.
     pub valid: [[u32; TILE]; TILE],
-    /// Some receiver is far from the light for f32 coverage ([`crate::pass2::LightFrame::is_far`]):
+    /// Some receiver is far from the light for f32 coverage ([`crate::coverage::LightFrame::is_far`]):
     /// decided once per tile, so the wedges of the other tiles skip the per-lane check.
     pub any_far: bool,
 }
 
 impl TilePoints {
-    pub fn new(view: &View, gbuf: &GBuffer, c: TileCoord, frame: Option<&crate::pass2::LightFrame>) -> TilePoints {
+    pub fn new(view: &View, gbuf: &GBuffer, c: TileCoord, frame: Option<&crate::coverage::LightFrame>) -> TilePoints {
         let mut tp = TilePoints {
             world: [[[f32::NAN; TILE]; TILE]; 3],
             light: [[[f32::NAN; TILE]; TILE]; 3],

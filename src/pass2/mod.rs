@@ -12,7 +12,8 @@
 
 pub mod wedge;
 
-use crate::coverage::packet::{LANES, PacketEdge, classify_row, rect_coverage_row};
+use crate::coverage::packet::{LANES, PacketEdge, rect_coverage_row};
+pub use crate::coverage::{Emitter, LightFrame};
 use crate::coverage::{disk_edge_coverage, rect_edge_coverage};
 use crate::pass1::ShadowQuad;
 pub use crate::pass1::TilePoints;
@@ -20,7 +21,7 @@ use crate::raster::tiles::{Bins, PixelRect, TILE, TiledBuffer};
 use crate::raster::{GBuffer, View};
 use crate::scene::Aabb;
 use glam::{DMat3, DVec3, Vec3};
-pub use wedge::{Emitter, LightFrame, MAX_PLANES, Wedge};
+pub use wedge::{MAX_PLANES, Wedge, classify_row};
 
 /// Screen rectangle of the convex region {wedge planes} ∩ `bounds` ∩ {in front of the eye}: the
 /// receivers' box (padded) is clipped by each half-space as a vertex set in which every vertex
@@ -269,7 +270,7 @@ impl Coverage for Exact {
                 let f = sphere_frame(*c, p);
                 // Far from a small sphere (more than FAR_LIGHT_SIZES diameters): f64, as for
                 // rects (`LightFrame::is_far`).
-                let reach = 2.0 * r * crate::pass2::wedge::FAR_LIGHT_SIZES;
+                let reach = 2.0 * r * crate::coverage::FAR_LIGHT_SIZES;
                 if !((p - *c).length_squared() <= reach * reach) {
                     let (p, e0, e1) = (f.to_light64(p), f.to_light64(w.quad.e0), f.to_light64(w.quad.e1));
                     return disk_edge_coverage(*r as f64, p, e0, e1, s as f64) as f32;
@@ -365,7 +366,7 @@ pub fn bin(
     // Tile culling: the tile's receivers must reach inside every plane of the wedge.
     let bins = Bins::build_with(grid, &rects, |i, t| {
         let Some(b) = &tile_bounds[t] else { return false };
-        wedges[i].planes().iter().all(|pl| crate::pass1::plane_range(pl.truncate(), pl.w, b).1 >= 0.0)
+        wedges[i].planes().iter().all(|pl| b.plane_range(pl.truncate(), pl.w).1 >= 0.0)
     });
     Some((rects, bins))
 }
@@ -461,6 +462,14 @@ pub fn accumulate_8bit(v: &mut [u8; 2], weight: f32, cov: f32) {
     let q = (c.abs() * LEVELS_8BIT).round().min(255.0) as u8;
     let ch = if c >= 0.0 { 0 } else { 1 };
     v[ch] = v[ch].saturating_add(q);
+}
+
+/// Adds the §4.2 8-bit penumbra channels to the float V-buffer: additive minus subtractive
+/// levels, each 1/[`LEVELS_8BIT`].
+pub fn resolve_8bit(v: &mut TiledBuffer<f32>, pen: &TiledBuffer<[u8; 2]>) {
+    for (v, q) in v.data.iter_mut().zip(&pen.data) {
+        *v += (q[0] as f32 - q[1] as f32) / LEVELS_8BIT;
+    }
 }
 
 /// Wedges for all quads of one light.

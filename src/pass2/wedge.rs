@@ -20,85 +20,11 @@
 //! Independent per edge, no shared planes between neighbours (the source of the old
 //! algorithm's robustness problems).
 
+use crate::coverage::packet::LANES;
+use crate::coverage::{Emitter, LightFrame};
 use crate::pass1::ShadowQuad;
 use glam::{DVec3, Vec3, Vec4};
-
-/// Receivers farther than this many light half-sizes (`hu + hv`) from a rect light's centre get
-/// their exact coverage in f64 ([`LightFrame::is_far`]). Measured on the kernel alone (inputs
-/// rounded to the f32 light frame, an edge 1–10 units above the receiver): f32 vs f64 differ by
-/// up to 2e-5 at 10 half-sizes, 3e-3 at 100 and 0.46 at 1000, where both are also off the truth
-/// by the f32 light-frame translation. At 32 the f32 kernel is good to ~1e-3 and no scene with
-/// a light near its objects pays for f64.
-pub const FAR_LIGHT_SIZES: f32 = 32.0;
-
-/// The rectangular light as the wedge and coverage code see it.
-#[derive(Clone, Copy, Debug)]
-pub struct LightFrame {
-    pub lc: Vec3,
-    pub u_hat: Vec3,
-    pub v_hat: Vec3,
-    pub n: Vec3,
-    pub hu: f32,
-    pub hv: f32,
-}
-
-impl LightFrame {
-    pub fn rect(lc: Vec3, u: Vec3, v: Vec3) -> LightFrame {
-        let u_hat = u.normalize();
-        let v_hat = v.normalize();
-        LightFrame { lc, u_hat, v_hat, n: u_hat.cross(v_hat), hu: u.length() * 0.5, hv: v.length() * 0.5 }
-    }
-    #[inline]
-    pub fn to_light(&self, p: Vec3) -> [f32; 3] {
-        let q = p - self.lc;
-        [q.dot(self.u_hat), q.dot(self.v_hat), q.dot(self.n)]
-    }
-    /// [`LightFrame::to_light`] in f64: the translation to the light centre is exact for any
-    /// f32 point, so a receiver and an occluder far from the light keep their difference.
-    #[inline]
-    pub fn to_light64(&self, p: Vec3) -> [f64; 3] {
-        let q = p.as_dvec3() - self.lc.as_dvec3();
-        [q.dot(self.u_hat.as_dvec3()), q.dot(self.v_hat.as_dvec3()), q.dot(self.n.as_dvec3())]
-    }
-    /// Is `pl` (a receiver in light-frame f32 coordinates) so far from the light, compared with
-    /// the light's size, that the f32 coverage loses the receiver-to-occluder difference? Beyond
-    /// [`FAR_LIGHT_SIZES`] half-sizes pass 2 evaluates the coverage in f64 from world
-    /// coordinates ([`LightFrame::far_coverage`]).
-    #[inline(always)]
-    pub fn is_far(&self, pl: [f32; 3]) -> bool {
-        let r2 = pl[0] * pl[0] + pl[1] * pl[1] + pl[2] * pl[2];
-        let h = (self.hu + self.hv) * FAR_LIGHT_SIZES;
-        !(r2 <= h * h)
-    }
-    /// The exact rect coverage of the wedge's edge `e0 → e1` (world) seen from `p` (world) for
-    /// side `s`, with the light frame and the kernel in f64.
-    pub fn far_coverage(&self, p: Vec3, e0: Vec3, e1: Vec3, s: f32) -> f32 {
-        let k = crate::coverage::rect_edge_coverage(
-            self.hu as f64,
-            self.hv as f64,
-            self.to_light64(p),
-            self.to_light64(e0),
-            self.to_light64(e1),
-            s as f64,
-        );
-        k as f32
-    }
-    pub fn corners(&self) -> [DVec3; 4] {
-        let (c, u, v) = (self.lc.as_dvec3(), (self.u_hat * self.hu).as_dvec3(), (self.v_hat * self.hv).as_dvec3());
-        [c - u - v, c + u - v, c + u + v, c - u + v]
-    }
-}
-
-/// The light shape as pass 2 sees it.
-#[derive(Clone, Copy, Debug)]
-pub enum Emitter {
-    Rect(LightFrame),
-    /// Sphere light (paper §5.3): wedge planes tangent to the sphere, disk coverage per pixel.
-    Sphere {
-        c: Vec3,
-        r: f32,
-    },
-}
+use multiversion::multiversion;
 
 pub const MAX_PLANES: usize = 7;
 
@@ -295,4 +221,45 @@ pub fn build(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
         Wedge { quad: *quad, e0l: light.to_light(quad.e0), e1l: light.to_light(quad.e1), planes: out, n_planes: n_planes as u8, missing };
     debug_assert!(w.validate().is_ok(), "{:?}", w.validate());
     w
+}
+
+/// In-wedge and side tests of one packet: of the lanes in `ranges` (two half-open lane ranges,
+/// one per tile row) with `valid[i]` (0 or 1),
+/// `inside[i]` (0 or 1) marks those inside every plane, with the expression of
+/// [`Wedge::contains`], and `s[i] = ±1` is the side of the point w.r.t. the quad
+/// plane `n·(p − anchor)` (`anchor`: [`ShadowQuad::anchor`]) as [`ShadowQuad::side`] computes it (so every decision
+/// equals the scalar one). Returns (lanes tested, lanes inside).
+///
+/// `planes` is the wedge's full plane array: unused slots are zero (`0 ≥ 0` keeps every finite
+/// point), so every call does the same fixed work and the compiler vectorizes across lanes.
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
+#[allow(clippy::too_many_arguments)]
+pub fn classify_row(
+    planes: &[Vec4; MAX_PLANES],
+    n: glam::Vec3,
+    anchor: glam::Vec3,
+    x: &[f32; LANES],
+    y: &[f32; LANES],
+    z: &[f32; LANES],
+    valid: &[u32; LANES],
+    (a0, a1): (u32, u32),
+    (b0, b1): (u32, u32),
+    inside: &mut [u32; LANES],
+    s: &mut [f32; LANES],
+) -> (u32, u32) {
+    let (mut tested, mut count) = (0, 0);
+    for i in 0..LANES {
+        let j = i as u32;
+        let lane = valid[i] & ((a0 <= j && j < a1) || (b0 <= j && j < b1)) as u32;
+        tested += lane;
+        let mut ok = lane;
+        for pl in planes {
+            ok &= (pl.x * x[i] + pl.y * y[i] + pl.z * z[i] + pl.w >= 0.0) as u32;
+        }
+        inside[i] = ok;
+        count += ok;
+        let side = n.x * (x[i] - anchor.x) + n.y * (y[i] - anchor.y) + n.z * (z[i] - anchor.z);
+        s[i] = if side >= 0.0 { 1.0 } else { -1.0 };
+    }
+    (tested, count)
 }

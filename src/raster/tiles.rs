@@ -71,6 +71,12 @@ impl PixelRect {
     }
 }
 
+/// Pixels of the tile-padded buffers of a `width × height` image (what one full-screen buffer
+/// holds).
+pub fn padded_pixels(width: u32, height: u32) -> u64 {
+    (TileGrid::new(width, height).tile_count() * TILE_PIXELS) as u64
+}
+
 /// Tile grid of an image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct TileGrid {

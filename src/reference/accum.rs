@@ -67,7 +67,7 @@ pub fn visibility_with(
     let n = gbuf.width as usize * gbuf.height as usize;
     let mut vis = vec![Vec3::ZERO; n];
     let mut wsum = Vec3::ZERO;
-    let bar = super::rt::progress_bar(progress, set.len() as u64, &format!("accum:{samples}"));
+    let bar = crate::output::progress_bar(progress, set.len() as u64, &format!("accum:{samples}"));
     for &(point, w) in &set {
         wsum += w;
         let (hard, b) = crate::pass1::point_light_visibility_with(scene, adjacency, bounds, view, gbuf, point, sequential);

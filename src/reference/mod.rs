@@ -39,7 +39,10 @@ impl Visibility for RayTraced {
     fn plan_light(&self, scene: &Scene, i: usize, p: &mut Plan) {
         let samples = self.samples;
         p.stages.push((format!("light {i}: ray-traced reference"), format!("{samples} shadow rays per pixel, obvhs CWBVH over casters")));
-        p.buffers.push((format!("light {i}: V-buffer (f32 RGB)"), crate::pipeline::padded_pixels(&scene.camera) * 12));
+        p.buffers.push((
+            format!("light {i}: V-buffer (f32 RGB)"),
+            crate::raster::tiles::padded_pixels(scene.camera.width, scene.camera.height) * 12,
+        ));
     }
     /// Builds the [`rt::ShadowBvh`] on first use (recorded as `stats.time("setup", …)`), then
     /// traces (recorded as `"rt"`).
@@ -75,7 +78,10 @@ impl Visibility for Accumulated {
     }
     fn plan_light(&self, scene: &Scene, i: usize, p: &mut Plan) {
         p.stages.push((format!("light {i}: accumulated hard shadows"), format!("{} hard shadow volume passes", self.samples)));
-        p.buffers.push((format!("light {i}: V-buffer (f32 RGB) + 1 hard pass"), crate::pipeline::padded_pixels(&scene.camera) * 16));
+        p.buffers.push((
+            format!("light {i}: V-buffer (f32 RGB) + 1 hard pass"),
+            crate::raster::tiles::padded_pixels(scene.camera.width, scene.camera.height) * 16,
+        ));
     }
     /// `samples` hard shadow passes (recorded as `"accum"`).
     fn light(&self, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Result<Vec<Vec3>> {

@@ -254,7 +254,7 @@ pub fn visibility(
     let (nu, nv) = sampler.grid(samples.max(1));
     let (w, h) = (gbuf.width, gbuf.height);
     let mut out = vec![Vec3::ONE; w as usize * h as usize];
-    let bar = progress_bar(progress, h as u64, &format!("rt:{samples}"));
+    let bar = crate::output::progress_bar(progress, h as u64, &format!("rt:{samples}"));
     // The light sample's own rounding is a few ulps of its coordinates; the segment stops
     // short of it by a relative 2⁻²⁰ (~1e-6), far more than that, and far less than any caster
     // gap a scene can meaningfully hold.
@@ -300,17 +300,4 @@ pub fn visibility(
     }
     bar.finish_and_clear();
     out
-}
-
-/// An indicatif bar on stderr (hidden when `show` is false or stderr is not a terminal).
-pub(crate) fn progress_bar(show: bool, len: u64, label: &str) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::with_draw_target(Some(len), indicatif::ProgressDrawTarget::stderr());
-    if let Ok(style) = indicatif::ProgressStyle::with_template("{prefix} [{elapsed_precise}] {bar:40} {pos}/{len} (eta {eta})") {
-        bar.set_style(style);
-    }
-    bar.set_prefix(label.to_string());
-    bar
 }

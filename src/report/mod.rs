@@ -263,7 +263,7 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
     let mut vs = Vec::new();
     // One bar over every run of every method, with the time left (on a terminal only; the
     // per-method lines print above it either way).
-    let bar = crate::reference::rt::progress_bar(true, (methods.len() * args.runs as usize) as u64, "compare");
+    let bar = crate::output::progress_bar(true, (methods.len() * args.runs as usize) as u64, "compare");
     for (i, m) in methods.iter().enumerate() {
         bar.set_message(m.label());
         let mut times = Vec::new();
@@ -286,10 +286,7 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
         let name = m.label();
         let r = MethodResult {
             method: name.split(':').next().unwrap_or("").to_string(),
-            samples: match &m.method {
-                Method::Rt { samples } | Method::Accum { samples } | Method::SsvDc { samples } => Some(*samples),
-                _ => None,
-            },
+            samples: m.method.samples(),
             median_ms: median(&times),
             min_ms: times.iter().copied().fold(f64::INFINITY, f64::min),
             setup_ms: (!setups.is_empty()).then(|| median(&setups)),

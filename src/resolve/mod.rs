@@ -35,6 +35,15 @@ pub fn resolve(shading: &Shading, vbuffers: &[Vec<Vec3>]) -> Vec<Vec3> {
     img
 }
 
+/// Row-major RGB V-buffer (a textured light's), clamped, background forced to 1, and 1 in the
+/// `dark` channels the light does not emit (nothing there to occlude: the reference's
+/// convention, not `1 − H`).
+pub fn rgb_to_rgb(v: &TiledBuffer<Vec3>, receiver: &[bool], dark: glam::BVec3) -> Vec<Vec3> {
+    assert_eq!(receiver.len(), (v.grid.width * v.grid.height) as usize, "receiver mask of another image size");
+    let mut r = receiver.iter();
+    map_row_major(v, |v| if *r.next().unwrap() { Vec3::select(dark, Vec3::ONE, v.clamp(Vec3::ZERO, Vec3::ONE)) } else { Vec3::ONE })
+}
+
 /// Row-major scalar V-buffer as RGB, background forced to 1. `receiver` is the row-major
 /// receiver mask of the same image ([`crate::raster::GBuffer::receiver_mask`]).
 pub fn scalar_to_rgb(v: &TiledBuffer<f32>, receiver: &[bool]) -> Vec<Vec3> {

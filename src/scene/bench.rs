@@ -104,11 +104,11 @@ pub fn all() -> Result<Vec<(&'static str, Scene)>> {
 /// The frame parameters of frame `i` of a benchmark: the scene's own camera and lights, the
 /// light moved by a tiny alternating offset, so every frame recomputes everything that depends
 /// on the light (silhouettes, both passes) while the work stays the same.
-pub fn jittered(scene: &Scene, i: u64) -> crate::pipeline::FrameParams {
+pub fn jittered(scene: &Scene, i: u64) -> super::FrameParams {
     let mut lights = scene.lights.clone();
     let d = if i.is_multiple_of(2) { 1e-4 } else { -1e-4 };
     for l in &mut lights {
         l.center += Vec3::new(d, 0.0, d);
     }
-    crate::pipeline::FrameParams { camera: scene.camera.clone(), lights, time: 0.0 }
+    super::FrameParams { camera: scene.camera.clone(), lights, time: 0.0 }
 }

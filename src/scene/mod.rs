@@ -261,6 +261,15 @@ impl Aabb {
     pub fn is_empty(&self) -> bool {
         !(self.min.cmple(self.max).all())
     }
+    /// Min and max of an affine function `n·x + d` over the box.
+    #[inline]
+    pub fn plane_range(&self, n: Vec3, d: f32) -> (f32, f32) {
+        let c = (self.min + self.max) * 0.5;
+        let h = (self.max - self.min) * 0.5;
+        let mid = n.dot(c) + d;
+        let r = n.abs().dot(h);
+        (mid - r, mid + r)
+    }
     pub fn diagonal(&self) -> f32 {
         if self.is_empty() { 0.0 } else { (self.max - self.min).length() }
     }
@@ -350,6 +359,66 @@ impl Light {
     pub fn emission(&self) -> Vec3 {
         self.color * self.intensity
     }
+    /// `rect` or `sphere`, as plans and messages name the light.
+    pub fn shape_name(&self) -> &'static str {
+        match self.shape {
+            LightShape::Rect { .. } => "rect",
+            LightShape::Sphere { .. } => "sphere",
+        }
+    }
+    pub fn is_sphere(&self) -> bool {
+        matches!(self.shape, LightShape::Sphere { .. })
+    }
+    /// The unit normal of a rect light's emitting side (`u × v`); `None` for a sphere, which
+    /// emits everywhere.
+    pub fn emitting_normal(&self) -> Option<Vec3> {
+        match self.shape {
+            LightShape::Rect { u, v } => Some(u.cross(v).normalize()),
+            LightShape::Sphere { .. } => None,
+        }
+    }
+    /// Has a still or a video texture (its V-buffer is then RGB: each texel is a light).
+    pub fn is_textured(&self) -> bool {
+        self.texture.is_some() || self.video.is_some()
+    }
+    /// The texture the light shows `time` seconds into an animation: the video frame playing
+    /// then, else the still texture. The frame resolves it once ([`crate::scene::FrameParams`]
+    /// scenes carry the resolved texture in `texture`), and every method reads `texture`.
+    pub fn texture_at(&self, time: f64) -> Option<Arc<LightTexture>> {
+        match &self.video {
+            Some(v) if !v.frames.is_empty() => {
+                let i = ((time * v.fps as f64).floor().max(0.0) as usize) % v.frames.len();
+                Some(v.frames[i].clone())
+            }
+            _ => self.texture.clone(),
+        }
+    }
+    /// The channels the light's texture does not emit (its mean is 0 there): nothing can
+    /// occlude them, so every method reports V = 1 in them (none for an untextured light).
+    pub fn dark_channels(&self) -> glam::BVec3 {
+        self.texture.as_deref().map_or(glam::BVec3::FALSE, |t| t.mean().cmple(Vec3::ZERO))
+    }
+    /// What the light emits in total, per channel: the emission times the texture's mean.
+    pub fn total_emission(&self) -> Vec3 {
+        self.emission() * self.texture.as_deref().map_or(Vec3::ONE, LightTexture::mean)
+    }
+}
+
+impl LightTexture {
+    /// Mean texel radiance (what the light emits in total, per channel).
+    pub fn mean(&self) -> Vec3 {
+        self.texels.iter().copied().sum::<Vec3>() / self.texels.len().max(1) as f32
+    }
+}
+
+/// What changes between frames of a prepared scene: the camera, the lights, the time (a video
+/// light's frame). Geometry does not.
+#[derive(Clone, Debug)]
+pub struct FrameParams {
+    pub camera: Camera,
+    pub lights: Vec<Light>,
+    /// Seconds into the animation.
+    pub time: f64,
 }
 
 /// A complete scene: what every renderer (raster, ssv, reference) takes.

@@ -8,7 +8,7 @@
 
 use crate::raster::tiles::{TILE, TileCoord, TiledBuffer};
 use crate::raster::{GBuffer, GPixel, View, filled_tiled_buffer};
-use crate::scene::{LightShape, Material, Scene};
+use crate::scene::{Material, Scene};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
@@ -527,10 +527,7 @@ pub fn shade(scene: &Scene, view: &View, gbuf: &GBuffer, emission: &[Vec3], sequ
         .zip(emission)
         .map(|(light, &e)| {
             let mut buf = filled_tiled_buffer(view.width, view.height, Vec3::ZERO, sequential);
-            let emit_n = match light.shape {
-                LightShape::Rect { u, v } => Some(u.cross(v).normalize()),
-                LightShape::Sphere { .. } => None,
-            };
+            let emit_n = light.emitting_normal();
             let lt = LightTerms { center: light.center, emit_n, e };
             buf.for_each_tile(sequential, |c, tile| shade_tile(scene, view, &lt, &surface, gbuf.pixels.tile(c.index), &c, tile));
             buf
@@ -722,10 +719,7 @@ mod tests {
                 };
                 ambient.data[i] = scene.ambient * base;
                 for ((light, &e), buf) in scene.lights.iter().zip(emission).zip(&mut direct) {
-                    let emit_n = match light.shape {
-                        LightShape::Rect { u, v } => Some(u.cross(v).normalize()),
-                        LightShape::Sphere { .. } => None,
-                    };
+                    let emit_n = light.emitting_normal();
                     if let Some(en) = emit_n
                         && en.dot(p - light.center) <= 0.0
                     {

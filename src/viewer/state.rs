@@ -219,19 +219,9 @@ pub fn ladder(target: u32) -> Vec<u32> {
 }
 
 /// A method that refines progressively, with its full sample count.
+/// (Not ssv-dc: its cost is in the wedges, not the samples, so it renders at once.)
 pub fn progressive_target(m: &Method) -> Option<u32> {
-    match *m {
-        Method::Rt { samples } | Method::Accum { samples } => Some(samples),
-        _ => None,
-    }
-}
-
-fn with_samples(m: &Method, n: u32) -> Method {
-    match m {
-        Method::Rt { .. } => Method::Rt { samples: n },
-        Method::Accum { .. } => Method::Accum { samples: n },
-        other => other.clone(),
-    }
+    m.samples().filter(|_| matches!(m, Method::Rt { .. } | Method::Accum { .. }))
 }
 
 /// One render the worker is asked for.
@@ -520,7 +510,7 @@ impl ViewState {
             if p.error.is_some() && p.requested.is_some_and(|r| r.1 == view) {
                 continue;
             }
-            let method = samples.map_or(p.spec.method.clone(), |n| with_samples(&p.spec.method, n));
+            let method = samples.map_or(p.spec.method.clone(), |n| p.spec.method.with_samples(n));
             let options = RenderOptions { method, vbuffer_bits: p.spec.vbuffer_bits, ..RenderOptions::default() };
             let id = self.next_id;
             self.next_id += 1;
@@ -715,7 +705,7 @@ pub fn report(state: &ViewState, scene_name: &str) -> Option<ViewReport> {
         vs.push(v);
     }
     let ref_name = match (progressive_target(&r.spec.method), r.frame_samples) {
-        (Some(_), Some(n)) => with_samples(&r.spec.method, n).label(),
+        (Some(_), Some(n)) => r.spec.method.with_samples(n).label(),
         _ => r.spec.label(),
     };
     let report = Report {

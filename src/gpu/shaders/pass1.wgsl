@@ -15,9 +15,9 @@ struct Params {
 struct Quad {
     // xyz: plane normal n = (e0 − lc) × (e1 − lc); w: delta added on a crossing.
     n_delta: vec4<f32>,
-    // xyz: the side test's anchor on the plane (ShadowQuad::anchor, the edge's e0; named lc
-    // for the light point it replaced); w: 1 when the eye is on the positive side.
-    lc_eye: vec4<f32>,
+    // xyz: the side test's anchor on the plane (ShadowQuad::anchor, the edge's e0); w: 1 when
+    // the eye is on the positive side.
+    anchor_eye: vec4<f32>,
     // Edge function k: E = a[k]·x + (b[k]·y + c[k]).
     ea: vec4<f32>,
     eb: vec4<f32>,
@@ -28,16 +28,10 @@ struct Quad {
     rect: vec4<u32>,
 };
 
+// Bindings 1, 3, 4 and 6 (points, tile lists, counters: [0] pixels tested) are in prelude.wgsl.
 @group(0) @binding(0) var<uniform> params: Params;
-// Receiver points in tile-major order: xyz world position, w = 1 where a surface is hit.
-@group(0) @binding(1) var<storage, read> points: array<vec4<f32>>;
 @group(0) @binding(2) var<storage, read> quads: array<Quad>;
-// Tile t's quads are items[offsets[t] .. offsets[t + 1]].
-@group(0) @binding(3) var<storage, read> offsets: array<u32>;
-@group(0) @binding(4) var<storage, read> items: array<u32>;
 @group(0) @binding(5) var<storage, read_write> vbuf: array<f32>;
-// [0]: pixels tested (per quad).
-@group(0) @binding(6) var<storage, read_write> counters: array<atomic<u32>, 4>;
 
 fn inside(e: f32, tie: bool) -> bool {
     return e > 0.0 || (e == 0.0 && tie);
@@ -69,9 +63,9 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid:
         }
         tested = tested + 1u;
         let n = q.n_delta.xyz;
-        let lc = q.lc_eye.xyz;
-        let side = n.x * (p.x - lc.x) + n.y * (p.y - lc.y) + n.z * (p.z - lc.z);
-        let crossing = (side >= 0.0) != (q.lc_eye.w != 0.0);
+        let a = q.anchor_eye.xyz;
+        let side = n.x * (p.x - a.x) + n.y * (p.y - a.y) + n.z * (p.z - a.z);
+        let crossing = (side >= 0.0) != (q.anchor_eye.w != 0.0);
         var pos = true;
         var neg = true;
         for (var k = 0u; k < 4u; k = k + 1u) {

@@ -53,7 +53,7 @@ struct Wedge {
     // xyz: quad plane normal; w: multiplicity.
     n_mult: vec4<f32>,
     // xyz: the side test's anchor on the quad plane (ShadowQuad::anchor, the edge's e0).
-    lc: vec4<f32>,
+    anchor: vec4<f32>,
     // Edge endpoints in the rect light's frame.
     e0l: vec4<f32>,
     e1l: vec4<f32>,
@@ -67,15 +67,12 @@ struct Wedge {
     rect: vec4<u32>,
 };
 
+// Bindings 1, 3, 4 and 6 (points, tile lists, counters: [0] pixels tested, [1] coverage
+// evaluations (points inside a wedge), [2] fallbacks) are in prelude.wgsl.
 @group(0) @binding(0) var<uniform> params: Params;
-@group(0) @binding(1) var<storage, read> points: array<vec4<f32>>;
 @group(0) @binding(2) var<storage, read> wedges: array<Wedge>;
-@group(0) @binding(3) var<storage, read> offsets: array<u32>;
-@group(0) @binding(4) var<storage, read> items: array<u32>;
 // Pass 1's V-buffer (1 − H).
 @group(0) @binding(5) var<storage, read> vbuf: array<f32>;
-// [0]: pixels tested, [1]: coverage evaluations (points inside a wedge), [2]: fallbacks.
-@group(0) @binding(6) var<storage, read_write> counters: array<atomic<u32>, 4>;
 // The resolved V-buffer, `channels` floats per pixel.
 @group(0) @binding(7) var<storage, read_write> vout: array<f32>;
 // The coverage texture, layout of `CoverageTexture`: data[(((j1·n + i1)·n + j2)·n + i2)·channels + c].
@@ -655,8 +652,8 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid:
         evals = evals + 1u;
         let w_nm = wedges[wi].n_mult;
         let n = w_nm.xyz;
-        let lc = wedges[wi].lc.xyz;
-        let side = n.x * (p.x - lc.x) + n.y * (p.y - lc.y) + n.z * (p.z - lc.z);
+        let a = wedges[wi].anchor.xyz;
+        let side = n.x * (p.x - a.x) + n.y * (p.y - a.y) + n.z * (p.z - a.z);
         let s = select(-1.0, 1.0, side >= 0.0);
         var cov = 0.0;
         let weight = -w_nm.w * s;
