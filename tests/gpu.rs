@@ -364,19 +364,10 @@ fn large_light_texture_gives_the_cpu_v_buffer_on_the_gpu() {
         return;
     }
     let n = 1024u32;
-    // A gradient across the light plus a 2×2-texel checker (detail below the 128² copy).
-    let texels: Vec<Vec3> = (0..n * n)
-        .map(|k| {
-            let (x, y) = (k % n, k / n);
-            let g = x as f32 / n as f32;
-            let checker = if (x / 2 + y / 2) % 2 == 0 { 0.3 } else { 0.0 };
-            Vec3::new(0.2 + g + checker, 0.5, 1.2 - g)
-        })
-        .collect();
     let h = 1.5;
     let q = [Vec3::new(-0.4, h, -0.4), Vec3::new(-0.4, h, 0.4), Vec3::new(0.4, h, 0.4), Vec3::new(0.4, h, -0.4)];
     let mut sc = scene(vec![ground(4.0), polygon(&q, material(true))], camera(96, 72), down_light(Vec3::new(0.3, 3.0, 0.2), 1.2, 1.2));
-    sc.lights[0].texture = Some(std::sync::Arc::new(penumbra::scene::LightTexture { width: n, height: n, texels }));
+    sc.lights[0].texture = Some(std::sync::Arc::new(gradient_checker_texture(n, 0.3)));
     use penumbra::coverage::texture::Filter;
     with_context(&sc, |ctx| {
         for (label, mode) in

@@ -151,15 +151,7 @@ fn plan_lists_only_what_the_scene_needs() {
 fn large_light_texture_is_downsampled_for_the_coverage_texture() {
     let n = 1024u32;
     // Smooth gradient plus a fine checker (detail below the 128² resolution).
-    let texels: Vec<Vec3> = (0..n * n)
-        .map(|k| {
-            let (x, y) = (k % n, k / n);
-            let g = x as f32 / n as f32;
-            let checker = if (x / 2 + y / 2) % 2 == 0 { 0.2 } else { 0.0 };
-            Vec3::new(0.2 + g + checker, 0.5, 1.2 - g)
-        })
-        .collect();
-    let tex = LightTexture { width: n, height: n, texels };
+    let tex = gradient_checker_texture(n, 0.2);
     let small = penumbra::volumes::downsample(&tex, penumbra::volumes::MAX_LIGHT_TEXELS).unwrap();
     assert_eq!((small.width, small.height), (128, 128));
     let mean = |t: &LightTexture| t.texels.iter().map(|c| c.as_dvec3()).sum::<glam::DVec3>() / t.texels.len() as f64;

@@ -396,3 +396,17 @@ pub fn temp_dir(tag: &str) -> std::path::PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// An `n`² RGB light texture: a gradient across the light (red up, blue down along u) plus a
+/// 2×2-texel checker of height `checker` in red (detail below a 128² box-filtered copy).
+pub fn gradient_checker_texture(n: u32, checker: f32) -> penumbra::scene::LightTexture {
+    let texels: Vec<Vec3> = (0..n * n)
+        .map(|k| {
+            let (x, y) = (k % n, k / n);
+            let g = x as f32 / n as f32;
+            let c = if (x / 2 + y / 2) % 2 == 0 { checker } else { 0.0 };
+            Vec3::new(0.2 + g + c, 0.5, 1.2 - g)
+        })
+        .collect();
+    penumbra::scene::LightTexture { width: n, height: n, texels }
+}
