@@ -85,6 +85,11 @@ impl Visibility for Accumulated {
     }
     /// `samples` hard shadow passes (recorded as `"accum"`).
     fn light(&self, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Result<Vec<Vec3>> {
+        // Hard shadow volumes from points on the light: the shadow volume methods' rule for a
+        // light inside a closed caster applies.
+        if let Some(v) = crate::volumes::enclosed_light(ctx, li, stats) {
+            return Ok(v);
+        }
         let t = Instant::now();
         let (v, bytes) = accum::visibility_with(
             ctx.scene,

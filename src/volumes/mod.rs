@@ -3,7 +3,8 @@
 //! silhouettes from the light centre (§3.1) → hard shadow quads (pass 1, §3.2.1) → penumbra
 //! wedges (§3.1) → the coverage source of pass 2 (§3.2.2: exact, or a 4D coverage texture,
 //! §3.3, from one cache) — and the final resolve of the V-buffer (float or the §4.2 8-bit
-//! mode). Also the enclosed-light rule, which every method built on shadow volumes follows.
+//! mode). Also the enclosed-light rule, which every method built on shadow volumes follows
+//! (these, the GPU executor, `ssv-dc` and `accum`).
 //!
 //! The backends differ only in who runs passes 1 and 2 ([`cpu`] here; `crate::gpu` on wgpu),
 //! the model of vello_cpu's `dispatch/` (one stage interface, several executors behind it).
