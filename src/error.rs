@@ -63,13 +63,29 @@ fn clip_message(m: &str) -> String {
         let excerpt = t.starts_with('|') || t.split_once(" |").is_some_and(|(n, _)| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()));
         let l = clip_quoted(&clip_quoted(l, MAX_QUOTE, '"'), MAX_QUOTE, '`');
         let l = l.split(' ').map(|w| clip(w, MAX_QUOTE + 20)).collect::<Vec<_>>().join(" ");
-        clip(&l, if excerpt { MAX_QUOTE + 20 } else { MAX_LINE })
+        if excerpt { clip(&l, MAX_QUOTE + 20) } else { clip_middle(&l, MAX_LINE) }
     };
     let mut out: Vec<String> = lines.iter().take(MAX_LINES).map(|l| clip_line(l)).collect();
     if lines.len() > MAX_LINES {
         out.push(format!("… ({} more lines)", lines.len() - MAX_LINES));
     }
     out.join("\n")
+}
+
+/// `s` cut to about `max` bytes by leaving out its middle: the end of a message is its hint
+/// (the valid keys, what to do), so it is kept.
+fn clip_middle(s: &str, max: usize) -> String {
+    if s.len() <= max {
+        return s.to_string();
+    }
+    let (mut head, mut tail) = (max * 2 / 3, s.len() - max / 3);
+    while !s.is_char_boundary(head) {
+        head -= 1;
+    }
+    while !s.is_char_boundary(tail) {
+        tail += 1;
+    }
+    format!("{} … ({} bytes left out) … {}", &s[..head], tail - head, &s[tail..])
 }
 
 /// Every part of `l` quoted by `q` cut to `max` bytes.
@@ -80,8 +96,9 @@ fn clip_quoted(l: &str, max: usize, q: char) -> String {
 
 /// Longest quoted value in a displayed error message (bytes).
 pub const MAX_QUOTE: usize = 100;
-/// Longest line of a displayed error message (bytes).
-pub const MAX_LINE: usize = 240;
+/// Longest line of a displayed error message (bytes; a longer one loses its middle, never its
+/// end).
+pub const MAX_LINE: usize = 1000;
 /// Most lines of a displayed error message.
 pub const MAX_LINES: usize = 12;
 
@@ -103,5 +120,24 @@ impl std::error::Error for Error {
             Error::Io { source, .. } => Some(source),
             _ => None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A long explanation keeps its end (the hint) and a bad value is still cut to ~100 bytes.
+    #[test]
+    fn long_messages_keep_their_hint() {
+        let list: Vec<String> = (0..50).map(|i| format!("`key_number_{i}`")).collect();
+        let m = format!("unknown field `typo`, expected one of {}", list.join(", "));
+        let shown = Error::invalid(m.clone()).to_string();
+        assert_eq!(shown, m, "a 1 kB line of valid keys is shown whole");
+        let m = format!("{} — hint: do this", "word ".repeat(400));
+        let shown = Error::invalid(m.clone()).to_string();
+        assert!(shown.len() <= MAX_LINE + 40 && shown.ends_with("hint: do this") && shown.contains("bytes left out"), "{shown}");
+        let shown = Error::invalid(format!("bad value \"{}\": use a number", "x".repeat(5000))).to_string();
+        assert!(shown.len() < 200 && shown.ends_with(": use a number"), "{shown}");
     }
 }

@@ -2,8 +2,7 @@
 //! produces PNG/EXR images, an optional V-buffer EXR, and optional statistics.
 
 use clap::{Args, Parser, Subcommand};
-use penumbra::scene::MAX_IMAGE_SIDE;
-use penumbra::{Error, Frame, Method, RenderOptions, Result, Scene, Stats};
+use penumbra::{Error, Frame, Method, RenderOptions, Result, Stats};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -108,31 +107,23 @@ struct ViewArgs {
 
 #[derive(Args, Debug)]
 struct RenderArgs {
-    /// Scene file (TOML). Without it, the built-in default scene is rendered.
-    #[arg(value_name = "SCENE.toml")]
-    scene: Option<PathBuf>,
+    #[command(flatten)]
+    scene: penumbra::scene::open::SceneArgs,
 
     /// Output image, format from the extension: .png (8-bit sRGB), .jpg (8-bit sRGB, quality
     /// 95) or .exr (linear float32). Its folder must exist.
     #[arg(short = 'o', long = "output", value_name = "OUT.png", default_value = "penumbra.png")]
     output: PathBuf,
 
-    /// Also write the image as linear float32 RGB OpenEXR.
+    /// Also write the image as linear float32 RGB OpenEXR (the name must end in .exr).
     #[arg(long, value_name = "OUT.exr")]
     exr: Option<PathBuf>,
 
     /// Write the first light's resolved V-buffer (visibility, 0 = fully shadowed,
-    /// 1 = fully lit) as linear float32 RGB OpenEXR. The scene must have a light.
+    /// 1 = fully lit) as linear float32 RGB OpenEXR (the name must end in .exr). The scene must
+    /// have a light.
     #[arg(long, value_name = "V.exr")]
     vbuffer: Option<PathBuf>,
-
-    /// Image width in pixels; overrides the scene camera's.
-    #[arg(long, value_name = "W")]
-    width: Option<u32>,
-
-    /// Image height in pixels; overrides the scene camera's.
-    #[arg(long, value_name = "H")]
-    height: Option<u32>,
 
     /// Worker threads. 1 runs the sequential gold path; the image is the same for every count.
     /// Default: one per CPU core.
@@ -171,7 +162,9 @@ struct RenderArgs {
     kernel: penumbra::pass2::Kernel,
 
     /// Where the depth and shadow passes run: `cpu` (default) or `gpu` (the wgpu backend, built
-    /// with `--features gpu`; covers hard and ssv on untextured rect and sphere lights).
+    /// with `--features gpu`): methods hard, ssv and ssv-tex on rect and sphere lights, textured
+    /// and video lights included (coverage textures need a rect light; textured lights need the
+    /// 32-bit V-buffer); rt, accum and ssv-dc run on the CPU only. `--stats` names the adapter.
     #[arg(long, value_name = "BACKEND", default_value = "cpu", value_parser = penumbra::pipeline::Backend::parse)]
     backend: penumbra::pipeline::Backend,
 
@@ -218,6 +211,9 @@ fn parse_method(s: &str) -> std::result::Result<Method, String> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Some(code) = rerun_with_runtime_dir(&cli) {
+        return code;
+    }
     let result = match &cli.command {
         Command::Render(args) => run_render(args),
         Command::Compare(args) => penumbra::report::run_compare(args),
@@ -231,6 +227,39 @@ fn main() -> ExitCode {
             ExitCode::from(1)
         }
     }
+}
+
+/// The Vulkan loader (its Wayland window-system layer) prints `error: XDG_RUNTIME_DIR is
+/// invalid or not set` two to four times when a GPU or window run starts without that variable,
+/// though nothing here needs it, and the run succeeds. Such a run (`view`, `--backend gpu`) is
+/// started again, once, with the variable set to a private temporary folder (removed after);
+/// setting it in this process would need `unsafe` (`std::env::set_var`). `None`: run here.
+fn rerun_with_runtime_dir(cli: &Cli) -> Option<ExitCode> {
+    const MARK: &str = "PENUMBRA_RUNTIME_DIR_SET";
+    let gpu = penumbra::pipeline::Backend::Gpu;
+    let needs = match &cli.command {
+        Command::View(a) => a.orbit_times.is_none(),
+        Command::Render(a) => a.backend == gpu,
+        Command::Compare(a) => a.backend == gpu,
+        Command::Bench(_) => false,
+    };
+    let unset = std::env::var_os("XDG_RUNTIME_DIR").is_none_or(|v| v.is_empty());
+    if !needs || !unset || std::env::var_os(MARK).is_some() || !cfg!(unix) {
+        return None;
+    }
+    let dir = std::env::temp_dir().join(format!("penumbra-runtime-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).ok()?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).ok()?;
+    }
+    let exe = std::env::current_exe().ok()?;
+    let status = std::process::Command::new(exe).args(std::env::args_os().skip(1)).env("XDG_RUNTIME_DIR", &dir).env(MARK, "1").status();
+    let _ = std::fs::remove_dir_all(&dir);
+    // A failed start runs here instead (with the loader's noise).
+    let status = status.ok()?;
+    Some(ExitCode::from(status.code().map_or(1, |c| c.clamp(0, 255) as u8)))
 }
 
 #[cfg(not(feature = "viewer"))]
@@ -285,33 +314,6 @@ fn run_view(args: &ViewArgs) -> Result<()> {
     viewer::run(&scene, &name, opts, args.screenshot.clone())
 }
 
-fn check_side(flag: &str, value: u32) -> Result<()> {
-    if value == 0 || value > MAX_IMAGE_SIDE {
-        return Err(Error::invalid(format!("{flag} {value}: must be between 1 and {MAX_IMAGE_SIDE} pixels")));
-    }
-    Ok(())
-}
-
-fn load(args: &RenderArgs) -> Result<Scene> {
-    let mut scene = match &args.scene {
-        Some(path) => penumbra::scene::file::load_scene(path)?,
-        None => penumbra::scene::file::default_scene(),
-    };
-    if let Some(w) = args.width {
-        check_side("--width", w)?;
-        scene.camera.width = w;
-    }
-    if let Some(h) = args.height {
-        check_side("--height", h)?;
-        scene.camera.height = h;
-    }
-    scene.validate().map_err(|e| match &args.scene {
-        Some(path) => e.in_file(path),
-        None => e,
-    })?;
-    Ok(scene)
-}
-
 fn run_render(args: &RenderArgs) -> Result<()> {
     let start = Instant::now();
     if let Some(mib) = args.max_memory {
@@ -323,12 +325,17 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     let out = first(&args.output)?;
     penumbra::output::format_of(&out)?;
     penumbra::output::check_writable(&out)?;
-    for p in [&args.exr, &args.vbuffer].into_iter().flatten() {
-        penumbra::output::check_writable(&first(p)?)?;
+    for (flag, p) in [("--exr", &args.exr), ("--vbuffer", &args.vbuffer)] {
+        let Some(p) = p else { continue };
+        let p = first(p)?;
+        if !matches!(penumbra::output::format_of(&p), Ok(penumbra::output::Format::Exr)) {
+            return Err(Error::invalid_in(&p, format!("{flag} writes OpenEXR (linear float32): the name must end in .exr")));
+        }
+        penumbra::output::check_writable(&p)?;
     }
-    let scene = load(args)?;
+    let scene = args.scene.open()?;
     if args.vbuffer.is_some() && scene.lights.is_empty() {
-        let what = args.scene.as_deref().map_or("the default scene".to_string(), |p| p.display().to_string());
+        let what = args.scene.name();
         return Err(Error::invalid(format!("--vbuffer: {what} has no light, so there is no V-buffer to write")));
     }
 
@@ -344,6 +351,12 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     };
     if args.plan {
         print!("{}", penumbra::plan(&scene, &opts));
+    }
+    if let Some((a, b)) = args.frames
+        && !args.quiet
+        && scene.lights.iter().all(|l| l.video.is_none())
+    {
+        eprintln!("warning: --frames {a}..{b}: {} has no video-textured light, so every frame is the same image", args.scene.name());
     }
 
     if let Some(range) = args.frames {
@@ -376,6 +389,9 @@ fn run_render(args: &RenderArgs) -> Result<()> {
 
     if args.stats {
         print!("{}", stats_table(&frame.stats, render_time));
+        if args.backend == penumbra::pipeline::Backend::Gpu {
+            println!("  {:<34} {:>16}", "GPU adapter", gpu_adapter());
+        }
     }
 
     if !args.quiet {
@@ -396,6 +412,20 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The GPU adapter the backend runs on: name, driver and API.
+#[cfg(feature = "gpu")]
+fn gpu_adapter() -> String {
+    match penumbra::gpu::context() {
+        Ok(g) => format!("{} ({:?}, {})", g.info.name, g.info.backend, g.info.driver_info),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[cfg(not(feature = "gpu"))]
+fn gpu_adapter() -> String {
+    "none (built without the `gpu` feature)".into()
 }
 
 fn write_outputs(args: &RenderArgs, frame: &Frame) -> Result<()> {
@@ -526,7 +556,7 @@ fn frame_path(p: &Path, frame: u32) -> Result<PathBuf> {
 fn render_error(e: Error, args: &RenderArgs) -> Error {
     match e {
         Error::Invalid { path: None, message } => {
-            let file = args.scene.clone().unwrap_or_else(|| PathBuf::from("(built-in default scene)"));
+            let file = args.scene.scene.clone().unwrap_or_else(|| PathBuf::from("(built-in default scene)"));
             Error::invalid_in(file, format!("--method {}: {message}", args.method.label()))
         }
         other => other,

@@ -48,14 +48,57 @@ fn scene_syntax_error_exits_1_and_names_it() {
     assert!(!err.contains("panicked"), "{err}");
 }
 
+/// Bad values are usage errors (status 2, as `render --help` says), named with the flag.
 #[test]
-fn zero_width_exits_1_with_clear_message() {
+fn bad_values_exit_2_with_clear_messages() {
     let dir = scratch("width0");
-    let out = penumbra(&["render", "--width", "0", "-o", p(&dir.join("x.png"))]);
-    assert_eq!(out.status.code(), Some(1), "stderr: {}", stderr(&out));
+    let x = dir.join("x.png");
+    for (args, expect) in [
+        (vec!["render", "--width", "0"], "--width"),
+        (vec!["render", "--height", "99999"], "--height"),
+        (vec!["compare", "--methods", "ssv,bogus", "--out", p(&dir)], "unknown method 'bogus'"),
+        (vec!["compare", "--reference", "rt:0", "--out", p(&dir)], "sample count"),
+        (vec!["render", "--eye", "1,2"], "three numbers"),
+        (vec!["render", "--light-size", "-1"], "--light-size"),
+        (vec!["render", "--orbit", "nan"], "--orbit"),
+    ] {
+        let mut args = args.clone();
+        if args[0] == "render" {
+            args.extend(["-o", p(&x)]);
+        }
+        let out = penumbra(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
+        let err = stderr(&out);
+        assert!(err.contains(expect) && !err.contains("panicked"), "{args:?}: {err}");
+    }
+    assert!(!x.exists());
+}
+
+/// `--exr` and `--vbuffer` write OpenEXR: another extension is refused before rendering.
+#[test]
+fn exr_outputs_need_the_exr_extension() {
+    let dir = scratch("exrext");
+    for flag in ["--exr", "--vbuffer"] {
+        let bad = dir.join("v.png");
+        let out = penumbra(&["render", "--method", "rt:4096", flag, p(&bad), "-o", p(&dir.join("x.png"))]);
+        assert_eq!(out.status.code(), Some(1), "{flag}: {}", stderr(&out));
+        let err = stderr(&out);
+        assert!(err.contains(flag) && err.contains(".exr") && err.contains("v.png"), "{flag}: {err}");
+        assert!(!bad.exists() && !dir.join("x.png").exists());
+    }
+}
+
+/// `--frames` on a scene without a video light warns that the frames are all the same.
+#[test]
+fn frames_without_a_video_light_warn() {
+    let dir = scratch("framewarn");
+    let out = penumbra(&["render", "--frames", "0..2", "--width", "16", "--height", "16", "-o", p(&dir.join("f_%d.png"))]);
+    assert!(out.status.success(), "{}", stderr(&out));
     let err = stderr(&out);
-    assert!(err.contains("--width 0"), "{err}");
-    assert!(!err.contains("panicked"), "{err}");
+    assert!(err.contains("warning: --frames 0..2") && err.contains("no video-textured light"), "{err}");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/fire_light.toml");
+    let out = penumbra(&["render", p(&scene), "--frames", "0..1", "--width", "16", "--height", "16", "-o", p(&dir.join("g_%d.png"))]);
+    assert!(out.status.success() && !stderr(&out).contains("warning: --frames"), "{}", stderr(&out));
 }
 
 #[test]

@@ -11,6 +11,7 @@
 //! the pipeline's `shadow_bandwidth_bytes`.
 
 pub mod bench;
+pub mod cache;
 pub mod chart;
 pub mod font;
 pub mod heatmap;
@@ -26,17 +27,17 @@ use std::time::{Duration, Instant};
 /// Arguments of `penumbra compare`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct CompareArgs {
-    /// Scene file (TOML). Without it, the built-in default scene.
-    #[arg(value_name = "SCENE.toml")]
-    pub scene: Option<PathBuf>,
+    #[command(flatten)]
+    pub scene: crate::scene::open::SceneArgs,
 
     /// The ground truth every method is measured against: rt:N or accum:N (or any method).
-    #[arg(long, default_value = "rt:4096")]
+    /// Taken from the reference cache when it holds this view (see --no-cache).
+    #[arg(long, default_value = "rt:4096", value_parser = check_method)]
     pub reference: String,
 
-    /// Comma-separated methods to measure: hard, ssv, ssv-dc:N, rt:N, accum:N; append `+8bit` for the
-    /// 8-bit V-buffer (e.g. ssv+8bit).
-    #[arg(long, default_value = "hard,ssv,ssv-dc:64,ssv-dc:256,rt:16,rt:64,rt:256,accum:64,accum:256")]
+    /// Comma-separated methods to measure: hard, ssv, ssv-tex:N:FILTER, ssv-dc:N, rt:N,
+    /// accum:N (as `render --method`); append `+8bit` for the 8-bit V-buffer (ssv, ssv-tex).
+    #[arg(long, default_value = "hard,ssv,ssv-dc:64,ssv-dc:256,rt:16,rt:64,rt:256,accum:64,accum:256", value_parser = check_method_list)]
     pub methods: String,
 
     /// Output directory (created if missing).
@@ -51,18 +52,20 @@ pub struct CompareArgs {
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=8))]
     pub aa: u32,
 
-    /// Image width in pixels; overrides the scene camera's.
-    #[arg(long, value_name = "W")]
-    pub width: Option<u32>,
-
-    /// Image height in pixels; overrides the scene camera's.
-    #[arg(long, value_name = "H")]
-    pub height: Option<u32>,
-
-    /// Where the measured methods' depth and shadow passes run: cpu or gpu (feature `gpu`;
-    /// hard and ssv). The reference always runs on the CPU.
+    /// Where the measured methods' depth and shadow passes run: cpu or gpu (feature `gpu`; see
+    /// `render --backend`). The reference always runs on the CPU.
     #[arg(long, default_value = "cpu", value_parser = crate::pipeline::Backend::parse)]
     pub backend: crate::pipeline::Backend,
+
+    /// Render the reference even when the cache has it (and do not store it).
+    #[arg(long)]
+    pub no_cache: bool,
+
+    /// The reference cache folder (default: $XDG_CACHE_HOME/penumbra, else
+    /// ~/.cache/penumbra). Entries are keyed by a hash of the geometry, camera, lights,
+    /// reference method, resolution, AA and the rendering code.
+    #[arg(long, value_name = "DIR")]
+    pub cache_dir: Option<PathBuf>,
 }
 
 /// The machine the timings come from.
@@ -161,6 +164,9 @@ pub struct Report {
     pub reference: String,
     pub reference_ms: f64,
     pub reference_setup_ms: Option<f64>,
+    /// The cache file the reference was read from (its times are those of the run that
+    /// rendered it); None: rendered by this run.
+    pub reference_cached: Option<String>,
     pub reference_v_png: String,
     /// Heat map scale: errors of ±this are full blue / red.
     pub error_scale: f32,
@@ -204,25 +210,112 @@ fn parse_method(s: &str) -> Result<Method> {
 }
 
 fn load_scene(args: &CompareArgs) -> Result<Scene> {
-    let mut scene = match &args.scene {
-        Some(p) => crate::scene::file::load_scene(p)?,
-        None => crate::scene::file::default_scene(),
-    };
-    if let Some(w) = args.width {
-        scene.camera.width = w;
-    }
-    if let Some(h) = args.height {
-        scene.camera.height = h;
-    }
-    scene.validate().map_err(|e| match &args.scene {
-        Some(p) => e.in_file(p),
-        None => e,
-    })?;
+    let scene = args.scene.open()?;
     if scene.lights.is_empty() {
-        let what = args.scene.as_deref().map_or("the default scene".to_string(), |p| p.display().to_string());
-        return Err(Error::invalid(format!("{what} has no light: compare measures the first light's V-buffer")));
+        return Err(Error::invalid(format!("{} has no light: compare measures the first light's V-buffer", args.scene.name())));
     }
     Ok(scene)
+}
+
+/// `--methods` and `--reference` as clap checks them (a bad one is a usage error, status 2).
+pub fn check_method_list(s: &str) -> std::result::Result<String, String> {
+    let list: Vec<&str> = s.split(',').map(str::trim).filter(|m| !m.is_empty()).collect();
+    if list.is_empty() {
+        return Err("the list is empty: give e.g. hard,ssv,rt:64".into());
+    }
+    for m in list {
+        crate::pipeline::MethodSpec::parse(m)?;
+    }
+    Ok(s.to_string())
+}
+
+/// `--reference`, checked by clap.
+pub fn check_method(s: &str) -> std::result::Result<String, String> {
+    Method::parse(s.trim()).map(|_| s.to_string())
+}
+
+/// The reference's per-pixel data and where it came from.
+struct ReferenceRun {
+    pixels: cache::Pixels,
+    entry: cache::Entry,
+    /// The cache file it was read from (None: rendered now).
+    cached: Option<PathBuf>,
+}
+
+/// The reference: from the cache where it has this view, else rendered (and stored there).
+fn reference_run(args: &CompareArgs, scene: &Scene, renderer: &Renderer, reference: &Method) -> Result<ReferenceRun> {
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let dir = cache::folder(args.cache_dir.as_deref(), &args.out);
+    let key = cache::key(scene, &reference.label(), args.aa);
+    if !args.no_cache
+        && let Some((entry, pixels)) = cache::load(&dir, &key, w, h)
+    {
+        let file = dir.join(format!("{key}.exr"));
+        eprintln!("compare: reference {} from the cache ({})", reference.label(), file.display());
+        return Ok(ReferenceRun { pixels, entry, cached: Some(file) });
+    }
+    eprintln!("compare: reference {} ...", reference.label());
+    let t = Instant::now();
+    let opts = RenderOptions { method: reference.clone(), progress: true, ..RenderOptions::default() };
+    let f = renderer.render_aa(&renderer.params(), &opts, args.aa)?;
+    let reference_ms = ms(t.elapsed());
+    eprintln!("compare: reference {} took {:.1} ms", reference.label(), reference_ms);
+    let pixels = cache::Pixels { v: channel_mean(&f.vbuffers[0]), mask: f.receiver.clone(), lum: metrics::luminance(&f.color) };
+    let entry =
+        cache::Entry { reference: reference.label(), width: w, height: h, aa: args.aa, reference_ms, setup_ms: setup_time(&f).map(ms) };
+    if !args.no_cache
+        && let Err(e) = cache::store(&dir, &key, &entry, &pixels)
+    {
+        eprintln!("warning: the reference was not cached: {e}");
+    }
+    Ok(ReferenceRun { pixels, entry, cached: None })
+}
+
+/// `--runs` frames of one method, measured against the reference.
+fn measure(
+    args: &CompareArgs,
+    renderer: &Renderer,
+    m: &crate::pipeline::MethodSpec,
+    r: &ReferenceRun,
+    bar: &indicatif::ProgressBar,
+) -> Result<(MethodResult, Vec<f32>)> {
+    let params = renderer.params();
+    let mut times = Vec::new();
+    let mut setups = Vec::new();
+    let mut last = None;
+    for _ in 0..args.runs {
+        let t = Instant::now();
+        let f = renderer.render_aa(&params, &RenderOptions { backend: args.backend, ..m.options(false) }, args.aa)?;
+        times.push(ms(t.elapsed()));
+        bar.inc(1);
+        if let Some(s) = setup_time(&f) {
+            setups.push(ms(s));
+        }
+        last = Some(f);
+    }
+    let f = last.ok_or_else(|| Error::invalid("--runs must be at least 1"))?;
+    let v = channel_mean(&f.vbuffers[0]);
+    let vm = metrics::compare(&r.pixels.v, &v, &r.pixels.mask);
+    let im = metrics::compare(&r.pixels.lum, &metrics::luminance(&f.color), &r.pixels.mask);
+    let name = m.label();
+    let result = MethodResult {
+        method: name.split(':').next().unwrap_or("").to_string(),
+        samples: match &m.method {
+            Method::Rt { samples } | Method::Accum { samples } | Method::SsvDc { samples } => Some(*samples),
+            _ => None,
+        },
+        median_ms: median(&times),
+        min_ms: times.iter().copied().fold(f64::INFINITY, f64::min),
+        setup_ms: (!setups.is_empty()).then(|| median(&setups)),
+        times_ms: times,
+        vbuffer: vm,
+        image: im,
+        stats: StatsSummary::of(&f),
+        v_png: format!("{}_v.png", file_stem(&name)),
+        err_png: format!("{}_err.png", file_stem(&name)),
+        name,
+    };
+    Ok((result, v))
 }
 
 /// Runs `penumbra compare`.
@@ -243,21 +336,11 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
     let scene = load_scene(args)?;
     std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
     let machine = Machine::current();
-    eprintln!("compare: {} at {}x{} on {}", scene_name(args), scene.camera.width, scene.camera.height, machine.line());
-
-    let opts = |method: &Method, progress: bool| RenderOptions { method: method.clone(), progress, ..RenderOptions::default() };
-    eprintln!("compare: reference {} ...", reference.label());
-    let t = Instant::now();
+    eprintln!("compare: {} at {}x{} on {}", args.scene.name(), scene.camera.width, scene.camera.height, machine.line());
     // One prepared scene for the reference and every method: each run below is a frame of it,
     // and a method's one-off precomputations (BVH, coverage texture) show as its setup time.
     let renderer = Renderer::new(&scene)?;
-    let params = renderer.params();
-    let ref_frame = renderer.render_aa(&params, &opts(&reference, true), args.aa)?;
-    let reference_ms = ms(t.elapsed());
-    eprintln!("compare: reference {} took {:.1} ms", reference.label(), reference_ms);
-    let mask = ref_frame.receiver.clone();
-    let ref_v = channel_mean(&ref_frame.vbuffers[0]);
-    let ref_lum = metrics::luminance(&ref_frame.color);
+    let r = reference_run(args, &scene, &renderer, &reference)?;
 
     let mut results = Vec::new();
     let mut vs = Vec::new();
@@ -266,79 +349,42 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
     let bar = crate::reference::rt::progress_bar(true, (methods.len() * args.runs as usize) as u64, "compare");
     for (i, m) in methods.iter().enumerate() {
         bar.set_message(m.label());
-        let mut times = Vec::new();
-        let mut setups = Vec::new();
-        let mut last = None;
-        for _ in 0..args.runs {
-            let t = Instant::now();
-            let f = renderer.render_aa(&params, &RenderOptions { backend: args.backend, ..m.options(false) }, args.aa)?;
-            times.push(ms(t.elapsed()));
-            bar.inc(1);
-            if let Some(s) = setup_time(&f) {
-                setups.push(ms(s));
-            }
-            last = Some(f);
-        }
-        let f = last.unwrap();
-        let v = channel_mean(&f.vbuffers[0]);
-        let vm = metrics::compare(&ref_v, &v, &mask);
-        let im = metrics::compare(&ref_lum, &metrics::luminance(&f.color), &mask);
-        let name = m.label();
-        let r = MethodResult {
-            method: name.split(':').next().unwrap_or("").to_string(),
-            samples: match &m.method {
-                Method::Rt { samples } | Method::Accum { samples } | Method::SsvDc { samples } => Some(*samples),
-                _ => None,
-            },
-            median_ms: median(&times),
-            min_ms: times.iter().copied().fold(f64::INFINITY, f64::min),
-            setup_ms: (!setups.is_empty()).then(|| median(&setups)),
-            times_ms: times,
-            vbuffer: vm,
-            image: im,
-            stats: StatsSummary::of(&f),
-            v_png: format!("{}_v.png", file_stem(&name)),
-            err_png: format!("{}_err.png", file_stem(&name)),
-            name,
-        };
+        let (res, v) = measure(args, &renderer, m, &r, &bar)?;
         bar.suspend(|| {
             eprintln!(
                 "compare [{}/{}] {}: median {:.1} ms (min {:.1}{}), V MAE {}, penumbra MAE {}, max {}",
                 i + 1,
                 methods.len(),
-                r.name,
-                r.median_ms,
-                r.min_ms,
-                r.setup_ms.map_or(String::new(), |s| format!(", setup {s:.1}")),
-                fmt_err(r.vbuffer.mae),
-                fmt_err(r.vbuffer.penumbra_mae),
-                fmt_err(r.vbuffer.max_abs)
+                res.name,
+                res.median_ms,
+                res.min_ms,
+                res.setup_ms.map_or(String::new(), |s| format!(", setup {s:.1}")),
+                fmt_err(res.vbuffer.mae),
+                fmt_err(res.vbuffer.penumbra_mae),
+                fmt_err(res.vbuffer.max_abs)
             )
         });
-        results.push(r);
+        results.push(res);
         vs.push(v);
     }
     bar.finish_and_clear();
     let report = Report {
         machine,
-        scene: scene_name(args),
+        scene: args.scene.name(),
         width: scene.camera.width,
         height: scene.camera.height,
         runs: args.runs,
         reference: reference.label(),
-        reference_ms,
-        reference_setup_ms: setup_time(&ref_frame).map(ms),
+        reference_ms: r.entry.reference_ms,
+        reference_setup_ms: r.entry.setup_ms,
+        reference_cached: r.cached.as_ref().map(|p| p.display().to_string()),
         reference_v_png: format!("reference_{}_v.png", file_stem(&reference.label())),
         error_scale: heatmap::ERROR_SCALE,
         methods: results,
     };
-    write_all(&args.out, &report, &ref_v, &mask, &vs)?;
+    write_all(&args.out, &report, &r.pixels.v, &r.pixels.mask, &vs)?;
     eprintln!("compare: wrote {}", args.out.join("report.md").display());
     Ok(())
-}
-
-fn scene_name(args: &CompareArgs) -> String {
-    args.scene.as_ref().map_or("default scene (built-in)".to_string(), |p| p.display().to_string())
 }
 
 /// Writes every output file of `report` into `dir`: `vs[i]` is the V-buffer (channel mean) of
@@ -393,10 +439,13 @@ pub fn markdown(r: &Report) -> String {
     let _ = writeln!(s, "- Scene: {} at {}×{}", r.scene, r.width, r.height);
     let _ = writeln!(
         s,
-        "- Reference: `{}` ({} ms{})",
+        "- Reference: `{}` ({} ms{}){}",
         r.reference,
         fmt_ms(r.reference_ms),
-        r.reference_setup_ms.map_or(String::new(), |x| format!(", of which setup {}", fmt_ms(x)))
+        r.reference_setup_ms.map_or(String::new(), |x| format!(", of which setup {}", fmt_ms(x))),
+        r.reference_cached
+            .as_ref()
+            .map_or(String::new(), |p| format!(", cached: taken from {p} (the time is that of the run that rendered it)"))
     );
     let _ = writeln!(s, "- Machine: {}", r.machine.line());
     let _ = writeln!(
@@ -512,6 +561,7 @@ mod tests {
             reference: "rt:4096".into(),
             reference_ms: 1000.0,
             reference_setup_ms: Some(1.0),
+            reference_cached: None,
             reference_v_png: "reference_rt_4096_v.png".into(),
             error_scale: heatmap::ERROR_SCALE,
             methods: vec![mk("ssv", 20.0), mk("rt:16", 90.0)],

@@ -6,8 +6,11 @@
 //! background = [0.0, 0.0, 0.0]   # optional, default [0, 0, 0]
 //!
 //! [camera]                       # required
-//! eye = [0.0, 3.0, 4.5]          # required
-//! target = [0.0, 0.4, 0.0]       # required
+//! eye = [0.0, 3.0, 4.5]          # required (unless frame = true)
+//! target = [0.0, 0.4, 0.0]       # required (unless frame = true)
+//! # frame = true                 # optional: aim at the shadow casters' bounds and move the
+//! #                              # eye (along eye - target, else from the front and above)
+//! #                              # until they fill the view (see [`super::open::frame_camera`])
 //! up = [0.0, 1.0, 0.0]           # optional, default +Y
 //! fov_y = 40.0                   # optional, vertical field of view in degrees, default 40
 //! width = 512                    # optional, pixels, 1..=MAX_IMAGE_SIDE, default 512
@@ -30,7 +33,15 @@
 //! #                              # emitting side only); false hides it. Never casts shadows
 //!
 //! [[object]]                     # at least one
-//! mesh = "models/bunny.obj"      # .obj, .gltf or .glb, relative to the scene file
+//! mesh = "models/bunny.obj"      # .obj, .gltf or .glb, relative to the scene file; or
+//! #                              # "assets:DIR/FILE" in the assets folder (see [`assets_dir`])
+//! # source = "https://..."       # where to get the mesh file: quoted when it is missing
+//! # select = ["Tree", 3]         # mesh files: only these parts (glTF node names, with the
+//! #                              # nodes under them, mesh names, node indices; OBJ object or
+//! #                              # group names, indices in file order); default all
+//! # drop = ["Landscape"]         # mesh files: leave these parts out (same forms)
+//! # fit = 1.0                    # mesh files: scale what is selected so its largest extent
+//! #                              # is this, centred on x = z = 0, standing on y = 0
 //! # primitive = "sphere"         # instead of mesh, see below
 //! scale = 10.0                   # uniform or [x, y, z]; default 1
 //! rotate = [0.0, 0.0, 0.0]       # Euler degrees, X then Y then Z, applied after scale
@@ -59,7 +70,7 @@
 //! object) is an error. Every error names the scene file; TOML errors carry line and column.
 
 use super::gltf::load_gltf;
-use super::obj::{LoadedMesh, load_obj};
+use super::obj::{LoadedMesh, Part, load_obj};
 use super::primitives::{self, Geometry};
 use super::{Camera, Light, LightShape, LightTexture, MAX_COORDINATE, MAX_IMAGE_SIDE, Material, Mesh, Scene};
 use crate::error::{Error, Result};
@@ -110,10 +121,13 @@ struct SceneDef {
 #[derive(Deserialize, Debug)]
 #[serde(deny_unknown_fields)]
 struct CameraDef {
-    /// Eye position (required).
-    eye: F3,
-    /// Point looked at (required).
-    target: F3,
+    /// Eye position (required unless `frame`).
+    eye: Option<F3>,
+    /// Point looked at (required unless `frame`).
+    target: Option<F3>,
+    /// Aim at the bounds of the shadow casters (of every object when none casts) and move the
+    /// eye along `eye - target` (default: from the front and above) until they fill the view.
+    frame: Option<bool>,
     /// Up direction (default `[0, 1, 0]`).
     up: Option<F3>,
     /// Vertical field of view in degrees, in (0, 179) (default 40).
@@ -265,9 +279,50 @@ struct ObjectDef {
     /// Mesh files without normals: faces meeting at more than this angle (degrees, 0–180) keep
     /// their own normals, smaller angles are smoothed (default 40).
     crease_angle: Option<f32>,
-    /// Mesh files: scale the loaded mesh uniformly so its largest extent is this size, centred
-    /// on x = z = 0 and standing on y = 0, before the object's own scale/rotate/translate.
+    /// Mesh files: scale the loaded mesh (the parts selected) uniformly so its largest extent
+    /// is this size, centred on x = z = 0 and standing on y = 0, before the object's own
+    /// scale/rotate/translate.
     fit: Option<f32>,
+    /// Mesh files: keep only these parts (see [`LoadedMesh::parts`]): a name matches a glTF node
+    /// (and everything under it), a glTF mesh, or an OBJ object/group; a number is a glTF node
+    /// index or an OBJ object's position in the file (from 0).
+    select: Option<Vec<PartRef>>,
+    /// Mesh files: leave out these parts (the same forms as `select`).
+    drop: Option<Vec<PartRef>>,
+    /// Where to get the mesh file (repository, path, licence): shown when it is missing.
+    source: Option<String>,
+}
+
+/// A part of a mesh file named in `select` / `drop`: by name or by index.
+#[derive(Deserialize, Debug, Clone, PartialEq)]
+#[serde(untagged, expecting = "a part name (string) or a node index (integer >= 0)")]
+pub enum PartRef {
+    Name(String),
+    Index(usize),
+}
+
+impl PartRef {
+    /// Whether `part` is the one named: by name (any kind), or by index (glTF nodes, OBJ objects).
+    pub fn matches(&self, part: &Part) -> bool {
+        match self {
+            PartRef::Name(n) => part.name.as_deref() == Some(n.as_str()),
+            PartRef::Index(i) => part.kind != "mesh" && part.index == *i,
+        }
+    }
+
+    /// Parses a command-line list item: digits are an index, anything else a name.
+    pub fn parse(s: &str) -> PartRef {
+        s.trim().parse().map(PartRef::Index).unwrap_or_else(|_| PartRef::Name(s.trim().to_string()))
+    }
+}
+
+impl std::fmt::Display for PartRef {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PartRef::Name(n) => write!(f, "\"{n}\""),
+            PartRef::Index(i) => write!(f, "{i}"),
+        }
+    }
 }
 
 #[derive(Deserialize, Debug, Clone, Copy, PartialEq)]
@@ -302,8 +357,19 @@ pub fn parse_scene(text: &str, base_dir: &Path, path_for_errors: &Path) -> Resul
     let ambient = color(file, "ambient", def.ambient, Vec3::ZERO)?;
     let background = color(file, "background", def.background, Vec3::ZERO)?;
 
-    let c = def.camera.ok_or_else(|| bad("missing [camera] table (with at least eye and target)".into()))?;
-    let (eye, target) = (position(file, "camera.eye", c.eye)?, position(file, "camera.target", c.target)?);
+    let c = def.camera.ok_or_else(|| bad("missing [camera] table (with at least eye and target, or frame = true)".into()))?;
+    let frame = c.frame.unwrap_or(false);
+    let (eye, target) = match (c.eye, c.target) {
+        (Some(e), Some(t)) => (position(file, "camera.eye", e)?, position(file, "camera.target", t)?),
+        (e, t) if frame => {
+            // Only the direction of eye - target is used: a default one where either is missing.
+            let e = e.map(|e| position(file, "camera.eye", e)).transpose()?;
+            let t = t.map(|t| position(file, "camera.target", t)).transpose()?.unwrap_or_default();
+            (e.unwrap_or(t + super::open::FRAME_DIRECTION.as_dvec3()), t)
+        }
+        (None, _) => return Err(bad("[camera] needs `eye` (or frame = true to place it from the objects' bounds)".into())),
+        (_, None) => return Err(bad("[camera] needs `target` (or frame = true to aim at the objects' bounds)".into())),
+    };
     let mut camera = Camera {
         eye: eye.as_vec3(),
         target: target.as_vec3(),
@@ -348,6 +414,13 @@ pub fn parse_scene(text: &str, base_dir: &Path, path_for_errors: &Path) -> Resul
         for (l, d) in lights.iter_mut().zip(&def.light) {
             l.center = (DVec3::from_array(d.center.0) - origin).as_vec3();
         }
+    }
+    if frame {
+        let bounds = super::open::caster_bounds(&meshes);
+        if bounds.is_empty() {
+            return Err(bad("camera.frame = true: the objects have no triangles to frame".into()));
+        }
+        super::open::frame_camera(&mut camera, bounds);
     }
     precision_warning(file, &meshes, &camera, &lights);
 
@@ -776,113 +849,243 @@ impl Pending {
     }
 }
 
-fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<Pending>) -> Result<()> {
-    let k = |key: &str| format!("object[{i}].{key}");
-    let (transform, transform64) = object_transform(file, i, o)?;
-    let mirrored = transform.determinant() < 0.0;
-    let material = |file_color: Option<Vec3>, file_two_sided: bool| -> Result<Material> {
+/// One `[[object]]` being read: where it is in the file and its transform.
+struct ObjectCx<'a> {
+    file: &'a Path,
+    i: usize,
+    o: &'a ObjectDef,
+    transform: Mat4,
+    transform64: DMat4,
+}
+
+impl ObjectCx<'_> {
+    fn key(&self, key: &str) -> String {
+        format!("object[{}].{key}", self.i)
+    }
+
+    fn bad(&self, msg: String) -> Error {
+        Error::invalid_in(self.file, format!("object[{}]: {msg}", self.i))
+    }
+
+    /// The material: the object's keys over the file's colour and `doubleSided`.
+    fn material(&self, file_color: Option<Vec3>, file_two_sided: bool) -> Result<Material> {
+        let (file, o) = (self.file, self.o);
         Ok(Material {
             base_color: match o.color {
-                Some(c) => color(file, &k("color"), Some(c), Vec3::ZERO)?,
+                Some(c) => color(file, &self.key("color"), Some(c), Vec3::ZERO)?,
                 None => file_color.unwrap_or(Vec3::splat(0.8)),
             },
-            specular: non_negative(file, &k("specular"), o.specular.unwrap_or(0.0))?,
-            shininess: positive(file, &k("shininess"), o.shininess.unwrap_or(32.0))?,
+            specular: non_negative(file, &self.key("specular"), o.specular.unwrap_or(0.0))?,
+            shininess: positive(file, &self.key("shininess"), o.shininess.unwrap_or(32.0))?,
             casts_shadow: o.casts_shadow.unwrap_or(true),
             two_sided: o.two_sided.unwrap_or(file_two_sided),
             base_color_texture: None,
         })
-    };
-    // A mirroring scale flips the winding: flip it back so triangles stay CCW-outward.
-    let wind = |idx: Vec<[u32; 3]>| if mirrored { idx.into_iter().map(|[a, b, c]| [a, c, b]).collect() } else { idx };
+    }
+
+    /// A mirroring scale flips the winding: flipped back so triangles stay CCW-outward.
+    fn wind(&self, idx: Vec<[u32; 3]>) -> Vec<[u32; 3]> {
+        if self.transform.determinant() < 0.0 { idx.into_iter().map(|[a, b, c]| [a, c, b]).collect() } else { idx }
+    }
+}
+
+fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<Pending>) -> Result<()> {
+    let (transform, transform64) = object_transform(file, i, o)?;
+    let cx = ObjectCx { file, i, o, transform, transform64 };
     match (&o.mesh, o.primitive) {
-        (Some(_), Some(_)) => Err(Error::invalid_in(file, format!("object[{i}]: give either `mesh` or `primitive`, not both"))),
-        (None, None) => Err(Error::invalid_in(file, format!("object[{i}]: needs `mesh = \"file\"` or `primitive = \"...\"`"))),
-        (None, Some(kind)) => {
-            let mesh_keys = [("crease_angle", o.crease_angle.is_some()), ("fit", o.fit.is_some()), ("textures", o.textures.is_some())];
-            if let Some((key, _)) = mesh_keys.iter().find(|k| k.1) {
-                return Err(Error::invalid_in(
-                    file,
-                    format!("object[{i}]: key `{key}` is for `mesh` objects (files), not for primitives (which come with their normals)"),
-                ));
-            }
-            let (positions, normals, indices) = build_primitive(file, i, o, kind)?;
-            let name = o.name.clone().unwrap_or_else(|| kind.name().to_string());
-            let material = material(None, false)?;
-            let orient = o.orient == Some(OrientDef::Auto);
-            out.push(Pending {
-                name,
-                positions,
-                normals: Some(normals),
-                indices: wind(indices),
-                transform,
-                transform64,
-                material,
-                by: None,
-                orient,
-                crease: super::weld::DEFAULT_CREASE_DEG,
-                data: Default::default(),
-            });
-            Ok(())
+        (Some(_), Some(_)) => Err(cx.bad("give either `mesh` or `primitive`, not both".into())),
+        (None, None) => Err(cx.bad("needs `mesh = \"file\"` or `primitive = \"...\"`".into())),
+        (None, Some(kind)) => primitive_object(&cx, kind, out),
+        (Some(rel), None) => mesh_object(&cx, base_dir, rel, out),
+    }
+}
+
+/// A built-in shape (`primitive = ...`).
+fn primitive_object(cx: &ObjectCx, kind: PrimitiveKind, out: &mut Vec<Pending>) -> Result<()> {
+    let o = cx.o;
+    let mesh_keys = [
+        ("crease_angle", o.crease_angle.is_some()),
+        ("fit", o.fit.is_some()),
+        ("textures", o.textures.is_some()),
+        ("select", o.select.is_some()),
+        ("drop", o.drop.is_some()),
+        ("source", o.source.is_some()),
+    ];
+    if let Some((key, _)) = mesh_keys.iter().find(|k| k.1) {
+        return Err(cx.bad(format!("key `{key}` is for `mesh` objects (files), not for primitives (which come with their normals)")));
+    }
+    let (positions, normals, indices) = build_primitive(cx.file, cx.i, o, kind)?;
+    out.push(Pending {
+        name: o.name.clone().unwrap_or_else(|| kind.name().to_string()),
+        positions,
+        normals: Some(normals),
+        indices: cx.wind(indices),
+        transform: cx.transform,
+        transform64: cx.transform64,
+        material: cx.material(None, false)?,
+        by: None,
+        orient: o.orient == Some(OrientDef::Auto),
+        crease: super::weld::DEFAULT_CREASE_DEG,
+        data: Default::default(),
+    });
+    Ok(())
+}
+
+/// A mesh file (`mesh = ...`): its parts selected, fitted, each one [`Pending`] mesh.
+fn mesh_object(cx: &ObjectCx, base_dir: &Path, rel: &str, out: &mut Vec<Pending>) -> Result<()> {
+    let o = cx.o;
+    if let Some(key) = shape_keys(o).first() {
+        return Err(cx.bad(format!("key `{key}` is for primitives, not for `mesh` objects")));
+    }
+    let crease = match o.crease_angle {
+        None => super::weld::DEFAULT_CREASE_DEG,
+        Some(a) if (0.0..=180.0).contains(&a) => a,
+        Some(a) => {
+            return Err(Error::invalid_in(cx.file, format!("{}: {a} must be an angle in degrees, 0 to 180", cx.key("crease_angle"))));
         }
-        (Some(rel), None) => {
-            if let Some(key) = shape_keys(o).first() {
-                return Err(Error::invalid_in(file, format!("object[{i}]: key `{key}` is for primitives, not for `mesh` objects")));
-            }
-            let crease = match o.crease_angle {
-                None => super::weld::DEFAULT_CREASE_DEG,
-                Some(a) if (0.0..=180.0).contains(&a) => a,
-                Some(a) => {
-                    return Err(Error::invalid_in(file, format!("{}: {a} must be an angle in degrees, 0 to 180", k("crease_angle"))));
-                }
-            };
-            let path: PathBuf = base_dir.join(rel);
-            let loaded = load_mesh_file(&path).map_err(|e| referenced_by(e, file, &format!("object[{i}].mesh")))?;
-            let stem = o.name.clone().unwrap_or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default());
-            let (transform, transform64) = match o.fit {
-                None => (transform, transform64),
-                Some(size) => {
-                    if !(size.is_finite() && size > 0.0) {
-                        return Err(Error::invalid_in(file, format!("{}: {size} must be a positive size", k("fit"))));
-                    }
-                    let pts = loaded.iter().flat_map(|m| m.positions.iter()).filter(|p| p.is_finite()).map(|p| p.as_dvec3());
-                    let (lo, hi) = pts.fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
-                    let ext = (hi - lo).max_element();
-                    if !(ext > 0.0 && ext.is_finite()) {
-                        return Err(Error::invalid_in(file, format!("{}: {} has no extent to fit", k("fit"), path.display())));
-                    }
-                    let c = DVec3::new(0.5 * (lo.x + hi.x), lo.y, 0.5 * (lo.z + hi.z));
-                    let f = DMat4::from_scale(DVec3::splat(size as f64 / ext)) * DMat4::from_translation(-c);
-                    (transform * f.as_mat4(), transform64 * f)
-                }
-            };
-            let use_textures = o.textures.unwrap_or(true);
-            for m in loaded {
-                let name = if m.name.is_empty() { stem.clone() } else { format!("{stem}/{}", m.name) };
-                let mut mat = material(m.base_color, m.double_sided)?;
-                let data = if use_textures {
-                    mat.base_color_texture = m.texture.filter(|_| m.uvs.is_some());
-                    super::VertexData { uvs: m.uvs.filter(|_| mat.base_color_texture.is_some()), colors: m.colors }
-                } else {
-                    Default::default()
-                };
-                let by = Some(format!("object[{i}]"));
-                let orient = o.orient == Some(OrientDef::Auto);
-                out.push(Pending {
-                    name,
-                    positions: m.positions,
-                    normals: m.normals,
-                    indices: wind(m.indices),
-                    transform,
-                    transform64,
-                    material: mat,
-                    by,
-                    orient,
-                    crease,
-                    data,
-                });
-            }
-            Ok(())
+    };
+    let path = mesh_path(cx, base_dir, rel)?;
+    let loaded = load_mesh_file(&path).map_err(|e| referenced_by(e, cx.file, &cx.key("mesh")))?;
+    let loaded = select_parts(cx, &path, loaded)?;
+    let (transform, transform64) = fit(cx, &path, &loaded)?;
+    let stem = o.name.clone().unwrap_or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default());
+    let use_textures = o.textures.unwrap_or(true);
+    for m in loaded {
+        let name = if m.name.is_empty() { stem.clone() } else { format!("{stem}/{}", m.name) };
+        let mut mat = cx.material(m.base_color, m.double_sided)?;
+        let data = if use_textures {
+            mat.base_color_texture = m.texture.filter(|_| m.uvs.is_some());
+            super::VertexData { uvs: m.uvs.filter(|_| mat.base_color_texture.is_some()), colors: m.colors }
+        } else {
+            Default::default()
+        };
+        out.push(Pending {
+            name,
+            positions: m.positions,
+            normals: m.normals,
+            indices: cx.wind(m.indices),
+            transform,
+            transform64,
+            material: mat,
+            by: Some(format!("object[{}]", cx.i)),
+            orient: o.orient == Some(OrientDef::Auto),
+            crease,
+            data,
+        });
+    }
+    Ok(())
+}
+
+/// The object's transform after `fit`: the selected parts scaled so their largest extent is
+/// `fit`, centred on x = z = 0 and standing on y = 0.
+fn fit(cx: &ObjectCx, path: &Path, loaded: &[LoadedMesh]) -> Result<(Mat4, DMat4)> {
+    let Some(size) = cx.o.fit else { return Ok((cx.transform, cx.transform64)) };
+    if !(size.is_finite() && size > 0.0) {
+        return Err(Error::invalid_in(cx.file, format!("{}: {size} must be a positive size", cx.key("fit"))));
+    }
+    let pts = loaded.iter().flat_map(|m| m.positions.iter()).filter(|p| p.is_finite()).map(|p| p.as_dvec3());
+    let (lo, hi) = pts.fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
+    let ext = (hi - lo).max_element();
+    if !(ext > 0.0 && ext.is_finite()) {
+        return Err(Error::invalid_in(cx.file, format!("{}: {} has no extent to fit", cx.key("fit"), path.display())));
+    }
+    let c = DVec3::new(0.5 * (lo.x + hi.x), lo.y, 0.5 * (lo.z + hi.z));
+    let f = DMat4::from_scale(DVec3::splat(size as f64 / ext)) * DMat4::from_translation(-c);
+    Ok((cx.transform * f.as_mat4(), cx.transform64 * f))
+}
+
+/// The parts `select` keeps and `drop` leaves. Every name or index must match a part: a typo
+/// is an error that lists the parts there are.
+fn select_parts(cx: &ObjectCx, path: &Path, loaded: Vec<LoadedMesh>) -> Result<Vec<LoadedMesh>> {
+    let (select, drop) = (cx.o.select.as_deref(), cx.o.drop.as_deref().unwrap_or(&[]));
+    if select.is_none() && drop.is_empty() {
+        return Ok(loaded);
+    }
+    let hit = |r: &PartRef, m: &LoadedMesh| m.parts.iter().any(|p| r.matches(p));
+    for (key, refs) in [("select", select.unwrap_or(&[])), ("drop", drop)] {
+        if let Some(r) = refs.iter().find(|r| !loaded.iter().any(|m| hit(r, m))) {
+            return Err(Error::invalid_in(
+                cx.file,
+                format!("{} = {r}: {} has no such part. Its parts (name or index): {}", cx.key(key), path.display(), part_list(&loaded)),
+            ));
         }
     }
+    let kept: Vec<LoadedMesh> =
+        loaded.into_iter().filter(|m| select.is_none_or(|s| s.iter().any(|r| hit(r, m))) && !drop.iter().any(|r| hit(r, m))).collect();
+    if kept.is_empty() {
+        return Err(cx.bad(format!("`select` and `drop` leave nothing of {}", path.display())));
+    }
+    Ok(kept)
+}
+
+/// The parts of a file, each once, for messages: `node 3 "Empty"`, `mesh 0 "Grid"`, ….
+pub fn part_list(loaded: &[LoadedMesh]) -> String {
+    let mut seen: Vec<&Part> = Vec::new();
+    for p in loaded.iter().flat_map(|m| &m.parts) {
+        if !seen.contains(&p) {
+            seen.push(p);
+        }
+    }
+    const SHOWN: usize = 40;
+    let mut s: Vec<String> = seen
+        .iter()
+        .take(SHOWN)
+        .map(|p| match &p.name {
+            Some(n) => format!("{} {} \"{}\"", p.kind, p.index, crate::error::clip(n, 40)),
+            None => format!("{} {}", p.kind, p.index),
+        })
+        .collect();
+    if seen.len() > SHOWN {
+        s.push(format!("and {} more", seen.len() - SHOWN));
+    }
+    if s.is_empty() { "none".into() } else { s.join(", ") }
+}
+
+/// Process-wide `--assets DIR` (the command line's), ahead of `PENUMBRA_ASSETS`.
+static ASSETS_DIR: std::sync::RwLock<Option<PathBuf>> = std::sync::RwLock::new(None);
+
+/// Sets the folder `assets:` mesh paths are read from (`--assets DIR`), for this process.
+pub fn set_assets_dir(dir: Option<PathBuf>) {
+    *ASSETS_DIR.write().unwrap_or_else(|e| e.into_inner()) = dir;
+}
+
+/// The folder `mesh = "assets:…"` paths are read from, and which setting chose it: `--assets
+/// DIR`, else the environment variable `PENUMBRA_ASSETS`, else `../shared/assets` beside the
+/// source checkout this binary was built from.
+pub fn assets_dir() -> (PathBuf, &'static str) {
+    if let Some(d) = ASSETS_DIR.read().unwrap_or_else(|e| e.into_inner()).clone() {
+        return (d, "--assets");
+    }
+    match std::env::var_os("PENUMBRA_ASSETS") {
+        Some(d) if !d.is_empty() => (PathBuf::from(d), "PENUMBRA_ASSETS"),
+        _ => (Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets"), "the default, ../shared/assets beside the source"),
+    }
+}
+
+/// Where an object's mesh file is: `assets:REL` in [`assets_dir`], else relative to the scene
+/// file. A missing file is an error that says where to get it (the object's `source`).
+fn mesh_path(cx: &ObjectCx, base_dir: &Path, rel: &str) -> Result<PathBuf> {
+    let (path, assets) = match rel.strip_prefix("assets:") {
+        Some(r) => {
+            let (dir, from) = assets_dir();
+            (dir.join(r), Some((dir, from)))
+        }
+        None => (base_dir.join(rel), None),
+    };
+    if path.exists() || (assets.is_none() && cx.o.source.is_none()) {
+        return Ok(path);
+    }
+    let get = match &cx.o.source {
+        Some(s) => format!("it is not shipped with penumbra: download it from {s}"),
+        None => "it is not shipped with penumbra".to_string(),
+    };
+    let folder = match assets {
+        Some((dir, from)) => format!(
+            "; put it in the assets folder as {} (assets folder now {}, from {from}; set it with --assets DIR or PENUMBRA_ASSETS)",
+            rel.trim_start_matches("assets:"),
+            dir.display()
+        ),
+        None => format!(" to {}", path.display()),
+    };
+    Err(Error::invalid_in(cx.file, format!("{}: {} does not exist: {get}{folder}", cx.key("mesh"), path.display())))
 }

@@ -5,7 +5,7 @@
 //! `TEXCOORD_n`, sampler wrap modes and filter; PNG or JPEG, sRGB), `COLOR_0` and
 //! `doubleSided`. Only the images a base colour texture uses are decoded, each once.
 
-use super::obj::LoadedMesh;
+use super::obj::{LoadedMesh, Part};
 use super::texture::{TexFilter, Texture, Wrap};
 use crate::error::{Error, Result};
 use glam::{Mat4, Vec2, Vec3};
@@ -95,8 +95,9 @@ pub fn parse_gltf(path: &Path, bytes: &[u8], base: Option<&Path>) -> Result<Vec<
     let mut textures = Textures { root: document.as_json(), path, base, buffers: &buffers, decoded: HashMap::new() };
     let mut out = Vec::new();
     let mut visited = vec![false; document.nodes().len()];
-    let mut stack: Vec<(gltf::Node, Mat4, usize)> = roots.into_iter().rev().map(|n| (n, Mat4::IDENTITY, 0)).collect();
-    while let Some((node, parent, depth)) = stack.pop() {
+    let mut stack: Vec<(gltf::Node, Mat4, usize, Vec<Part>)> =
+        roots.into_iter().rev().map(|n| (n, Mat4::IDENTITY, 0, Vec::new())).collect();
+    while let Some((node, parent, depth, mut parts)) = stack.pop() {
         if visited[node.index()] {
             eprintln!(
                 "warning: {}: node {} is reachable twice (cycle or shared child); using its first occurrence",
@@ -114,17 +115,20 @@ pub fn parse_gltf(path: &Path, bytes: &[u8], base: Option<&Path>) -> Result<Vec<
         if !world.is_finite() {
             return Err(Error::invalid_in(path, format!("node {} has a non-finite transform", node.index())));
         }
+        parts.push(Part { kind: "node", index: node.index(), name: node.name().map(str::to_owned) });
         if let Some(mesh) = node.mesh() {
             let label = mesh.name().or(node.name()).map(str::to_owned).unwrap_or_else(|| format!("mesh{}", mesh.index()));
             for prim in mesh.primitives() {
-                if let Some(m) = load_primitive(path, &buffers, &mut textures, &prim, world, &label)? {
+                if let Some(mut m) = load_primitive(path, &buffers, &mut textures, &prim, world, &label)? {
+                    m.parts = parts.clone();
+                    m.parts.push(Part { kind: "mesh", index: mesh.index(), name: mesh.name().map(str::to_owned) });
                     out.push(m);
                 }
             }
         }
         let children: Vec<gltf::Node> = node.children().collect();
         for c in children.into_iter().rev() {
-            stack.push((c, world, depth + 1));
+            stack.push((c, world, depth + 1, parts.clone()));
         }
     }
     if out.is_empty() {
@@ -368,7 +372,8 @@ fn load_primitive(
         },
         _ => (None, None),
     };
-    let mesh = LoadedMesh { name, positions, normals, indices, base_color, double_sided: material.double_sided(), uvs, colors, texture };
+    let double_sided = material.double_sided();
+    let mesh = LoadedMesh { name, positions, normals, indices, base_color, double_sided, uvs, colors, texture, parts: Vec::new() };
     mesh.check(path)?;
     Ok((!mesh.indices.is_empty()).then_some(mesh))
 }

@@ -8,6 +8,7 @@ pub mod bench;
 pub mod file;
 pub mod gltf;
 pub mod obj;
+pub mod open;
 pub mod origin;
 pub mod primitives;
 pub mod texture;

@@ -37,6 +37,19 @@ pub struct LoadedMesh {
     /// The base colour texture (OBJ `map_Kd`, glTF `baseColorTexture`), shared by the meshes
     /// that use it.
     pub texture: Option<Arc<Texture>>,
+    /// What an `[[object]]`'s `select` and `drop` keys match, outermost first: glTF: each node
+    /// from the scene root down to the mesh's node, then the mesh; OBJ: the object or group.
+    pub parts: Vec<Part>,
+}
+
+/// A node, mesh or OBJ object/group a loaded mesh belongs to: its index in the file (glTF
+/// `nodes`/`meshes`; OBJ: order of appearance) and its name, if any.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Part {
+    /// `"node"`, `"mesh"` (glTF) or `"object"` (OBJ).
+    pub kind: &'static str,
+    pub index: usize,
+    pub name: Option<String>,
 }
 
 impl LoadedMesh {
@@ -200,7 +213,7 @@ pub fn parse_obj(path: &Path, bytes: &[u8], read_mtl: &dyn Fn(&Path) -> std::res
             .clone()
     };
     let mut out = Vec::with_capacity(models.len());
-    for model in models {
+    for (index, model) in models.into_iter().enumerate() {
         let m = &model.mesh;
         if !m.positions.len().is_multiple_of(3) || !m.indices.len().is_multiple_of(3) {
             return Err(Error::parse(path, format!("object '{}': malformed vertex or index data", model.name)));
@@ -226,8 +239,19 @@ pub fn parse_obj(path: &Path, bytes: &[u8], read_mtl: &dyn Fn(&Path) -> std::res
         let uvs = (texture.is_some() && m.texcoords.len() / 2 == positions.len())
             .then(|| m.texcoords.chunks_exact(2).map(|c| Vec2::new(c[0], 1.0 - c[1])).collect());
         let colors = (m.vertex_color.len() == m.positions.len()).then(|| to_vec3s(&m.vertex_color));
-        let mesh =
-            LoadedMesh { name: model.name.clone(), positions, normals, indices, base_color, double_sided: false, uvs, colors, texture };
+        let parts = vec![Part { kind: "object", index, name: Some(model.name.clone()).filter(|n| !n.is_empty()) }];
+        let mesh = LoadedMesh {
+            name: model.name.clone(),
+            positions,
+            normals,
+            indices,
+            base_color,
+            double_sided: false,
+            uvs,
+            colors,
+            texture,
+            parts,
+        };
         mesh.check(path)?;
         if !mesh.indices.is_empty() {
             out.push(mesh);

@@ -971,57 +971,5 @@ fn load(scene: &Scene, name: &str, ctx_slot: &Arc<OnceLock<egui::Context>>) -> c
 }
 
 /// Loads a scene file, or a mesh file placed on a ground plane under a rect light with the
-/// camera framing it.
-pub fn load_path(path: &Path) -> crate::Result<Scene> {
-    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    match ext.as_deref() {
-        Some("toml") => crate::scene::file::load_scene(path),
-        Some("obj" | "gltf" | "glb") => mesh_scene(path),
-        _ => Err(crate::Error::invalid_in(path, "cannot open this file: expected a .toml scene or a .obj, .gltf or .glb mesh")),
-    }
-}
-
-fn mesh_scene(path: &Path) -> crate::Result<Scene> {
-    let abs = std::fs::canonicalize(path).map_err(|e| crate::Error::io(path, e))?;
-    let mesh = toml_string(&abs.display().to_string());
-    let base = Path::new(".");
-    let probe = format!(
-        "[camera]\neye = [0.0, 0.0, 5.0]\ntarget = [0.0, 0.0, 0.0]\n[[light]]\nkind = \"sphere\"\ncenter = [0.0, 5.0, 0.0]\nradius = 0.5\n[[object]]\nmesh = {mesh}\n"
-    );
-    let s = crate::scene::file::parse_scene(&probe, base, path)?;
-    let b = s.bounds();
-    if b.is_empty() {
-        return Err(crate::Error::invalid_in(path, "the mesh has no triangles"));
-    }
-    let c = (b.min + b.max) * 0.5;
-    let r = (b.diagonal() * 0.5).max(1e-3);
-    let f = |v: glam::Vec3| format!("[{}, {}, {}]", v.x, v.y, v.z);
-    let eye = c + glam::Vec3::new(0.0, 0.9, 1.6) * 1.6 * r;
-    let light = c + glam::Vec3::new(0.4 * r, 2.2 * r, 0.3 * r);
-    let text = format!(
-        "ambient = [0.04, 0.04, 0.04]\nbackground = [0.02, 0.02, 0.03]\n[camera]\neye = {}\ntarget = {}\n[[light]]\nkind = \"rect\"\ncenter = {}\nu = [{}, 0.0, 0.0]\nv = [0.0, 0.0, {}]\n[[object]]\nprimitive = \"quad\"\nsize = {}\ntranslate = {}\ncasts_shadow = false\n[[object]]\nmesh = {mesh}\n",
-        f(eye),
-        f(c),
-        f(light),
-        0.6 * r,
-        0.6 * r,
-        12.0 * r,
-        f(glam::Vec3::new(c.x, b.min.y, c.z)),
-    );
-    crate::scene::file::parse_scene(&text, base, path)
-}
-
-/// A TOML basic string literal.
-fn toml_string(s: &str) -> String {
-    let mut o = String::from("\"");
-    for ch in s.chars() {
-        match ch {
-            '"' => o.push_str("\\\""),
-            '\\' => o.push_str("\\\\"),
-            c if c.is_control() => o.push_str(&format!("\\u{:04X}", c as u32)),
-            c => o.push(c),
-        }
-    }
-    o.push('"');
-    o
-}
+/// camera framing it ([`crate::scene::open::load_path`]).
+pub use crate::scene::open::load_path;

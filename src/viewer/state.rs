@@ -728,6 +728,7 @@ pub fn report(state: &ViewState, scene_name: &str) -> Option<ViewReport> {
         reference: ref_name,
         reference_ms: r.frame_time.as_secs_f64() * 1e3,
         reference_setup_ms: setup(rf),
+        reference_cached: None,
         error_scale: ERROR_SCALE,
         methods,
     };
