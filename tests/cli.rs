@@ -232,3 +232,40 @@ fn kernel_option_selects_gold_or_packet_path() {
     assert!(!bad.status.success());
     assert!(stderr(&bad).contains("expected packet or scalar"), "{}", stderr(&bad));
 }
+
+/// A second `compare` of the same view takes the reference from the cache (the report says
+/// so) with the same error numbers, bit for bit; `--no-cache` renders it again; another
+/// reference method is another entry.
+#[test]
+fn compare_reference_comes_from_the_cache_the_second_time() {
+    let dir = scratch("cache");
+    let cache = dir.join("cache");
+    let run = |out: &str, reference: &str, extra: &[&str]| {
+        let mut args = vec!["compare", "--width", "40", "--height", "32", "--reference", reference, "--methods", "hard,ssv", "--runs", "1"];
+        args.extend(["--cache-dir", p(&cache)]);
+        let out_dir = dir.join(out);
+        args.extend(["--out", p(&out_dir)]);
+        args.extend(extra);
+        let o = penumbra(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap()).unwrap();
+        let md = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
+        (stderr(&o), json, md)
+    };
+    let numbers = |j: &serde_json::Value| -> Vec<(serde_json::Value, serde_json::Value)> {
+        j["methods"].as_array().unwrap().iter().map(|m| (m["vbuffer"].clone(), m["image"].clone())).collect()
+    };
+    let (err1, j1, md1) = run("a", "rt:64", &[]);
+    assert!(err1.contains("reference rt:64 took") && j1["reference_cached"].is_null() && !md1.contains("cached"), "{err1}");
+    let (err2, j2, md2) = run("b", "rt:64", &[]);
+    assert!(err2.contains("from the cache") && !err2.contains("took"), "{err2}");
+    assert!(j2["reference_cached"].as_str().unwrap().ends_with(".exr") && md2.contains("cached: taken from"), "{md2}");
+    assert_eq!(numbers(&j1), numbers(&j2), "errors against the cached reference differ");
+    assert_eq!(j1["reference_ms"], j2["reference_ms"]);
+    let (err3, j3, _) = run("c", "rt:64", &["--no-cache"]);
+    assert!(err3.contains("took") && j3["reference_cached"].is_null(), "{err3}");
+    assert_eq!(numbers(&j1), numbers(&j3), "the reference is deterministic");
+    let (err4, _, _) = run("d", "rt:32", &[]);
+    assert!(err4.contains("reference rt:32 took"), "{err4}");
+    assert_eq!(std::fs::read_dir(&cache).unwrap().filter(|e| e.as_ref().unwrap().path().extension().unwrap() == "exr").count(), 2);
+}

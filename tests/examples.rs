@@ -72,7 +72,8 @@ fn run(example: &str, dir: &Path) {
             args.extend(["--runs".into(), "1".into()]);
         }
     }
-    let out = Command::new(bin()).args(&args).current_dir(dir).output().unwrap();
+    // compare's reference cache goes to the scratch folder, not the user's ~/.cache.
+    let out = Command::new(bin()).args(&args).current_dir(dir).env("XDG_CACHE_HOME", dir.join("cache")).output().unwrap();
     assert!(out.status.success(), "example `{example}` (run as {args:?}) failed: {}", String::from_utf8_lossy(&out.stderr));
 }
 
