@@ -14,6 +14,7 @@ Examples:
   penumbra render scenes/fig6_simple.toml -o fig6.png
                                                render a scene file
   penumbra render --method rt:1024 -o ref.png  ray-traced ground truth, 1024 rays per pixel
+  penumbra render model.obj -o model.png       your own mesh (.obj, .gltf, .glb), staged and framed
   penumbra compare --out report                methods vs. the ray-traced reference
   penumbra render --help                       all render options";
 
@@ -33,16 +34,26 @@ Examples:
       An animation of a video-textured light, one PNG per frame.
   penumbra render --method ssv-tex:64:bilinear --plan
       Soft shadows through a 64^4 coverage texture, after printing the plan.
+  penumbra render model.obj -o model.png
+      Your own mesh (.obj, .gltf or .glb) on a ground plane under a rect light above it, the
+      camera framing it from the front and above.
+  penumbra render model.obj --drop base --orbit 30 --light-size 0.5 -o model.png
+      Without its part named base (glTF nodes or meshes, OBJ objects: names or indices), seen
+      from 30 degrees around, under a light 0.5 wide.
 
 Errors name the file at fault and exit with status 1; usage errors (an unknown option or a bad
-value) exit with status 2.";
+value, e.g. --width 0) exit with status 2. Scene files that name third-party models as
+`assets:DIR/FILE` read them from --assets DIR, else $PENUMBRA_ASSETS.";
 
 const COMPARE_EXAMPLES: &str = "\
 Examples:
   penumbra compare --out report
       The default scene: every default method against rt:4096, into report/.
   penumbra compare scenes/fig6_simple.toml --methods hard,ssv,ssv-dc:64,accum:64 --reference rt:1024 --runs 5 --out r
-      Chosen methods and reference, median of 5 runs each.";
+      Chosen methods and reference, median of 5 runs each. Run again (other methods, same
+      view), it takes the reference from the cache.
+  penumbra compare model.obj --methods hard,ssv --reference rt:256 --out r
+      Your own mesh, staged as `render` stages it.";
 
 /// Soft shadow volumes (Assarsson & Akenine-Möller 2003) on a CPU software rasterizer,
 /// with a ray-traced ground truth.
@@ -80,10 +91,10 @@ enum Command {
 #[derive(Args, Debug)]
 struct ViewArgs {
     /// Scene file (TOML) or mesh (.obj, .gltf, .glb). Without it, the built-in default scene.
-    #[arg(value_name = "SCENE.toml")]
+    #[arg(value_name = "SCENE")]
     scene: Option<PathBuf>,
-    /// Methods of the panes, left to right (1 to 4), comma-separated.
-    #[arg(long, default_value = "ssv,rt:256", value_name = "A,B,...")]
+    /// Methods of the panes, left to right (1 to 4), comma-separated (as `render --method`).
+    #[arg(long, default_value = "ssv,rt:256", value_name = "A,B,...", value_parser = penumbra::report::check_method_list)]
     methods: String,
     /// Render resolution as a fraction of the scene camera's (0.25 to 2).
     #[arg(long, default_value_t = 1.0)]

@@ -17,8 +17,16 @@ fn scratch(name: &str) -> PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     #[cfg(unix)]
     std::os::unix::fs::symlink(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes"), d.join("scenes")).unwrap();
+    // The examples' own model: a box `body` on a flat box `base`.
+    std::fs::write(d.join("model.obj"), MODEL).unwrap();
     d
 }
+
+/// Two boxes as OBJ objects: `body` (a unit cube) on `base` (a 3 × 0.2 × 3 slab).
+const MODEL: &str = "o body\nv -0.5 0.2 -0.5\nv 0.5 0.2 -0.5\nv 0.5 1.2 -0.5\nv -0.5 1.2 -0.5\nv -0.5 0.2 0.5\nv 0.5 0.2 0.5\nv 0.5 1.2 0.5\nv -0.5 1.2 0.5\n\
+f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 4 7 3\nf 4 8 7\nf 1 5 8\nf 1 8 4\nf 2 3 7\nf 2 7 6\n\
+o base\nv -1.5 0 -1.5\nv 1.5 0 -1.5\nv 1.5 0.2 -1.5\nv -1.5 0.2 -1.5\nv -1.5 0 1.5\nv 1.5 0 1.5\nv 1.5 0.2 1.5\nv -1.5 0.2 1.5\n\
+f 9 11 10\nf 9 12 11\nf 13 14 15\nf 13 15 16\nf 9 10 14\nf 9 14 13\nf 12 15 11\nf 12 16 15\nf 9 13 16\nf 9 16 12\nf 10 11 15\nf 10 15 14\n";
 
 fn help(args: &[&str]) -> String {
     let out = Command::new(bin()).args(args).output().unwrap();
@@ -123,5 +131,79 @@ fn bad_output_names_fail_before_rendering() {
     // Usage errors are status 2.
     let out = Command::new(bin()).args(["render", "--method", "foo"]).current_dir(&dir).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// What the help says holds: every method `render --method` names renders and is named by
+/// `compare --methods` too; the `--backend gpu` coverage `render --help` claims (hard, ssv and
+/// ssv-tex, textured and video lights; rt, accum and ssv-dc CPU only) where a GPU adapter is
+/// present (lavapipe in CI); bad values exit 2 as the help's last paragraph says.
+#[test]
+fn help_claims_hold() {
+    let render = help(&["render", "--help"]);
+    let compare = help(&["compare", "--help"]);
+    let para = |text: &str, flag: &str| text.lines().find(|l| l.trim_start().starts_with(flag)).unwrap_or_default().to_string();
+    let methods: Vec<String> =
+        para(&render, "--method <").split('`').skip(1).step_by(2).map(|m| m.replace(":N", ":4").replace("FILTER", "nearest")).collect();
+    let bases: Vec<&str> = methods.iter().map(|m| m.split(':').next().unwrap()).collect();
+    assert_eq!(bases, ["hard", "ssv", "ssv-tex", "ssv-dc", "rt", "accum"], "{methods:?}");
+    let compare_methods = para(&compare, "--methods <");
+    let dir = scratch("claims");
+    for (m, base) in methods.iter().zip(&bases) {
+        assert!(compare_methods.contains(&format!(" {base}")), "compare --methods help lacks {base}: {compare_methods}");
+        let out = Command::new(bin())
+            .args(["render", "--method", m, "--width", "16", "--height", "16", "-q", "-o", "x.png"])
+            .current_dir(&dir)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "--method {m}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    assert!(render.contains("exit with status 2"));
+    for bad in [
+        &["render", "--width", "0"][..],
+        &["render", "--method", "bogus"],
+        &["compare", "--methods", "ssv,bogus", "--out", "r"],
+        &["view", "--methods", "nope"],
+    ] {
+        let out = Command::new(bin()).args(bad).current_dir(&dir).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{bad:?}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    let backend = para(&render, "--backend <");
+    assert!(backend.contains("hard, ssv and ssv-tex") && backend.contains("textured and video lights"), "{backend}");
+    #[cfg(feature = "gpu")]
+    if penumbra::gpu::available() {
+        let fire = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/fire_light.toml");
+        for (m, ok) in
+            [("hard", true), ("ssv", true), ("ssv-tex:8:nearest", true), ("rt:4", false), ("accum:4", false), ("ssv-dc:4", false)]
+        {
+            let args = [
+                "render",
+                fire.to_str().unwrap(),
+                "--backend",
+                "gpu",
+                "--method",
+                m,
+                "--width",
+                "16",
+                "--height",
+                "16",
+                "--stats",
+                "-o",
+                "g.png",
+            ];
+            let out = Command::new(bin()).args(args).env_remove("XDG_RUNTIME_DIR").current_dir(&dir).output().unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.success(), ok, "--backend gpu --method {m} on a video light: {err}");
+            // The Vulkan loader's XDG_RUNTIME_DIR complaint is not shown; --stats names the adapter.
+            assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+            if ok {
+                assert!(String::from_utf8_lossy(&out.stdout).contains("GPU adapter"));
+            } else {
+                assert!(err.contains("CPU backend only"), "{err}");
+            }
+        }
+    } else {
+        eprintln!("GPU claims skipped: no GPU adapter");
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
