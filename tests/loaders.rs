@@ -500,7 +500,7 @@ fn shipped_scenes_load_and_validate() {
                 .lines()
                 .filter_map(|l| l.trim().strip_prefix("mesh = \""))
                 .filter_map(|l| l.split('"').next())
-                .find(|m| !dir.join(m).exists());
+                .find(|m| !m.strip_prefix("assets:").map_or(dir.join(m), |r| penumbra::scene::file::assets_dir().0.join(r)).exists());
             if let Some(m) = missing {
                 eprintln!("skipping {}: {m} not present", p.display());
                 names.push(p.file_name().unwrap().to_string_lossy().into_owned());
