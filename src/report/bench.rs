@@ -196,9 +196,9 @@ fn write(args: &BenchArgs, report: BenchReport) -> Result<()> {
     chart::write(
         &args.out.join("time_vs_work.png"),
         &points,
-        "PASS 2 TIME VS WORK (SSV, ALL SWEEPS)",
-        "COVERAGE EVALUATIONS",
-        "PASS 2 MS",
+        "Pass 2 time vs. work (ssv, all sweeps)",
+        "coverage evaluations",
+        "pass 2 (ms)",
     )?;
     eprintln!("bench: wrote {}", args.out.join("bench.md").display());
     Ok(())

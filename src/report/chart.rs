@@ -1,9 +1,9 @@
 //! The compare report's error-vs-time chart: takes one (median time, V-buffer MAE) point per
 //! method, produces a log-log scatter plot as a PNG drawn with tiny-skia (axes with decade tick
 //! values, each point labelled with its method name, a title and a legend of method families),
-//! with text from the built-in 5×7 [`super::font`].
+//! with text from a real font ([`super::text`]: egui's Ubuntu Light), in mixed case.
 
-use super::font::{self, draw_text, text_height, text_width};
+use super::text::{draw_text, line_height, text_width};
 use crate::error::{Error, Result};
 use std::path::Path;
 use tiny_skia::{Color, FillRule, Paint, PathBuilder, Pixmap, Stroke, Transform};
@@ -24,18 +24,19 @@ const LEFT: f32 = 96.0;
 const RIGHT: f32 = 200.0; // legend column
 const TOP: f32 = 56.0;
 const BOTTOM: f32 = 72.0;
-const SCALE: u32 = 2;
+/// Text size, pixels per em.
+const PX: f32 = 15.0;
 
 /// Colour of a method family (by label prefix).
 pub fn family_color(label: &str) -> (Color, &'static str) {
     let f = label.split(':').next().unwrap_or("");
     match f {
-        "hard" => (Color::from_rgba8(110, 110, 110, 255), "HARD"),
-        "ssv" => (Color::from_rgba8(214, 39, 40, 255), "SSV"),
-        "rt" => (Color::from_rgba8(31, 119, 180, 255), "RT:N"),
-        "accum" => (Color::from_rgba8(44, 160, 44, 255), "ACCUM:N"),
-        "ssv-dc" => (Color::from_rgba8(255, 127, 14, 255), "SSV-DC:N"),
-        _ => (Color::from_rgba8(148, 103, 189, 255), "OTHER"),
+        "hard" => (Color::from_rgba8(110, 110, 110, 255), "hard"),
+        "ssv" => (Color::from_rgba8(214, 39, 40, 255), "ssv"),
+        "rt" => (Color::from_rgba8(31, 119, 180, 255), "rt:N"),
+        "accum" => (Color::from_rgba8(44, 160, 44, 255), "accum:N"),
+        "ssv-dc" => (Color::from_rgba8(255, 127, 14, 255), "ssv-dc:N"),
+        _ => (Color::from_rgba8(148, 103, 189, 255), "other"),
     }
 }
 
@@ -64,7 +65,7 @@ fn decade_label(e: i32) -> String {
     match e {
         -3..=-1 => format!("{}", 10f64.powi(e)),
         0..=4 => format!("{}", 10i64.pow(e as u32)),
-        _ => format!("1E{e}"),
+        _ => format!("1e{e}"),
     }
 }
 
@@ -120,7 +121,7 @@ pub fn draw(points: &[ChartPoint], title: &str, x_label: &str, y_label: &str) ->
     };
 
     // Grid (minor at 2..9, major at decades) and tick labels.
-    let th = text_height(SCALE) as f32;
+    let th = line_height(PX);
     for e in xlo as i32..=xhi as i32 {
         let base = 10f64.powi(e);
         for k in 1..10 {
@@ -133,7 +134,7 @@ pub fn draw(points: &[ChartPoint], title: &str, x_label: &str, y_label: &str) ->
             stroke_line(&mut pm, x, py1, x, py1 + if k == 1 { 8.0 } else { 4.0 }, 1.0, black);
         }
         let l = decade_label(e);
-        draw_text(&mut pm, &l, sx(base) - text_width(&l, SCALE) as f32 / 2.0, py1 + 12.0, SCALE, black);
+        draw_text(&mut pm, &l, sx(base) - text_width(&l, PX) / 2.0, py1 + 12.0, PX, black);
     }
     for e in ylo as i32..=yhi as i32 {
         let base = 10f64.powi(e);
@@ -147,15 +148,15 @@ pub fn draw(points: &[ChartPoint], title: &str, x_label: &str, y_label: &str) ->
             stroke_line(&mut pm, px0 - if k == 1 { 8.0 } else { 4.0 }, y, px0, y, 1.0, black);
         }
         let l = decade_label(e);
-        draw_text(&mut pm, &l, px0 - 12.0 - text_width(&l, SCALE) as f32, sy(base) - th / 2.0, SCALE, black);
+        draw_text(&mut pm, &l, px0 - 12.0 - text_width(&l, PX), sy(base) - th / 2.0, PX, black);
     }
     // Axes.
     stroke_line(&mut pm, px0, py1, px1, py1, 2.0, black);
     stroke_line(&mut pm, px0, py0, px0, py1, 2.0, black);
     // Title and axis labels.
-    draw_text(&mut pm, title, (W as f32 - text_width(title, SCALE) as f32) / 2.0, 14.0, SCALE, black);
-    draw_text(&mut pm, x_label, (px0 + px1 - text_width(x_label, SCALE) as f32) / 2.0, py1 + 40.0, SCALE, black);
-    draw_text(&mut pm, y_label, 8.0, TOP - th - 10.0, SCALE, black);
+    draw_text(&mut pm, title, (W as f32 - text_width(title, PX)) / 2.0, 14.0, PX, black);
+    draw_text(&mut pm, x_label, (px0 + px1 - text_width(x_label, PX)) / 2.0, py1 + 40.0, PX, black);
+    draw_text(&mut pm, y_label, 8.0, TOP - th - 10.0, PX, black);
 
     // Points, then labels placed to avoid each other and the points.
     let mut taken: Vec<Box2> = Vec::new();
@@ -168,7 +169,7 @@ pub fn draw(points: &[ChartPoint], title: &str, x_label: &str, y_label: &str) ->
         fill_circle(&mut pm, x, y, 5.0, c);
     }
     for (p, &(x, y)) in points.iter().zip(&pos) {
-        let tw = text_width(&p.label, SCALE) as f32;
+        let tw = text_width(&p.label, PX);
         let candidates = [
             (x + 9.0, y - th / 2.0),
             (x + 9.0, y - th - 6.0),
@@ -186,7 +187,7 @@ pub fn draw(points: &[ChartPoint], title: &str, x_label: &str, y_label: &str) ->
             boxes.iter().position(|b| fits(b) && !taken.iter().any(|t| t.overlaps(b))).or_else(|| boxes.iter().position(fits)).unwrap_or(0);
         let b = boxes[pick];
         taken.push(b);
-        draw_text(&mut pm, &p.label, b.x0 + 1.0, b.y0 + 1.0, SCALE, Color::from_rgba8(30, 30, 30, 255));
+        draw_text(&mut pm, &p.label, b.x0 + 1.0, b.y0 + 1.0, PX, Color::from_rgba8(30, 30, 30, 255));
     }
 
     // Legend: families present, in a column right of the plot.
@@ -199,14 +200,13 @@ pub fn draw(points: &[ChartPoint], title: &str, x_label: &str, y_label: &str) ->
     }
     let lx = px1 + 24.0;
     let mut ly = py0 + 4.0;
-    draw_text(&mut pm, "METHODS", lx, ly, SCALE, black);
+    draw_text(&mut pm, "Methods", lx, ly, PX, black);
     ly += th + 12.0;
     for (c, name) in fams {
         fill_circle(&mut pm, lx + 6.0, ly + th / 2.0, 5.0, c);
-        draw_text(&mut pm, name, lx + 18.0, ly, SCALE, black);
+        draw_text(&mut pm, name, lx + 18.0, ly, PX, black);
         ly += th + 10.0;
     }
-    let _ = font::ADVANCE;
     pm
 }
 
@@ -228,7 +228,7 @@ mod tests {
         assert_eq!(log_range([0.0].into_iter()), (-1.0, 0.0));
         assert_eq!(decade_label(-2), "0.01");
         assert_eq!(decade_label(3), "1000");
-        assert_eq!(decade_label(-4), "1E-4");
+        assert_eq!(decade_label(-4), "1e-4");
         assert_eq!(decade_label(-3), "0.001");
     }
 

@@ -2,7 +2,7 @@
 //! the receiver mask, produces PNGs: the V-buffer as grey, and the signed error
 //! `test − reference` as a blue–white–red heat map with a labelled colour bar strip underneath.
 
-use super::font;
+use super::text;
 use crate::error::{Error, Result};
 use std::path::Path;
 
@@ -37,6 +37,9 @@ pub fn write_visibility_png(path: &Path, w: u32, h: u32, v: &[f32]) -> Result<()
     save_rgb(path, w, h, &bytes)
 }
 
+/// Size (pixels per em) of the colour bar's labels: a line of them fits the 12 rows under the bar.
+const LABEL_PX: f32 = 10.0;
+
 /// Height of the colour bar strip (bar + labels) appended under a heat map of width `w`.
 pub fn bar_height(w: u32) -> u32 {
     if w >= 48 { 24 } else { 8 }
@@ -61,13 +64,15 @@ pub fn write_error_png(path: &Path, w: u32, h: u32, reference: &[f32], test: &[f
         }
     }
     if bh >= 24 {
-        let y = (h + 12) as i32;
+        let y = (h + 11) as i32;
         let lo = format!("-{ERROR_SCALE}");
         let hi = format!("+{ERROR_SCALE}");
-        font::draw_text_rgb(&mut bytes, w, total_h, &lo, 1, y, [0, 0, 0]);
-        font::draw_text_rgb(&mut bytes, w, total_h, "0", (w / 2) as i32 - 2, y, [0, 0, 0]);
-        let hw = font::text_width(&hi, 1) as i32;
-        font::draw_text_rgb(&mut bytes, w, total_h, &hi, w as i32 - hw - 1, y, [0, 0, 0]);
+        let (px, black) = (LABEL_PX, [0, 0, 0]);
+        text::draw_text_rgb(&mut bytes, w, total_h, &lo, 1, y, px, black);
+        let zw = text::text_width("0", px).round() as i32;
+        text::draw_text_rgb(&mut bytes, w, total_h, "0", (w as i32 - zw) / 2, y, px, black);
+        let hw = text::text_width(&hi, px).ceil() as i32;
+        text::draw_text_rgb(&mut bytes, w, total_h, &hi, w as i32 - hw - 1, y, px, black);
     }
     save_rgb(path, w, total_h, &bytes)
 }

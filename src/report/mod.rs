@@ -13,8 +13,8 @@
 pub mod bench;
 pub mod cache;
 pub mod chart;
-pub mod font;
 pub mod heatmap;
+pub mod text;
 
 use crate::error::{Error, Result};
 use crate::metrics::{self, Metrics};
@@ -398,8 +398,8 @@ pub fn write_all(dir: &Path, report: &Report, ref_v: &[f32], mask: &[bool], vs: 
     }
     let points: Vec<chart::ChartPoint> =
         report.methods.iter().map(|r| chart::ChartPoint { label: r.name.clone(), x: r.median_ms.max(1e-3), y: r.vbuffer.mae }).collect();
-    let title = format!("V-BUFFER MAE VS TIME, {}x{}, REFERENCE {}", w, h, report.reference);
-    chart::write(&dir.join("error_vs_time.png"), &points, &title, "MEDIAN TIME PER FRAME (MS)", "V-BUFFER MAE")?;
+    let title = format!("V-buffer MAE vs. time, {w}×{h}, reference {}", report.reference);
+    chart::write(&dir.join("error_vs_time.png"), &points, &title, "median time per frame (ms)", "V-buffer MAE")?;
     let json = serde_json::to_string_pretty(report).map_err(|e| Error::invalid(format!("cannot serialize the report: {e}")))?;
     let jp = dir.join("report.json");
     std::fs::write(&jp, json + "\n").map_err(|e| Error::io(&jp, e))?;
