@@ -94,10 +94,10 @@ struct ViewArgs {
     #[arg(value_name = "SCENE")]
     scene: Option<PathBuf>,
     /// Methods of the panes, left to right (1 to 4), comma-separated (as `render --method`).
-    #[arg(long, default_value = "ssv,rt:256", value_name = "A,B,...", value_parser = penumbra::report::check_method_list)]
+    #[arg(long, default_value = "ssv,rt:256", value_name = "A,B,...", value_parser = check_view_methods)]
     methods: String,
     /// Render resolution as a fraction of the scene camera's (0.25 to 2).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = parse_scale)]
     scale: f32,
     /// Once every pane has its final frame, save the window as this PNG and close it.
     #[arg(long, value_name = "OUT.png")]
@@ -109,7 +109,7 @@ struct ViewArgs {
     orbit_times: Option<usize>,
     /// Display modes of the panes, left to right: shaded, vbuffer, error (signed, against the
     /// reference pane) or abs-error.
-    #[arg(long, value_name = "A,B,...")]
+    #[arg(long, value_name = "A,B,...", value_parser = check_displays)]
     displays: Option<String>,
     /// Start with the overlays on (silhouette edges, shadow quad and wedge outlines).
     #[arg(long)]
@@ -206,6 +206,34 @@ struct RenderArgs {
     /// No progress bar and no summary lines; errors are still printed.
     #[arg(short = 'q', long, overrides_with = "progress")]
     quiet: bool,
+}
+
+/// `view --methods`: 1 to 4 methods (a bad list is a usage error, status 2).
+fn check_view_methods(s: &str) -> std::result::Result<String, String> {
+    penumbra::report::check_method_list(s)?;
+    let n = s.split(',').filter(|m| !m.trim().is_empty()).count();
+    if n > 4 {
+        return Err(format!("{n} methods: between 1 and 4 methods (one per pane)"));
+    }
+    Ok(s.to_string())
+}
+
+#[cfg(feature = "viewer")]
+fn check_displays(s: &str) -> std::result::Result<String, String> {
+    s.split(',').try_for_each(|d| penumbra::viewer::Display::parse(d).map(|_| ()))?;
+    Ok(s.to_string())
+}
+
+#[cfg(not(feature = "viewer"))]
+fn check_displays(s: &str) -> std::result::Result<String, String> {
+    Ok(s.to_string())
+}
+
+fn parse_scale(s: &str) -> std::result::Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if (0.25..=2.0).contains(&v) => Ok(v),
+        _ => Err(format!("'{s}': the scale must be a number between 0.25 and 2")),
+    }
 }
 
 fn parse_kernel(s: &str) -> std::result::Result<penumbra::pass2::Kernel, String> {

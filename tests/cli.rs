@@ -269,3 +269,31 @@ fn compare_reference_comes_from_the_cache_the_second_time() {
     assert!(err4.contains("reference rt:32 took"), "{err4}");
     assert_eq!(std::fs::read_dir(&cache).unwrap().filter(|e| e.as_ref().unwrap().path().extension().unwrap() == "exr").count(), 2);
 }
+
+/// Messages are never cut before their hint: a scene key typo lists every valid key (the last
+/// of them included), and the viewer without a display keeps its closing hint.
+#[test]
+fn messages_keep_their_hints() {
+    let dir = scratch("hints");
+    let scene = dir.join("typo.toml");
+    std::fs::write(&scene, "[camera]\neye = [0, 1, 3]\ntarget = [0, 0, 0]\n[[light]]\nkind = \"sphere\"\ncenter = [0, 3, 0]\nradius = 0.2\n[[object]]\nprimitve = \"box\"\n").unwrap();
+    let out = penumbra(&["render", p(&scene), "-o", p(&dir.join("x.png"))]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = stderr(&out);
+    assert!(err.contains("unknown field `primitve`") && err.contains("`crease_angle`, `fit`, `select`, `drop`, `source`"), "{err}");
+    assert!(!err.contains("more bytes") && !err.contains("left out"), "{err}");
+    #[cfg(feature = "viewer")]
+    {
+        let out = Command::new(env!("CARGO_BIN_EXE_penumbra"))
+            .args(["view", "--screenshot", p(&dir.join("v.png"))])
+            .env_remove("DISPLAY")
+            .env_remove("WAYLAND_DISPLAY")
+            .env_remove("WAYLAND_SOCKET")
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1));
+        let err = stderr(&out);
+        assert!(err.trim_end().ends_with("(is a display and a Vulkan or GL driver available?)"), "{err}");
+        assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+    }
+}

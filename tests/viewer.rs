@@ -400,16 +400,17 @@ fn view_command_measures_an_orbit_without_a_window_and_rejects_bad_options() {
     assert!(text.lines().any(|l| l.contains("hard") && l.contains("frames   2")), "{text}");
     assert!(text.contains("rt:16") && text.contains("waits for a still view"), "{text}");
 
-    for (args, expect) in [
-        (&["view", "--methods", "ssv,foo", "--orbit-times", "1"][..], "--methods"),
-        (&["view", "--methods", "hard,hard,hard,hard,hard", "--orbit-times", "1"][..], "between 1 and 4"),
-        (&["view", "--scale", "9", "--orbit-times", "1"][..], "--scale 9"),
-        (&["view", "--displays", "shiny", "--orbit-times", "1"][..], "--displays"),
-        (&["view", "no/such/scene.toml", "--orbit-times", "1"][..], "no/such/scene.toml"),
+    // Bad values are usage errors (status 2); a missing file is status 1.
+    for (args, expect, code) in [
+        (&["view", "--methods", "ssv,foo", "--orbit-times", "1"][..], "--methods", 2),
+        (&["view", "--methods", "hard,hard,hard,hard,hard", "--orbit-times", "1"][..], "between 1 and 4", 2),
+        (&["view", "--scale", "9", "--orbit-times", "1"][..], "--scale", 2),
+        (&["view", "--displays", "shiny", "--orbit-times", "1"][..], "--displays", 2),
+        (&["view", "no/such/scene.toml", "--orbit-times", "1"][..], "no/such/scene.toml", 1),
     ] {
         let out = std::process::Command::new(exe).args(args).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert_eq!(out.status.code(), Some(code), "{args:?}: {err}");
         assert!(err.contains(expect), "{args:?}: {err}");
     }
 }
