@@ -90,9 +90,8 @@ enum Command {
 
 #[derive(Args, Debug)]
 struct ViewArgs {
-    /// Scene file (TOML) or mesh (.obj, .gltf, .glb). Without it, the built-in default scene.
-    #[arg(value_name = "SCENE")]
-    scene: Option<PathBuf>,
+    #[command(flatten)]
+    scene: penumbra::scene::open::SceneArgs,
     /// Methods of the panes, left to right (1 to 4), comma-separated (as `render --method`).
     #[arg(long, default_value = "ssv,rt:256", value_name = "A,B,...", value_parser = check_view_methods)]
     methods: String,
@@ -311,10 +310,7 @@ fn run_view(_args: &ViewArgs) -> Result<()> {
 #[cfg(feature = "viewer")]
 fn run_view(args: &ViewArgs) -> Result<()> {
     use penumbra::viewer;
-    let (scene, name) = match &args.scene {
-        Some(path) => (viewer::app::load_path(path)?, path.display().to_string()),
-        None => (penumbra::scene::file::default_scene(), "default scene".to_string()),
-    };
+    let (scene, name) = (args.scene.open()?, args.scene.name());
     let methods = args
         .methods
         .split(',')
