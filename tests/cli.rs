@@ -48,14 +48,57 @@ fn scene_syntax_error_exits_1_and_names_it() {
     assert!(!err.contains("panicked"), "{err}");
 }
 
+/// Bad values are usage errors (status 2, as `render --help` says), named with the flag.
 #[test]
-fn zero_width_exits_1_with_clear_message() {
+fn bad_values_exit_2_with_clear_messages() {
     let dir = scratch("width0");
-    let out = penumbra(&["render", "--width", "0", "-o", p(&dir.join("x.png"))]);
-    assert_eq!(out.status.code(), Some(1), "stderr: {}", stderr(&out));
+    let x = dir.join("x.png");
+    for (args, expect) in [
+        (vec!["render", "--width", "0"], "--width"),
+        (vec!["render", "--height", "99999"], "--height"),
+        (vec!["compare", "--methods", "ssv,bogus", "--out", p(&dir)], "unknown method 'bogus'"),
+        (vec!["compare", "--reference", "rt:0", "--out", p(&dir)], "sample count"),
+        (vec!["render", "--eye", "1,2"], "three numbers"),
+        (vec!["render", "--light-size", "-1"], "--light-size"),
+        (vec!["render", "--orbit", "nan"], "--orbit"),
+    ] {
+        let mut args = args.clone();
+        if args[0] == "render" {
+            args.extend(["-o", p(&x)]);
+        }
+        let out = penumbra(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
+        let err = stderr(&out);
+        assert!(err.contains(expect) && !err.contains("panicked"), "{args:?}: {err}");
+    }
+    assert!(!x.exists());
+}
+
+/// `--exr` and `--vbuffer` write OpenEXR: another extension is refused before rendering.
+#[test]
+fn exr_outputs_need_the_exr_extension() {
+    let dir = scratch("exrext");
+    for flag in ["--exr", "--vbuffer"] {
+        let bad = dir.join("v.png");
+        let out = penumbra(&["render", "--method", "rt:4096", flag, p(&bad), "-o", p(&dir.join("x.png"))]);
+        assert_eq!(out.status.code(), Some(1), "{flag}: {}", stderr(&out));
+        let err = stderr(&out);
+        assert!(err.contains(flag) && err.contains(".exr") && err.contains("v.png"), "{flag}: {err}");
+        assert!(!bad.exists() && !dir.join("x.png").exists());
+    }
+}
+
+/// `--frames` on a scene without a video light warns that the frames are all the same.
+#[test]
+fn frames_without_a_video_light_warn() {
+    let dir = scratch("framewarn");
+    let out = penumbra(&["render", "--frames", "0..2", "--width", "16", "--height", "16", "-o", p(&dir.join("f_%d.png"))]);
+    assert!(out.status.success(), "{}", stderr(&out));
     let err = stderr(&out);
-    assert!(err.contains("--width 0"), "{err}");
-    assert!(!err.contains("panicked"), "{err}");
+    assert!(err.contains("warning: --frames 0..2") && err.contains("no video-textured light"), "{err}");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/fire_light.toml");
+    let out = penumbra(&["render", p(&scene), "--frames", "0..1", "--width", "16", "--height", "16", "-o", p(&dir.join("g_%d.png"))]);
+    assert!(out.status.success() && !stderr(&out).contains("warning: --frames"), "{}", stderr(&out));
 }
 
 #[test]
@@ -188,4 +231,69 @@ fn kernel_option_selects_gold_or_packet_path() {
     let bad = penumbra(&["render", "--kernel", "simd", "-q", "-o", p(&dir.join("x.png"))]);
     assert!(!bad.status.success());
     assert!(stderr(&bad).contains("expected packet or scalar"), "{}", stderr(&bad));
+}
+
+/// A second `compare` of the same view takes the reference from the cache (the report says
+/// so) with the same error numbers, bit for bit; `--no-cache` renders it again; another
+/// reference method is another entry.
+#[test]
+fn compare_reference_comes_from_the_cache_the_second_time() {
+    let dir = scratch("cache");
+    let cache = dir.join("cache");
+    let run = |out: &str, reference: &str, extra: &[&str]| {
+        let mut args = vec!["compare", "--width", "40", "--height", "32", "--reference", reference, "--methods", "hard,ssv", "--runs", "1"];
+        args.extend(["--cache-dir", p(&cache)]);
+        let out_dir = dir.join(out);
+        args.extend(["--out", p(&out_dir)]);
+        args.extend(extra);
+        let o = penumbra(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap()).unwrap();
+        let md = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
+        (stderr(&o), json, md)
+    };
+    let numbers = |j: &serde_json::Value| -> Vec<(serde_json::Value, serde_json::Value)> {
+        j["methods"].as_array().unwrap().iter().map(|m| (m["vbuffer"].clone(), m["image"].clone())).collect()
+    };
+    let (err1, j1, md1) = run("a", "rt:64", &[]);
+    assert!(err1.contains("reference rt:64 took") && j1["reference_cached"].is_null() && !md1.contains("cached"), "{err1}");
+    let (err2, j2, md2) = run("b", "rt:64", &[]);
+    assert!(err2.contains("from the cache") && !err2.contains("took"), "{err2}");
+    assert!(j2["reference_cached"].as_str().unwrap().ends_with(".exr") && md2.contains("cached: taken from"), "{md2}");
+    assert_eq!(numbers(&j1), numbers(&j2), "errors against the cached reference differ");
+    assert_eq!(j1["reference_ms"], j2["reference_ms"]);
+    let (err3, j3, _) = run("c", "rt:64", &["--no-cache"]);
+    assert!(err3.contains("took") && j3["reference_cached"].is_null(), "{err3}");
+    assert_eq!(numbers(&j1), numbers(&j3), "the reference is deterministic");
+    let (err4, _, _) = run("d", "rt:32", &[]);
+    assert!(err4.contains("reference rt:32 took"), "{err4}");
+    assert_eq!(std::fs::read_dir(&cache).unwrap().filter(|e| e.as_ref().unwrap().path().extension().unwrap() == "exr").count(), 2);
+}
+
+/// Messages are never cut before their hint: a scene key typo lists every valid key (the last
+/// of them included), and the viewer without a display keeps its closing hint.
+#[test]
+fn messages_keep_their_hints() {
+    let dir = scratch("hints");
+    let scene = dir.join("typo.toml");
+    std::fs::write(&scene, "[camera]\neye = [0, 1, 3]\ntarget = [0, 0, 0]\n[[light]]\nkind = \"sphere\"\ncenter = [0, 3, 0]\nradius = 0.2\n[[object]]\nprimitve = \"box\"\n").unwrap();
+    let out = penumbra(&["render", p(&scene), "-o", p(&dir.join("x.png"))]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = stderr(&out);
+    assert!(err.contains("unknown field `primitve`") && err.contains("`crease_angle`, `fit`, `select`, `drop`, `source`"), "{err}");
+    assert!(!err.contains("more bytes") && !err.contains("left out"), "{err}");
+    #[cfg(feature = "viewer")]
+    {
+        let out = Command::new(env!("CARGO_BIN_EXE_penumbra"))
+            .args(["view", "--screenshot", p(&dir.join("v.png"))])
+            .env_remove("DISPLAY")
+            .env_remove("WAYLAND_DISPLAY")
+            .env_remove("WAYLAND_SOCKET")
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1));
+        let err = stderr(&out);
+        assert!(err.trim_end().ends_with("(is a display and a Vulkan or GL driver available?)"), "{err}");
+        assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+    }
 }
