@@ -98,7 +98,10 @@ impl Method {
                 None => Arc::new(crate::reference::RayTraced::new(samples)),
             },
             Method::Accum { samples } => Arc::new(crate::reference::Accumulated { samples }),
-            Method::SsvDc { samples } => Arc::new(crate::dc::DepthComplexity::new(samples)),
+            Method::SsvDc { samples } => match bvh {
+                Some(b) => Arc::new(crate::dc::DepthComplexity::with_bvh(samples, b.clone())),
+                None => Arc::new(crate::dc::DepthComplexity::new(samples)),
+            },
         }
     }
     pub fn label(&self) -> String {

@@ -37,6 +37,9 @@ pub struct Stats {
     /// Depth complexity sampling: pixels whose anchor fell within rounding of an edge's plane
     /// and were decided by one counting ray per sample instead.
     pub ray_fallback_pixels: u64,
+    /// Depth complexity sampling: pixels some wedge reaches that took `rt:N`'s shadow rays,
+    /// the cheaper way for them ([`crate::dc::Path`]).
+    pub traced_pixels: u64,
     /// Bytes of depth and V-buffer read and written by the shadow passes (paper §5.2).
     pub shadow_bandwidth_bytes: u64,
     /// Lights whose shadow passes were left out (they emit away from every receiver in view).

@@ -378,3 +378,69 @@ fn kernels_match_scalar() {
         assert!((sp.c + sp.u * a + sp.v * b - l).length() < 1e-6);
     }
 }
+
+/// One light of `sc` by `method` (non-receivers 1), with the pipeline's frame context.
+fn light_vbuffer(sc: &Scene, method: &dyn penumbra::visibility::Visibility) -> (Vec<Vec3>, penumbra::visibility::Stats) {
+    common::with_context(sc, |ctx| {
+        let mut stats = penumbra::visibility::Stats::default();
+        let v = method.light(ctx, 0, &mut stats).unwrap();
+        (v.into_iter().zip(ctx.receiver).map(|(v, &r)| if r { v } else { Vec3::ONE }).collect(), stats)
+    })
+}
+
+/// The per-pixel choice between edge updates and `rt:N`'s shadow rays (issue 22), each way
+/// forced on every pixel a wedge reaches: forced rays give `rt:N` bit for bit wherever they
+/// trace (a pixel they do not trace is decided by pass 1, as it is under forced updates); forced
+/// updates stay within the module's bounds; the automatic choice takes one of the two per pixel.
+#[test]
+fn update_and_ray_paths_agree() {
+    use penumbra::dc::{DepthComplexity, Path as DcPath};
+    let helmet = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/khronos-flighthelmet/FlightHelmet.gltf");
+    let mut scenes = vec![("fig18", scene_file("fig18_overlap.toml", 96, 96)), ("fig6", scene_file("fig6_simple.toml", 96, 96))];
+    if helmet.exists() {
+        scenes.push(("helmet", scene_file("helmet.toml", 128, 128)));
+    } else {
+        eprintln!("helmet skipped: {} not found", helmet.display());
+    }
+    for (name, sc) in &scenes {
+        let n = 32;
+        let (rt, _) = light_vbuffer(sc, &penumbra::reference::RayTraced::new(n));
+        let (rays, sr) = light_vbuffer(sc, &DepthComplexity::new(n).with_path(DcPath::Rays));
+        let (ups, su) = light_vbuffer(sc, &DepthComplexity::new(n).with_path(DcPath::Updates));
+        let (auto, sa) = light_vbuffer(sc, &DepthComplexity::new(n));
+        eprintln!("{name}: traced {} (rays), {} (auto), {} (updates)", sr.traced_pixels, sa.traced_pixels, su.traced_pixels);
+        assert!(sr.traced_pixels > 100, "{name}: forced rays traced only {} pixels", sr.traced_pixels);
+        assert_eq!(su.traced_pixels, 0, "{name}");
+        assert!(sa.traced_pixels <= sr.traced_pixels, "{name}");
+        let (mut rays_off_rt, mut ups_off_rt) = (0, 0);
+        for i in 0..rt.len() {
+            // Not traced under forced rays: no wedge reaches the pixel, pass 1 decides it both ways.
+            if rays[i] != rt[i] {
+                rays_off_rt += 1;
+                assert_eq!(rays[i], ups[i], "{name} pixel {i}: differs from rt:{n} but was not decided by pass 1");
+            }
+            ups_off_rt += (ups[i] != rt[i]) as usize;
+            assert!(auto[i] == rays[i] || auto[i] == ups[i], "{name} pixel {i}: auto {} is neither path's", auto[i]);
+        }
+        let receivers = rt.len();
+        assert!(rays_off_rt * 1000 <= receivers, "{name}: forced rays off rt:{n} on {rays_off_rt} pixels");
+        assert!(ups_off_rt * 1000 <= receivers, "{name}: forced updates off rt:{n} on {ups_off_rt} pixels");
+        if *name == "helmet" {
+            // A multi-part model takes both ways.
+            assert!(sa.traced_pixels > 0 && sa.traced_pixels < sr.traced_pixels, "{name}: auto traced {}", sa.traced_pixels);
+        }
+    }
+}
+
+/// The automatic choice's threshold is the least update count the cost model prefers rays for.
+#[test]
+fn trace_threshold_matches_cost_model() {
+    use penumbra::dc::{Path as DcPath, prefers_rays, trace_threshold};
+    for n in [1, 4, 16, 32, 64, 100, 256, 1024] {
+        let t = trace_threshold(DcPath::Auto, n, true) as usize;
+        assert!(t >= 1 && prefers_rays(t, n) && (t == 1 || !prefers_rays(t - 1, n)), "N = {n}: threshold {t}");
+        assert_eq!(trace_threshold(DcPath::Auto, n, false), u32::MAX);
+        assert_eq!(trace_threshold(DcPath::Updates, n, true), u32::MAX);
+        assert_eq!(trace_threshold(DcPath::Rays, n, true), 1);
+    }
+}

@@ -11,7 +11,7 @@ use common::*;
 use glam::Vec3;
 use penumbra::pipeline::Backend;
 use penumbra::raster::{GBuffer, View, rasterize};
-use penumbra::visibility::{FrameContext, Stats, Visibility};
+use penumbra::visibility::{Stats, Visibility};
 use penumbra::volumes::{CoverageMode, HardShadows, SoftShadowVolumes};
 use penumbra::{Method, RenderOptions, Renderer, Scene};
 
@@ -129,27 +129,6 @@ fn depth_pass_matches_the_cpu() {
         assert!(worst <= 1e-5, "{name}: depth differs by {worst:.2e} relative");
         assert!(n > 5000 && masked * 5 < n, "{name}: the mask must leave most pixels ({n} compared, {masked} masked)");
     }
-}
-
-/// The CPU's frame context (depth, tile bounds, adjacency) for `sc`, handed to `f`.
-fn with_context<R>(sc: &Scene, f: impl FnOnce(&FrameContext) -> R) -> R {
-    let view = View::new(&sc.camera);
-    let (gbuf, _) = rasterize(sc, &view, false);
-    let tile_bounds = gbuf.tile_bounds(&view);
-    let receiver = gbuf.receiver_mask();
-    let adjacency = penumbra::silhouette::adjacency_for(sc);
-    let ctx = FrameContext {
-        scene: sc,
-        view: &view,
-        gbuf: &gbuf,
-        tile_bounds: &tile_bounds,
-        receiver: &receiver,
-        adjacency: &adjacency,
-        frame_time: 0.0,
-        sequential: false,
-        progress: false,
-    };
-    f(&ctx)
 }
 
 /// (label, CPU method, GPU method, V-buffer bits, rect kernel).

@@ -51,8 +51,9 @@ use crate::error::Result;
 use crate::pass1::ShadowQuad;
 use crate::pass1::TilePoints;
 use crate::pass2::{self, Emitter, Wedge};
-use crate::raster::tiles::{Bins, PixelRect, TILE, TILE_PIXELS, TiledBuffer};
+use crate::raster::tiles::{PixelRect, TILE, TILE_PIXELS, TileCoord, TiledBuffer};
 use crate::raster::{GBuffer, View, receiver_point};
+use crate::reference::rt::{PixelRays, ShadowBvh};
 use crate::reference::sampling::{
     LightSampler, SEED, SplitMix64, concentric_disk, for_each_stratified, normalize, pixel_seed, sphere_disk_frame,
 };
@@ -614,20 +615,424 @@ pub struct DcCounts {
     pub sample_updates: u64,
     /// Pixels whose anchor was within rounding of an edge's plane, decided by counting rays.
     pub fallback_pixels: u64,
+    /// Pixels some wedge reaches that were decided by `rt:N`'s shadow rays ([`Path`]).
+    pub traced_pixels: u64,
 }
 
-/// Per-tile scratch: the pixel's samples and counters, and its edge updates.
+/// Which way a pixel that some candidate's wedge reaches gets its `N` samples decided. Both
+/// ways decide `rt:N`'s samples, so the choice changes no pixel beyond the ties the module docs
+/// describe (and where it traces, the pixel is `rt:N`'s, bit for bit).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Path {
+    /// Per pixel, the cheaper of the two by [`prefers_rays`].
+    #[default]
+    Auto,
+    /// The anchor ray and the edge updates (counting rays only where the anchor ties).
+    Updates,
+    /// `rt:N`'s shadow rays ([`crate::reference::rt::PixelRays`]).
+    Rays,
+}
+
+/// The cost model of [`Path::Auto`], in units of one per-sample counter update: a shadow ray
+/// (any hit, from the receiver to one sample) costs [`RAY_COST`], the anchor's counting ray
+/// (every hit to the light) [`ANCHOR_COST`], building one edge update (in-wedge test share,
+/// multiplicity, the update's planes) [`BUILD_COST`]. A pixel with `u` edge updates costs
+/// `ANCHOR_COST + u·(BUILD_COST + N)` by updates and at most `RAY_COST·N` by rays (measured on
+/// the helmet and the bunny, AVX2: see the issue 22 note).
+pub const RAY_COST: u64 = 300;
+/// See [`RAY_COST`].
+pub const ANCHOR_COST: u64 = 600;
+/// See [`RAY_COST`].
+pub const BUILD_COST: u64 = 30;
+
+fn ray_cost() -> u64 {
+    std::env::var("PENUMBRA_RAY_COST").ok().and_then(|v| v.parse().ok()).unwrap_or(RAY_COST)
+}
+
+/// Does a pixel with `updates` edge updates and `n` samples trace rays under [`Path::Auto`]?
+#[inline]
+pub fn prefers_rays(updates: usize, n: usize) -> bool {
+    ANCHOR_COST + updates as u64 * (BUILD_COST + n as u64) > ray_cost() * n as u64
+}
+
+/// The fewest updates with which a pixel of `n` samples traces, under `path` (`u32::MAX`:
+/// never; `rays`: whether shadow rays are at hand).
+pub fn trace_threshold(path: Path, n: usize, rays: bool) -> u32 {
+    match (path, rays) {
+        (Path::Updates, _) | (_, false) => u32::MAX,
+        (Path::Rays, true) => 1,
+        (Path::Auto, true) => {
+            let (ray, per) = (ray_cost() * n as u64, BUILD_COST + n as u64);
+            // The least u with ANCHOR_COST + u·per > ray (prefers_rays).
+            (ray.saturating_sub(ANCHOR_COST) / per + 1).min(u32::MAX as u64) as u32
+        }
+    }
+}
+
+/// Per-pixel scratch: the pixel's samples, weights and counters.
+#[derive(Default)]
 struct Scratch {
     sig: Vec<f32>,
     tau: Vec<f32>,
     w: Vec<Vec3>,
     d: Vec<i32>,
-    /// The tile's edge updates grouped by pixel (see `start`).
+}
+
+/// One tile's edge updates grouped by pixel: pixel `i`'s are `updates[start[i]..end[i]]`, in bin
+/// (wedge) order; `traced[i]`: the pixel takes `rt:N`'s rays instead (its updates not built).
+struct TileUpdates {
+    start: [u32; TILE_PIXELS],
+    end: [u32; TILE_PIXELS],
+    traced: [bool; TILE_PIXELS],
     updates: Vec<EdgeUpdate>,
 }
 
+impl TileUpdates {
+    const EMPTY: TileUpdates =
+        TileUpdates { start: [0; TILE_PIXELS], end: [0; TILE_PIXELS], traced: [false; TILE_PIXELS], updates: Vec::new() };
+    fn of(&self, i: usize) -> &[EdgeUpdate] {
+        &self.updates[self.start[i] as usize..self.end[i] as usize]
+    }
+}
+
+/// A wedge that reaches some lanes of a row pair of the tile: `lanes` bit `i` set where lane `i`
+/// is inside it (and its multiplicity there is nonzero, for two-triangle edges).
+#[derive(Clone, Copy)]
+struct Hit {
+    wedge: u32,
+    pair: u32,
+    lanes: u32,
+}
+
+const _: () = assert!(LANES == 32, "Hit::lanes holds one bit per lane");
+
+/// The bounding box of the lanes of a row pair where `live[i] != 0` (`None`: no such lane).
+fn pair_box((x, y, z): (&[f32; LANES], &[f32; LANES], &[f32; LANES]), live: &[u32; LANES]) -> Option<Aabb> {
+    let mut b = Aabb::EMPTY;
+    let mut any = false;
+    for i in 0..LANES {
+        if live[i] != 0 {
+            let p = Vec3::new(x[i], y[i], z[i]);
+            b = Aabb { min: b.min.min(p), max: b.max.max(p) };
+            any = true;
+        }
+    }
+    any.then_some(b)
+}
+
+/// Can a point of box `b` be inside every plane (`n·p + w ≥ 0`)? Conservative: a plane rejects
+/// the box only where its maximum over the box is below minus a rounding margin (1e-5 of the
+/// magnitudes in the sum, 20× the f32 evaluation's bound in [`classify_row`]).
+#[inline]
+fn box_may_enter(planes: &[glam::Vec4], b: &Aabb) -> bool {
+    let (c, h) = ((b.min + b.max) * 0.5, (b.max - b.min) * 0.5);
+    planes.iter().all(|pl| {
+        let n = pl.truncate();
+        let (mid, r) = (n.dot(c) + pl.w, n.abs().dot(h));
+        let mag = n.abs().dot(c.abs() + h) + pl.w.abs();
+        mid + r >= -1e-5 * mag
+    })
+}
+
+/// The lane mask of `v` (bit `i` set where `v[i] != 0`).
+#[inline]
+fn lane_mask<T: Copy + PartialEq + Default>(v: &[T; LANES]) -> u32 {
+    let mut m = 0;
+    for (i, x) in v.iter().enumerate() {
+        m |= ((*x != T::default()) as u32) << i;
+    }
+    m
+}
+
+/// What every tile of one light's depth-complexity pass shares.
+struct LightPass<'a> {
+    scene: &'a Scene,
+    li: usize,
+    light: &'a Light,
+    cands: &'a Candidates,
+    view: &'a View,
+    gbuf: &'a GBuffer,
+    hard: &'a TiledBuffer<f32>,
+    bvh: &'a anchor::AnchorBvh,
+    /// `rt:N`'s shadow rays (`None`: [`Path::Updates`], never traced).
+    rays: Option<&'a PixelRays<'a>>,
+    path: Path,
+    sampler: LightSampler,
+    nu: u32,
+    nv: u32,
+    n: usize,
+    textured: bool,
+    /// A pixel no wedge changes keeps its anchor: lit, or dark in the channels the light emits.
+    dark: Vec3,
+    /// Rect lights: the one sample plane of every receiver.
+    rect_plane: Option<SamplePlane>,
+}
+
+impl LightPass<'_> {
+    /// Per wedge of the tile's bin list, the in-wedge test and the multiplicity of the tile's
+    /// receivers (pass 2's packets); then per pixel the choice of [`Path`] from its number of
+    /// candidate updates; then the edge updates of the pixels that count, grouped by pixel.
+    fn tile_updates(&self, tc: TileCoord, list: &[u32], rects: &[Option<PixelRect>], k: &mut DcCounts) -> TileUpdates {
+        let (cands, gt) = (self.cands, self.gbuf.pixels.tile(tc.index));
+        let tp = TilePoints::new(self.view, self.gbuf, tc, None);
+        let (mut ids_m, mut ids_t) = ([[u32::MAX; TILE]; TILE], [[u32::MAX; TILE]; TILE]);
+        for (i, g) in gt.iter().enumerate() {
+            ids_m[i / TILE][i % TILE] = g.mesh;
+            ids_t[i / TILE][i % TILE] = g.tri;
+        }
+        let wp = &tp.world;
+        let rows = |pair: usize| (TilePoints::pair(&wp[0], pair), TilePoints::pair(&wp[1], pair), TilePoints::pair(&wp[2], pair));
+        let pair_tris =
+            |cand: &Candidate| (cand.t1 - cand.t0 == 2).then(|| [cands.tris[cand.t0 as usize], cands.tris[cand.t0 as usize + 1]]);
+        let mut mult = [0i32; LANES];
+        // 1. Which lanes each wedge reaches. A lane whose count already makes it trace
+        // (`saturated`) is left out of the later wedges' tests (its final count only grows), and
+        // a row pair whose receivers' box is outside one of a wedge's planes is not tested.
+        let threshold = trace_threshold(self.path, self.n, self.rays.is_some());
+        let mut live = [[0u32; LANES]; TILE / 2];
+        let mut boxes = [None; TILE / 2];
+        for (pair, (l, b)) in live.iter_mut().zip(&mut boxes).enumerate() {
+            *l = *TilePoints::pair(&tp.valid, pair);
+            *b = pair_box(rows(pair), l);
+        }
+        let mut hits: Vec<Hit> = Vec::new();
+        let mut count = [0u32; TILE_PIXELS];
+        let tile_rect = PixelRect { x0: tc.x0, y0: tc.y0, x1: tc.x1, y1: tc.y1 };
+        let (mut inside, mut side) = ([0u32; LANES], [0.0f32; LANES]);
+        for &wi in list {
+            let w = &cands.wedges[wi as usize];
+            let Some(wr) = rects[wi as usize] else { continue };
+            let r = wr.intersect(&tile_rect);
+            let (i0, i1) = ((r.x0 - tc.x0) as usize, (r.x1 - tc.x0) as usize);
+            let (ry0, ry1) = ((r.y0 - tc.y0) as usize, (r.y1 - tc.y0) as usize);
+            let cand = &cands.edges[wi as usize];
+            let tris = pair_tris(cand);
+            for pair in ry0 / 2..ry1.div_ceil(2) {
+                let Some(b) = &boxes[pair] else { continue };
+                if !box_may_enter(w.planes(), b) {
+                    continue;
+                }
+                let range = |row: usize| {
+                    if (ry0..ry1).contains(&row) { ((i0 + (row % 2) * TILE) as u32, (i1 + (row % 2) * TILE) as u32) } else { (0, 0) }
+                };
+                let (x, y, z) = rows(pair);
+                let valid = &live[pair];
+                let (tested, n_in) = classify_row(
+                    &w.planes,
+                    w.quad.n,
+                    w.quad.anchor(),
+                    x,
+                    y,
+                    z,
+                    valid,
+                    range(2 * pair),
+                    range(2 * pair + 1),
+                    &mut inside,
+                    &mut side,
+                );
+                k.pixels_tested += tested as u64;
+                if n_in == 0 {
+                    continue;
+                }
+                let lanes = match &tris {
+                    Some(tr) => {
+                        let (m, t) = (TilePoints::pair(&ids_m, pair), TilePoints::pair(&ids_t, pair));
+                        if multiplicity_row(tr, x, y, z, m, t, &inside, &mut mult) == 0 {
+                            continue;
+                        }
+                        lane_mask(&mult)
+                    }
+                    None => lane_mask(&inside),
+                };
+                hits.push(Hit { wedge: wi, pair: pair as u32, lanes });
+                let mut b = lanes;
+                let mut full = false;
+                while b != 0 {
+                    let lane = b.trailing_zeros() as usize;
+                    let c = &mut count[2 * pair * TILE + lane];
+                    *c += 1;
+                    if *c >= threshold {
+                        live[pair][lane] = 0;
+                        full = true;
+                    }
+                    b &= b - 1;
+                }
+                if full {
+                    boxes[pair] = pair_box(rows(pair), &live[pair]);
+                }
+            }
+        }
+        // 2. Per pixel, rays or updates.
+        let mut out = TileUpdates::EMPTY;
+        let mut traced_lanes = [0u32; TILE / 2];
+        let mut total = 0;
+        for i in 0..TILE_PIXELS {
+            let trace = count[i] >= threshold;
+            out.traced[i] = trace;
+            traced_lanes[i / (2 * TILE)] |= (trace as u32) << (i % (2 * TILE));
+            out.start[i] = total;
+            out.end[i] = total;
+            if !trace {
+                total += count[i];
+            }
+        }
+        // 3. The updates of the pixels that count, each into its own slot range.
+        out.updates.resize(total as usize, EdgeUpdate::default());
+        let (mut qs, mut qt) = ([[0.0f32; TILE]; TILE], [[0.0f32; TILE]; TILE]);
+        for y in tc.y0..tc.y1 {
+            for x in tc.x0..tc.x1 {
+                let (r, c) = ((y - tc.y0) as usize, (x - tc.x0) as usize);
+                (qs[r][c], qt[r][c]) = anchor_coords(x, y, self.li, self.rect_plane.is_none());
+            }
+        }
+        let mut row_out = RowUpdates::ZERO;
+        let push = |out: &mut TileUpdates, pi: usize, u: EdgeUpdate| {
+            out.updates[out.end[pi] as usize] = u;
+            out.end[pi] += 1;
+        };
+        for h in &hits {
+            let lanes = h.lanes & !traced_lanes[h.pair as usize];
+            if lanes == 0 {
+                continue;
+            }
+            let pair = h.pair as usize;
+            let cand = &cands.edges[h.wedge as usize];
+            let tris = pair_tris(cand);
+            let (x, y, z) = rows(pair);
+            if let Some(tr) = &tris {
+                for (i, v) in inside.iter_mut().enumerate() {
+                    *v = (lanes >> i) & 1;
+                }
+                let (m, t) = (TilePoints::pair(&ids_m, pair), TilePoints::pair(&ids_t, pair));
+                multiplicity_row(tr, x, y, z, m, t, &inside, &mut mult);
+            }
+            if let (Some(sp), Some(_)) = (&self.rect_plane, &tris) {
+                // Rect light, two-triangle edge: all lanes at once.
+                let (a, b) = (TilePoints::pair(&qs, pair), TilePoints::pair(&qt, pair));
+                if update_row(cand, sp, x, y, z, a, b, &mult, &mut row_out) > 0 {
+                    let mut b = lane_mask(&row_out.keep);
+                    while b != 0 {
+                        let lane = b.trailing_zeros() as usize;
+                        push(&mut out, 2 * pair * TILE + lane, row_out.lane(lane));
+                        b &= b - 1;
+                    }
+                }
+                continue;
+            }
+            let mut b = lanes;
+            while b != 0 {
+                let lane = b.trailing_zeros() as usize;
+                b &= b - 1;
+                let (row, col) = (2 * pair + lane / TILE, lane % TILE);
+                let pi = row * TILE + col;
+                let p = tp.point(row, col);
+                let sp = SamplePlane::new(self.light, p);
+                let q = (qs[row][col], qt[row][col]);
+                let g = gt[pi];
+                let u = match tris {
+                    Some(_) => edge_update_with(cand, mult[lane], p, &sp, q),
+                    None => edge_update(cands, cand, p, (g.mesh, g.tri), &sp, q),
+                };
+                if let Some(u) = u {
+                    push(&mut out, pi, u);
+                }
+            }
+        }
+        out
+    }
+
+    /// Every pixel of the tile from its updates: none, pass 1's count; else `rt:N`'s shadow
+    /// rays or the anchor ray and the updates, as [`Path`] says.
+    fn resolve_tile(&self, tc: TileCoord, tile: &mut [Vec3], ups: &TileUpdates, k: &mut DcCounts) {
+        let (hv, gt) = (self.hard.tile(tc.index), self.gbuf.pixels.tile(tc.index));
+        let mut sc = Scratch::default();
+        for y in tc.y0..tc.y1 {
+            for x in tc.x0..tc.x1 {
+                let i = tc.local(x, y);
+                let g = gt[i];
+                if !g.is_hit() {
+                    continue;
+                }
+                if ups.traced[i] {
+                    k.traced_pixels += 1;
+                    tile[i] = self.rays.and_then(|r| r.pixel(x, y)).unwrap_or(Vec3::ONE);
+                    continue;
+                }
+                let u = ups.of(i);
+                if u.is_empty() {
+                    // The count is the same for the whole light: pass 1's, without p's own
+                    // triangle (the convention of the updates and of the ray tracer).
+                    // (Only a shadowed pixel can be lit by leaving its own triangle out.)
+                    let h = (1.0 - hv[i]).round() as i32;
+                    let lit = h <= 0 || (h == 1 && own_counted(self.scene, (g.mesh, g.tri), self.light.center, self.view.eye));
+                    tile[i] = if lit { Vec3::ONE } else { self.dark };
+                    continue;
+                }
+                tile[i] = self.by_updates(x, y, g.t, (g.mesh, g.tri), u, &mut sc, k);
+            }
+        }
+    }
+
+    /// One pixel by its anchor ray and edge updates `ups`: `rt:N`'s samples, a counter each.
+    #[allow(clippy::too_many_arguments)]
+    fn by_updates(&self, x: u32, y: u32, t: f32, own: (u32, u32), ups: &[EdgeUpdate], sc: &mut Scratch, k: &mut DcCounts) -> Vec3 {
+        let n = self.n;
+        let p = receiver_point(self.view, x, y, t);
+        let sp = SamplePlane::new(self.light, p);
+        let q = anchor_coords(x, y, self.li, sp.sphere);
+        k.edge_updates += ups.len() as u64;
+        k.sample_updates += (ups.len() * n) as u64;
+        sc.sig.resize(n, 0.0);
+        sc.tau.resize(n, 0.0);
+        let mut rng = SplitMix64::new(pixel_seed(x, y, self.li, SEED));
+        let mut j = 0;
+        if self.textured {
+            sc.w.resize(n, Vec3::ZERO);
+            for_each_stratified(self.nu, self.nv, &mut rng, |s, t| {
+                (sc.sig[j], sc.tau[j], sc.w[j]) = sample_coords(&self.sampler, s, t);
+                j += 1;
+            });
+        } else {
+            for_each_stratified(self.nu, self.nv, &mut rng, |s, t| {
+                let (a, b, _) = sample_coords(&self.sampler, s, t);
+                (sc.sig[j], sc.tau[j]) = (a, b);
+                j += 1;
+            });
+        }
+        sc.d.clear();
+        if ups.iter().any(|u| u.tie) {
+            // The anchor is within rounding of an edge's plane: count each sample's layers
+            // with a ray instead (rare: a few pixels per image).
+            k.fallback_pixels += 1;
+            let pd = p.as_dvec3();
+            for j in 0..n {
+                let s = (sp.c + sp.u * sc.sig[j] + sp.v * sc.tau[j]).as_dvec3();
+                sc.d.push(self.bvh.count(s, pd, own));
+            }
+        } else {
+            let qw = (sp.c + sp.u * q.0 + sp.v * q.1).as_dvec3();
+            sc.d.resize(n, self.bvh.count(qw, p.as_dvec3(), own));
+            apply_updates(&mut sc.d, &sc.sig, &sc.tau, ups);
+        }
+        if self.textured {
+            let (mut vis, mut wsum) = (Vec3::ZERO, Vec3::ZERO);
+            for (&d, &w) in sc.d.iter().zip(&sc.w) {
+                wsum += w;
+                if d == 0 {
+                    vis += w;
+                }
+            }
+            normalize(vis, wsum)
+        } else {
+            let visible = sc.d.iter().filter(|&&d| d == 0).count();
+            normalize(Vec3::splat(visible as f32), Vec3::splat(n as f32))
+        }
+    }
+}
+
 /// The depth-complexity V-buffer of light `li` (RGB, row-major, 1 on background), from pass 1's
-/// `hard` (`1 − H`) and the light's candidates.
+/// `hard` (`1 − H`) and the light's candidates. `rays`: `rt:N`'s shadow rays for the pixels
+/// `path` traces (`None`: none is traced).
 #[allow(clippy::too_many_arguments)]
 pub fn render(
     scene: &Scene,
@@ -639,256 +1044,81 @@ pub fn render(
     tile_bounds: &[Option<Aabb>],
     hard: &TiledBuffer<f32>,
     bvh: &anchor::AnchorBvh,
+    rays: Option<&PixelRays>,
+    path: Path,
     sequential: bool,
 ) -> (TiledBuffer<Vec3>, DcCounts) {
-    use rayon::prelude::*;
     use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
     let light = &scene.lights[li];
     let sampler = LightSampler::new(light);
     let (nu, nv) = sampler.grid(samples.max(1));
-    let n = (nu * nv) as usize;
     let textured = matches!(sampler, LightSampler::Rect { texture: Some(_), .. });
-    // A pixel no wedge changes keeps its anchor: lit, or dark in the channels the light emits.
     let dark = match light.texture.as_deref() {
         Some(t) => Vec3::select(crate::visibility::texture_mean(t).cmple(Vec3::ZERO), Vec3::ONE, Vec3::ZERO),
         None => Vec3::ZERO,
     };
-    let mut out = TiledBuffer::new(view.width, view.height, Vec3::ONE);
-    let (bins, rects) = match crate::raster::union_of(tile_bounds) {
-        None => (Bins { lists: vec![Vec::new(); out.grid.tile_count()] }, Vec::new()),
-        Some(bounds) => {
-            let rects: Vec<_> = if sequential {
-                cands.wedges.iter().map(|w| pass2::wedge_rect(view, w, &bounds)).collect()
-            } else {
-                cands.wedges.par_iter().map(|w| pass2::wedge_rect(view, w, &bounds)).collect()
-            };
-            let bins = Bins::build_with(&out.grid, &rects, |i, t| {
-                let Some(b) = &tile_bounds[t] else { return false };
-                cands.wedges[i].planes().iter().all(|pl| crate::pass1::plane_range(pl.truncate(), pl.w, b).1 >= 0.0)
-            });
-            (bins, rects)
-        }
+    let rect_plane = matches!(light.shape, LightShape::Rect { .. }).then(|| SamplePlane::new(light, Vec3::ZERO));
+    let pass = LightPass {
+        scene,
+        li,
+        light,
+        cands,
+        view,
+        gbuf,
+        hard,
+        bvh,
+        rays,
+        path,
+        sampler,
+        nu,
+        nv,
+        n: (nu * nv) as usize,
+        textured,
+        dark,
+        rect_plane,
     };
-    let counters = [(); 4].map(|_| AtomicU64::new(0));
+    let mut out = TiledBuffer::new(view.width, view.height, Vec3::ONE);
+    let binned = pass2::bin(&cands.wedges, view, tile_bounds, &out.grid, sequential);
+    let counters = [(); 5].map(|_| AtomicU64::new(0));
     out.for_each_tile(sequential, |tc, tile| {
-        let hv = hard.tile(tc.index);
-        let gt = gbuf.pixels.tile(tc.index);
-        let list = &bins.lists[tc.index];
         let mut k = DcCounts::default();
-        let mut sc = Scratch { sig: Vec::new(), tau: Vec::new(), w: Vec::new(), d: Vec::new(), updates: Vec::new() };
-        // Per pixel of the tile, its updates in wedge order: pushed flat, then counting-sorted.
-        let mut flat: Vec<(u16, EdgeUpdate)> = Vec::new();
-        let mut start = [0u32; TILE_PIXELS + 1];
-        if !list.is_empty() {
-            let tp = TilePoints::new(view, gbuf, tc, None);
-            let (mut ids_m, mut ids_t) = ([[u32::MAX; TILE]; TILE], [[u32::MAX; TILE]; TILE]);
-            for (i, g) in gt.iter().enumerate() {
-                ids_m[i / TILE][i % TILE] = g.mesh;
-                ids_t[i / TILE][i % TILE] = g.tri;
-            }
-            let mut mult = [0i32; LANES];
-            let mut row_out = RowUpdates::ZERO;
-            let rect_plane = matches!(light.shape, LightShape::Rect { .. }).then(|| SamplePlane::new(light, Vec3::ZERO));
-            let (mut qs, mut qt) = ([[0.0f32; TILE]; TILE], [[0.0f32; TILE]; TILE]);
-            for y in tc.y0..tc.y1 {
-                for x in tc.x0..tc.x1 {
-                    let (r, c) = ((y - tc.y0) as usize, (x - tc.x0) as usize);
-                    (qs[r][c], qt[r][c]) = anchor_coords(x, y, li, rect_plane.is_none());
-                }
-            }
-            let tile_rect = PixelRect { x0: tc.x0, y0: tc.y0, x1: tc.x1, y1: tc.y1 };
-            let (mut inside, mut side) = ([0u32; LANES], [0.0f32; LANES]);
-            for &wi in list {
-                let w = &cands.wedges[wi as usize];
-                let Some(wr) = rects[wi as usize] else { continue };
-                let r = wr.intersect(&tile_rect);
-                let (i0, i1) = ((r.x0 - tc.x0) as usize, (r.x1 - tc.x0) as usize);
-                let (ry0, ry1) = ((r.y0 - tc.y0) as usize, (r.y1 - tc.y0) as usize);
-                for pair in ry0 / 2..ry1.div_ceil(2) {
-                    let range = |row: usize| {
-                        if (ry0..ry1).contains(&row) { ((i0 + (row % 2) * TILE) as u32, (i1 + (row % 2) * TILE) as u32) } else { (0, 0) }
-                    };
-                    let wp = &tp.world;
-                    let (tested, n_in) = classify_row(
-                        &w.planes,
-                        w.quad.n,
-                        w.quad.anchor(),
-                        TilePoints::pair(&wp[0], pair),
-                        TilePoints::pair(&wp[1], pair),
-                        TilePoints::pair(&wp[2], pair),
-                        TilePoints::pair(&tp.valid, pair),
-                        range(2 * pair),
-                        range(2 * pair + 1),
-                        &mut inside,
-                        &mut side,
-                    );
-                    k.pixels_tested += tested as u64;
-                    if n_in == 0 {
-                        continue;
-                    }
-                    let cand = &cands.edges[wi as usize];
-                    let pair_tris = (cand.t1 - cand.t0 == 2).then(|| [cands.tris[cand.t0 as usize], cands.tris[cand.t0 as usize + 1]]);
-                    if let Some(tr) = &pair_tris {
-                        let nz = multiplicity_row(
-                            tr,
-                            TilePoints::pair(&wp[0], pair),
-                            TilePoints::pair(&wp[1], pair),
-                            TilePoints::pair(&wp[2], pair),
-                            TilePoints::pair(&ids_m, pair),
-                            TilePoints::pair(&ids_t, pair),
-                            &inside,
-                            &mut mult,
-                        );
-                        if nz == 0 {
-                            continue;
-                        }
-                    }
-                    if let (Some(sp), Some(_)) = (&rect_plane, &pair_tris) {
-                        // Rect light, two-triangle edge: all lanes at once.
-                        let n_keep = update_row(
-                            cand,
-                            sp,
-                            TilePoints::pair(&wp[0], pair),
-                            TilePoints::pair(&wp[1], pair),
-                            TilePoints::pair(&wp[2], pair),
-                            TilePoints::pair(&qs, pair),
-                            TilePoints::pair(&qt, pair),
-                            &mult,
-                            &mut row_out,
-                        );
-                        if n_keep > 0 {
-                            for lane in 0..LANES {
-                                if row_out.keep[lane] != 0 {
-                                    flat.push(((2 * pair * TILE + lane) as u16, row_out.lane(lane)));
-                                }
-                            }
-                        }
-                        continue;
-                    }
-                    for (lane, &ins) in inside.iter().enumerate() {
-                        if ins == 0 || (pair_tris.is_some() && mult[lane] == 0) {
-                            continue;
-                        }
-                        let (row, col) = (2 * pair + lane / TILE, lane % TILE);
-                        let pi = row * TILE + col;
-                        let p = tp.point(row, col);
-                        let sp = SamplePlane::new(light, p);
-                        let q = (qs[row][col], qt[row][col]);
-                        let g = gt[pi];
-                        let u = match pair_tris {
-                            Some(_) => edge_update_with(cand, mult[lane], p, &sp, q),
-                            None => edge_update(cands, cand, p, (g.mesh, g.tri), &sp, q),
-                        };
-                        if let Some(u) = u {
-                            flat.push((pi as u16, u));
-                        }
-                    }
-                }
-            }
-        }
-        for (pi, _) in &flat {
-            start[*pi as usize + 1] += 1;
-        }
-        for i in 0..TILE_PIXELS {
-            start[i + 1] += start[i];
-        }
-        {
-            let mut fill = start;
-            sc.updates.resize(flat.len(), EdgeUpdate::default());
-            for (pi, u) in &flat {
-                sc.updates[fill[*pi as usize] as usize] = *u;
-                fill[*pi as usize] += 1;
-            }
-        }
-        for y in tc.y0..tc.y1 {
-            for x in tc.x0..tc.x1 {
-                let i = tc.local(x, y);
-                let g = gt[i];
-                if !g.is_hit() {
-                    continue;
-                }
-                let ups = &sc.updates[start[i] as usize..start[i + 1] as usize];
-                if ups.is_empty() {
-                    // The count is the same for the whole light: pass 1's, without p's own
-                    // triangle (the convention of the updates and of the ray tracer).
-                    // (Only a shadowed pixel can be lit by leaving its own triangle out.)
-                    let h = (1.0 - hv[i]).round() as i32;
-                    let lit = h <= 0 || (h == 1 && own_counted(scene, (g.mesh, g.tri), light.center, view.eye));
-                    tile[i] = if lit { Vec3::ONE } else { dark };
-                    continue;
-                }
-                let p = receiver_point(view, x, y, g.t);
-                let sp = SamplePlane::new(light, p);
-                let q = anchor_coords(x, y, li, sp.sphere);
-                k.edge_updates += ups.len() as u64;
-                k.sample_updates += (ups.len() * n) as u64;
-                sc.sig.resize(n, 0.0);
-                sc.tau.resize(n, 0.0);
-                let mut rng = SplitMix64::new(pixel_seed(x, y, li, SEED));
-                let mut j = 0;
-                if textured {
-                    sc.w.resize(n, Vec3::ZERO);
-                    for_each_stratified(nu, nv, &mut rng, |s, t| {
-                        (sc.sig[j], sc.tau[j], sc.w[j]) = sample_coords(&sampler, s, t);
-                        j += 1;
-                    });
-                } else {
-                    for_each_stratified(nu, nv, &mut rng, |s, t| {
-                        let (a, b, _) = sample_coords(&sampler, s, t);
-                        (sc.sig[j], sc.tau[j]) = (a, b);
-                        j += 1;
-                    });
-                }
-                sc.d.clear();
-                if ups.iter().any(|u| u.tie) {
-                    // The anchor is within rounding of an edge's plane: count each sample's
-                    // layers with a ray instead (rare: a few pixels per image).
-                    k.fallback_pixels += 1;
-                    let pd = p.as_dvec3();
-                    for j in 0..n {
-                        let s = (sp.c + sp.u * sc.sig[j] + sp.v * sc.tau[j]).as_dvec3();
-                        sc.d.push(bvh.count(s, pd, (g.mesh, g.tri)));
-                    }
-                } else {
-                    let qw = (sp.c + sp.u * q.0 + sp.v * q.1).as_dvec3();
-                    sc.d.resize(n, bvh.count(qw, p.as_dvec3(), (g.mesh, g.tri)));
-                    apply_updates(&mut sc.d, &sc.sig, &sc.tau, ups);
-                }
-                tile[i] = if textured {
-                    let (mut vis, mut wsum) = (Vec3::ZERO, Vec3::ZERO);
-                    for (&d, &w) in sc.d.iter().zip(&sc.w) {
-                        wsum += w;
-                        if d == 0 {
-                            vis += w;
-                        }
-                    }
-                    normalize(vis, wsum)
-                } else {
-                    let visible = sc.d.iter().filter(|&&d| d == 0).count();
-                    normalize(Vec3::splat(visible as f32), Vec3::splat(n as f32))
-                };
-            }
-        }
-        for (c, v) in counters.iter().zip([k.pixels_tested, k.edge_updates, k.sample_updates, k.fallback_pixels]) {
+        let ups = match &binned {
+            Some((rects, bins)) if !bins.lists[tc.index].is_empty() => pass.tile_updates(tc, &bins.lists[tc.index], rects, &mut k),
+            _ => TileUpdates::EMPTY,
+        };
+        pass.resolve_tile(tc, tile, &ups, &mut k);
+        for (c, v) in counters.iter().zip([k.pixels_tested, k.edge_updates, k.sample_updates, k.fallback_pixels, k.traced_pixels]) {
             c.fetch_add(v, Relaxed);
         }
     });
-    let [a, b, c, d] = counters.map(|c| c.into_inner());
-    (out, DcCounts { pixels_tested: a, edge_updates: b, sample_updates: c, fallback_pixels: d })
+    let [a, b, c, d, e] = counters.map(|c| c.into_inner());
+    (out, DcCounts { pixels_tested: a, edge_updates: b, sample_updates: c, fallback_pixels: d, traced_pixels: e })
 }
 
 /// Depth complexity sampling as a [`Visibility`] method (`ssv-dc:N`): silhouettes and pass 1
 /// from the light centre as in soft shadow volumes, then the potential silhouettes' wedges and
-/// `N` samples per receiver inside them. Keeps its anchor BVH for later frames.
+/// `N` samples per receiver inside them, each pixel by counters or by `rt:N`'s shadow rays
+/// ([`Path`]). Keeps its anchor BVH and the shadow-ray BVH (shared with the prepared scene's
+/// `rt` methods) for later frames.
 pub struct DepthComplexity {
     pub samples: u32,
+    pub path: Path,
     bvh: std::sync::OnceLock<anchor::AnchorBvh>,
     edges: std::sync::OnceLock<EdgeTriangles>,
+    rays_bvh: std::sync::Arc<std::sync::OnceLock<ShadowBvh>>,
 }
 
 impl DepthComplexity {
     pub fn new(samples: u32) -> Self {
-        DepthComplexity { samples, bvh: Default::default(), edges: Default::default() }
+        Self::with_bvh(samples, Default::default())
+    }
+    /// With the prepared scene's shadow-ray BVH slot (built once for every method that traces).
+    pub fn with_bvh(samples: u32, rays_bvh: std::sync::Arc<std::sync::OnceLock<ShadowBvh>>) -> Self {
+        DepthComplexity { samples, path: Path::Auto, bvh: Default::default(), edges: Default::default(), rays_bvh }
+    }
+    /// The same method deciding its pixels by `path` (tests force each one).
+    pub fn with_path(self, path: Path) -> Self {
+        DepthComplexity { path, ..self }
     }
 }
 
@@ -948,9 +1178,47 @@ impl Visibility for DepthComplexity {
         if let Some(d) = built {
             stats.time("setup", d);
         }
+        // The shadow rays of the pixels that trace, within the BVH memory budget (else none).
+        let mut built = None;
+        let path = match std::env::var("PENUMBRA_DC_PATH").as_deref() {
+            Ok("rays") => Path::Rays,
+            Ok("updates") => Path::Updates,
+            _ => self.path,
+        }; // TEMP calibration
+        let rays_bvh = match path {
+            Path::Updates => None,
+            _ if self.rays_bvh.get().is_none()
+                && crate::reference::rt::check_memory(ctx.scene, crate::reference::rt::default_memory_budget()).is_err() =>
+            {
+                None
+            }
+            _ => Some(self.rays_bvh.get_or_init(|| {
+                let b = crate::reference::rt::build(ctx.scene);
+                built = Some(b.build_time);
+                b
+            })),
+        };
+        if let Some(d) = built {
+            stats.time("setup", d);
+        }
+        let rays = rays_bvh.map(|b| PixelRays::new(ctx.scene, ctx.view, ctx.gbuf, b, li, self.samples));
         let t = Instant::now();
-        let (v, c) = render(ctx.scene, li, &cands, self.samples, ctx.view, ctx.gbuf, ctx.tile_bounds, &hard, bvh, ctx.sequential);
+        let (v, c) = render(
+            ctx.scene,
+            li,
+            &cands,
+            self.samples,
+            ctx.view,
+            ctx.gbuf,
+            ctx.tile_bounds,
+            &hard,
+            bvh,
+            rays.as_ref(),
+            path,
+            ctx.sequential,
+        );
         stats.time("depth complexity", t.elapsed());
+        stats.traced_pixels += c.traced_pixels;
         stats.pixels_pass2 += c.pixels_tested;
         stats.pixel_wedge_evaluations += c.edge_updates;
         stats.sample_updates += c.sample_updates;

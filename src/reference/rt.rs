@@ -229,6 +229,66 @@ pub fn offset_ray_origin_verified(p: Vec3, err: Vec3, n: Vec3, w: Vec3, tri: [Ve
     po
 }
 
+/// The per-light part of [`visibility`]: what one pixel's `N` shadow rays need, so another
+/// method may trace single pixels with exactly the rays (and the result) of `rt:N`.
+pub struct PixelRays<'a> {
+    scene: &'a Scene,
+    view: &'a View,
+    gbuf: &'a GBuffer,
+    bvh: &'a ShadowBvh,
+    light_index: usize,
+    sampler: LightSampler,
+    nu: u32,
+    nv: u32,
+}
+
+// The light sample's own rounding is a few ulps of its coordinates; the segment stops short of
+// it by a relative 2⁻²⁰ (~1e-6), far more than that, and far less than any caster gap a scene
+// can meaningfully hold.
+const TMAX: f32 = 1.0 - 1.0 / (1u32 << 20) as f32;
+
+impl<'a> PixelRays<'a> {
+    pub fn new(scene: &'a Scene, view: &'a View, gbuf: &'a GBuffer, bvh: &'a ShadowBvh, light_index: usize, samples: u32) -> Self {
+        let sampler = LightSampler::new(&scene.lights[light_index]);
+        let (nu, nv) = sampler.grid(samples.max(1));
+        PixelRays { scene, view, gbuf, bvh, light_index, sampler, nu, nv }
+    }
+
+    /// The visible fraction at pixel `(x, y)` (`None` on background): `N` shadow rays from the
+    /// receiver point ([`receiver_point`], with its error bound) to the pixel's stratified light
+    /// samples, each from [`offset_ray_origin_verified`].
+    pub fn pixel(&self, x: u32, y: u32) -> Option<Vec3> {
+        let hit = self.gbuf.hit(x, y)?;
+        let tri = self.scene.meshes[hit.mesh as usize].triangle(hit.tri as usize);
+        let (p, err) = receiver_point(self.view, x, y, tri, self.gbuf.point(self.view, x, y)?);
+        let [a, b, c] = tri;
+        let n = (b - a).cross(c - a).normalize_or_zero();
+        let mut rng = SplitMix64::new(pixel_seed(x, y, self.light_index, SEED));
+        let (mut vis, mut wsum) = (Vec3::ZERO, Vec3::ZERO);
+        for_each_stratified(self.nu, self.nv, &mut rng, |s, t| {
+            let (l, wgt) = self.sampler.sample(p, s, t);
+            wsum += wgt;
+            let o = if n == Vec3::ZERO || !n.is_finite() {
+                // Degenerate receiver: move along the ray by the error box instead.
+                let dir = (l - p).normalize_or_zero();
+                offset_ray_origin(p, err, dir, dir)
+            } else {
+                offset_ray_origin_verified(p, err, n, l - p, tri)
+            };
+            let d = l - o;
+            if d.length_squared() == 0.0 || n.dot(d) * n.dot(l - p) < 0.0 {
+                // The light sample lies within the offset of p: nothing between them.
+                vis += wgt;
+                return;
+            }
+            if !self.bvh.occluded(o, d, 0.0, TMAX) {
+                vis += wgt;
+            }
+        });
+        Some(normalize(vis, wsum))
+    }
+}
+
 /// Ray-traced V-buffer of light `light_index`: row-major `width × height`, background = 1.
 ///
 /// Per receiver pixel, `samples` shadow rays go from `p` ([`receiver_point`]: the pixel ray's
@@ -236,8 +296,8 @@ pub fn offset_ray_origin_verified(p: Vec3, err: Vec3, n: Vec3, w: Vec3, tri: [Ve
 /// ([`LightSampler`], stratified jittered, seeded per pixel from `(x, y, light_index)`), so the
 /// result is bit-identical for any thread count. Each ray starts at [`offset_ray_origin_verified`]
 /// (an offset of a few ulps of `p`, independent of the scene's size) and ends a relative
-/// `2⁻²⁰` short of the light sample. Rows run in parallel with rayon unless `sequential`.
-/// `progress` draws an indicatif bar over rows on stderr (hidden off a TTY).
+/// `2⁻²⁰` short of the light sample ([`PixelRays`]). Rows run in parallel with rayon unless
+/// `sequential`. `progress` draws an indicatif bar over rows on stderr (hidden off a TTY).
 #[allow(clippy::too_many_arguments)]
 pub fn visibility(
     scene: &Scene,
@@ -249,47 +309,15 @@ pub fn visibility(
     progress: bool,
     sequential: bool,
 ) -> Vec<Vec3> {
-    let light = &scene.lights[light_index];
-    let sampler = LightSampler::new(light);
-    let (nu, nv) = sampler.grid(samples.max(1));
+    let rays = PixelRays::new(scene, view, gbuf, bvh, light_index, samples);
     let (w, h) = (gbuf.width, gbuf.height);
     let mut out = vec![Vec3::ONE; w as usize * h as usize];
     let bar = progress_bar(progress, h as u64, &format!("rt:{samples}"));
-    // The light sample's own rounding is a few ulps of its coordinates; the segment stops
-    // short of it by a relative 2⁻²⁰ (~1e-6), far more than that, and far less than any caster
-    // gap a scene can meaningfully hold.
-    const TMAX: f32 = 1.0 - 1.0 / (1u32 << 20) as f32;
-
     let row = |y: u32, row: &mut [Vec3]| {
         for x in 0..w {
-            let Some(hit) = gbuf.hit(x, y) else { continue };
-            let tri = scene.meshes[hit.mesh as usize].triangle(hit.tri as usize);
-            let (p, err) = receiver_point(view, x, y, tri, gbuf.point(view, x, y).unwrap());
-            let [a, b, c] = tri;
-            let n = (b - a).cross(c - a).normalize_or_zero();
-            let mut rng = SplitMix64::new(pixel_seed(x, y, light_index, SEED));
-            let (mut vis, mut wsum) = (Vec3::ZERO, Vec3::ZERO);
-            for_each_stratified(nu, nv, &mut rng, |s, t| {
-                let (l, wgt) = sampler.sample(p, s, t);
-                wsum += wgt;
-                let o = if n == Vec3::ZERO || !n.is_finite() {
-                    // Degenerate receiver: move along the ray by the error box instead.
-                    let dir = (l - p).normalize_or_zero();
-                    offset_ray_origin(p, err, dir, dir)
-                } else {
-                    offset_ray_origin_verified(p, err, n, l - p, tri)
-                };
-                let d = l - o;
-                if d.length_squared() == 0.0 || n.dot(d) * n.dot(l - p) < 0.0 {
-                    // The light sample lies within the offset of p: nothing between them.
-                    vis += wgt;
-                    return;
-                }
-                if !bvh.occluded(o, d, 0.0, TMAX) {
-                    vis += wgt;
-                }
-            });
-            row[x as usize] = normalize(vis, wsum);
+            if let Some(v) = rays.pixel(x, y) {
+                row[x as usize] = v;
+            }
         }
         bar.inc(1);
     };

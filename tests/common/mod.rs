@@ -396,3 +396,24 @@ pub fn temp_dir(tag: &str) -> std::path::PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// The CPU's frame context (depth, tile bounds, adjacency) for `sc`, handed to `f`.
+pub fn with_context<R>(sc: &penumbra::Scene, f: impl FnOnce(&penumbra::visibility::FrameContext) -> R) -> R {
+    let view = penumbra::raster::View::new(&sc.camera);
+    let (gbuf, _) = penumbra::raster::rasterize(sc, &view, false);
+    let tile_bounds = gbuf.tile_bounds(&view);
+    let receiver = gbuf.receiver_mask();
+    let adjacency = penumbra::silhouette::adjacency_for(sc);
+    let ctx = penumbra::visibility::FrameContext {
+        scene: sc,
+        view: &view,
+        gbuf: &gbuf,
+        tile_bounds: &tile_bounds,
+        receiver: &receiver,
+        adjacency: &adjacency,
+        frame_time: 0.0,
+        sequential: false,
+        progress: false,
+    };
+    f(&ctx)
+}
