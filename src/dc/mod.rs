@@ -706,6 +706,12 @@ struct Hit {
 
 const _: () = assert!(LANES == 32, "Hit::lanes holds one bit per lane");
 
+/// How many interleaved passes [`LightPass::tile_updates`] makes over a tile's bin list.
+const STRIDE: usize = 32;
+/// A pixel traces early when its count extrapolated over the bin list is this many times the
+/// threshold ([`trace_threshold`]).
+const EARLY: u64 = 2;
+
 /// The bounding box of the lanes of a row pair where `live[i] != 0` (`None`: no such lane).
 fn pair_box((x, y, z): (&[f32; LANES], &[f32; LANES], &[f32; LANES]), live: &[u32; LANES]) -> Option<Aabb> {
     let mut b = Aabb::EMPTY;
@@ -744,6 +750,35 @@ fn lane_mask<T: Copy + PartialEq + Default>(v: &[T; LANES]) -> u32 {
     m
 }
 
+/// `rt:N`'s shadow rays for the pixels that trace, through the prepared scene's shadow-ray BVH,
+/// built by the first pixel that needs it (a scene none of whose pixels trace never builds it).
+pub struct Tracer<'a> {
+    pub rays: PixelRays<'a>,
+    scene: &'a Scene,
+    slot: &'a std::sync::OnceLock<ShadowBvh>,
+    /// The build time, when this pass built the BVH.
+    built: std::sync::Mutex<Option<std::time::Duration>>,
+}
+
+impl<'a> Tracer<'a> {
+    pub fn new(rays: PixelRays<'a>, scene: &'a Scene, slot: &'a std::sync::OnceLock<ShadowBvh>) -> Self {
+        Tracer { rays, scene, slot, built: Default::default() }
+    }
+    /// `rt:N`'s value of pixel `(x, y)`.
+    fn pixel(&self, x: u32, y: u32) -> Vec3 {
+        let bvh = self.slot.get_or_init(|| {
+            let b = crate::reference::rt::build(self.scene);
+            *self.built.lock().unwrap_or_else(|e| e.into_inner()) = Some(b.build_time);
+            b
+        });
+        self.rays.pixel(bvh, x, y).unwrap_or(Vec3::ONE)
+    }
+    /// How long this pass spent building the BVH (`None`: it was built before, or not at all).
+    pub fn build_time(&self) -> Option<std::time::Duration> {
+        *self.built.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
 /// What every tile of one light's depth-complexity pass shares.
 struct LightPass<'a> {
     scene: &'a Scene,
@@ -755,7 +790,7 @@ struct LightPass<'a> {
     hard: &'a TiledBuffer<f32>,
     bvh: &'a anchor::AnchorBvh,
     /// `rt:N`'s shadow rays (`None`: [`Path::Updates`], never traced).
-    rays: Option<&'a PixelRays<'a>>,
+    rays: Option<&'a Tracer<'a>>,
     path: Path,
     sampler: LightSampler,
     nu: u32,
@@ -795,71 +830,107 @@ impl LightPass<'_> {
             *l = *TilePoints::pair(&tp.valid, pair);
             *b = pair_box(rows(pair), l);
         }
+        let union = |boxes: &[Option<Aabb>]| boxes.iter().flatten().fold(None, |u: Option<Aabb>, b| Some(u.map_or(*b, |u| u.union(*b))));
+        let mut tile_box = union(&boxes);
         let mut hits: Vec<Hit> = Vec::new();
         let mut count = [0u32; TILE_PIXELS];
         let tile_rect = PixelRect { x0: tc.x0, y0: tc.y0, x1: tc.x1, y1: tc.y1 };
         let (mut inside, mut side) = ([0u32; LANES], [0.0f32; LANES]);
-        for &wi in list {
-            let w = &cands.wedges[wi as usize];
-            let Some(wr) = rects[wi as usize] else { continue };
-            let r = wr.intersect(&tile_rect);
-            let (i0, i1) = ((r.x0 - tc.x0) as usize, (r.x1 - tc.x0) as usize);
-            let (ry0, ry1) = ((r.y0 - tc.y0) as usize, (r.y1 - tc.y0) as usize);
-            let cand = &cands.edges[wi as usize];
-            let tris = pair_tris(cand);
-            for pair in ry0 / 2..ry1.div_ceil(2) {
-                let Some(b) = &boxes[pair] else { continue };
-                if !box_may_enter(w.planes(), b) {
+        // The bin list in STRIDE interleaved passes: a pixel's wedges, consecutive edges of one
+        // part, are met spread over the list. After each pass, a pixel whose count extrapolated
+        // over the whole list is EARLY × the threshold traces without further tests (any rule
+        // that depends only on the tile's data keeps the image independent of threads; either
+        // way gives rt:N's samples).
+        let stride = STRIDE.min(list.len().max(1));
+        let mut done = 0u64;
+        'passes: for s in 0..stride {
+            for &wi in list.iter().skip(s).step_by(stride) {
+                done += 1;
+                let Some(tb) = &tile_box else { break 'passes };
+                let w = &cands.wedges[wi as usize];
+                let Some(wr) = rects[wi as usize] else { continue };
+                if !box_may_enter(w.planes(), tb) {
                     continue;
                 }
-                let range = |row: usize| {
-                    if (ry0..ry1).contains(&row) { ((i0 + (row % 2) * TILE) as u32, (i1 + (row % 2) * TILE) as u32) } else { (0, 0) }
-                };
-                let (x, y, z) = rows(pair);
-                let valid = &live[pair];
-                let (tested, n_in) = classify_row(
-                    &w.planes,
-                    w.quad.n,
-                    w.quad.anchor(),
-                    x,
-                    y,
-                    z,
-                    valid,
-                    range(2 * pair),
-                    range(2 * pair + 1),
-                    &mut inside,
-                    &mut side,
-                );
-                k.pixels_tested += tested as u64;
-                if n_in == 0 {
-                    continue;
-                }
-                let lanes = match &tris {
-                    Some(tr) => {
-                        let (m, t) = (TilePoints::pair(&ids_m, pair), TilePoints::pair(&ids_t, pair));
-                        if multiplicity_row(tr, x, y, z, m, t, &inside, &mut mult) == 0 {
-                            continue;
+                let r = wr.intersect(&tile_rect);
+                let (i0, i1) = ((r.x0 - tc.x0) as usize, (r.x1 - tc.x0) as usize);
+                let (ry0, ry1) = ((r.y0 - tc.y0) as usize, (r.y1 - tc.y0) as usize);
+                let mut tris = None;
+                for pair in ry0 / 2..ry1.div_ceil(2) {
+                    let Some(b) = &boxes[pair] else { continue };
+                    if !box_may_enter(w.planes(), b) {
+                        continue;
+                    }
+                    let range = |row: usize| {
+                        if (ry0..ry1).contains(&row) { ((i0 + (row % 2) * TILE) as u32, (i1 + (row % 2) * TILE) as u32) } else { (0, 0) }
+                    };
+                    let (x, y, z) = rows(pair);
+                    let (tested, n_in) = classify_row(
+                        &w.planes,
+                        w.quad.n,
+                        w.quad.anchor(),
+                        x,
+                        y,
+                        z,
+                        &live[pair],
+                        range(2 * pair),
+                        range(2 * pair + 1),
+                        &mut inside,
+                        &mut side,
+                    );
+                    k.pixels_tested += tested as u64;
+                    if n_in == 0 {
+                        continue;
+                    }
+                    let tris = *tris.get_or_insert_with(|| pair_tris(&cands.edges[wi as usize]));
+                    let lanes = match &tris {
+                        Some(tr) => {
+                            let (m, t) = (TilePoints::pair(&ids_m, pair), TilePoints::pair(&ids_t, pair));
+                            if multiplicity_row(tr, x, y, z, m, t, &inside, &mut mult) == 0 {
+                                continue;
+                            }
+                            lane_mask(&mult)
                         }
-                        lane_mask(&mult)
+                        None => lane_mask(&inside),
+                    };
+                    hits.push(Hit { wedge: wi, pair: pair as u32, lanes });
+                    let mut b = lanes;
+                    let mut full = false;
+                    while b != 0 {
+                        let lane = b.trailing_zeros() as usize;
+                        let c = &mut count[2 * pair * TILE + lane];
+                        *c += 1;
+                        if *c >= threshold {
+                            live[pair][lane] = 0;
+                            full = true;
+                        }
+                        b &= b - 1;
                     }
-                    None => lane_mask(&inside),
-                };
-                hits.push(Hit { wedge: wi, pair: pair as u32, lanes });
-                let mut b = lanes;
-                let mut full = false;
-                while b != 0 {
-                    let lane = b.trailing_zeros() as usize;
-                    let c = &mut count[2 * pair * TILE + lane];
-                    *c += 1;
-                    if *c >= threshold {
-                        live[pair][lane] = 0;
-                        full = true;
+                    if full {
+                        boxes[pair] = pair_box(rows(pair), &live[pair]);
+                        tile_box = union(&boxes);
                     }
-                    b &= b - 1;
                 }
-                if full {
-                    boxes[pair] = pair_box(rows(pair), &live[pair]);
+            }
+            if threshold == u32::MAX || s + 1 == stride {
+                continue;
+            }
+            let bar = done * threshold as u64 * EARLY;
+            let mut changed = false;
+            for (pair, l) in live.iter_mut().enumerate() {
+                for (lane, v) in l.iter_mut().enumerate() {
+                    let c = count[2 * pair * TILE + lane] as u64;
+                    if *v != 0 && c > 0 && c * list.len() as u64 >= bar {
+                        *v = 0;
+                        changed = true;
+                    }
                 }
+                if changed {
+                    boxes[pair] = pair_box(rows(pair), l);
+                }
+            }
+            if changed {
+                tile_box = union(&boxes);
             }
         }
         // 2. Per pixel, rays or updates.
@@ -867,7 +938,8 @@ impl LightPass<'_> {
         let mut traced_lanes = [0u32; TILE / 2];
         let mut total = 0;
         for i in 0..TILE_PIXELS {
-            let trace = count[i] >= threshold;
+            // Saturated: valid, with hits, and no longer live.
+            let trace = count[i] > 0 && live[i / (2 * TILE)][i % (2 * TILE)] == 0;
             out.traced[i] = trace;
             traced_lanes[i / (2 * TILE)] |= (trace as u32) << (i % (2 * TILE));
             out.start[i] = total;
@@ -955,7 +1027,7 @@ impl LightPass<'_> {
                 }
                 if ups.traced[i] {
                     k.traced_pixels += 1;
-                    tile[i] = self.rays.and_then(|r| r.pixel(x, y)).unwrap_or(Vec3::ONE);
+                    tile[i] = self.rays.map_or(Vec3::ONE, |r| r.pixel(x, y));
                     continue;
                 }
                 let u = ups.of(i);
@@ -1044,7 +1116,7 @@ pub fn render(
     tile_bounds: &[Option<Aabb>],
     hard: &TiledBuffer<f32>,
     bvh: &anchor::AnchorBvh,
-    rays: Option<&PixelRays>,
+    rays: Option<&Tracer>,
     path: Path,
     sequential: bool,
 ) -> (TiledBuffer<Vec3>, DcCounts) {
@@ -1179,29 +1251,17 @@ impl Visibility for DepthComplexity {
             stats.time("setup", d);
         }
         // The shadow rays of the pixels that trace, within the BVH memory budget (else none).
-        let mut built = None;
         let path = match std::env::var("PENUMBRA_DC_PATH").as_deref() {
             Ok("rays") => Path::Rays,
             Ok("updates") => Path::Updates,
             _ => self.path,
         }; // TEMP calibration
-        let rays_bvh = match path {
-            Path::Updates => None,
-            _ if self.rays_bvh.get().is_none()
-                && crate::reference::rt::check_memory(ctx.scene, crate::reference::rt::default_memory_budget()).is_err() =>
-            {
-                None
-            }
-            _ => Some(self.rays_bvh.get_or_init(|| {
-                let b = crate::reference::rt::build(ctx.scene);
-                built = Some(b.build_time);
-                b
-            })),
+        let budget_ok = || {
+            self.rays_bvh.get().is_some()
+                || crate::reference::rt::check_memory(ctx.scene, crate::reference::rt::default_memory_budget()).is_ok()
         };
-        if let Some(d) = built {
-            stats.time("setup", d);
-        }
-        let rays = rays_bvh.map(|b| PixelRays::new(ctx.scene, ctx.view, ctx.gbuf, b, li, self.samples));
+        let tracer = (path != Path::Updates && budget_ok())
+            .then(|| Tracer::new(PixelRays::new(ctx.scene, ctx.view, ctx.gbuf, li, self.samples), ctx.scene, &self.rays_bvh));
         let t = Instant::now();
         let (v, c) = render(
             ctx.scene,
@@ -1213,11 +1273,18 @@ impl Visibility for DepthComplexity {
             ctx.tile_bounds,
             &hard,
             bvh,
-            rays.as_ref(),
+            tracer.as_ref(),
             path,
             ctx.sequential,
         );
-        stats.time("depth complexity", t.elapsed());
+        let elapsed = t.elapsed();
+        match tracer.as_ref().and_then(|t| t.build_time()) {
+            Some(b) => {
+                stats.time("setup", b);
+                stats.time("depth complexity", elapsed.saturating_sub(b));
+            }
+            None => stats.time("depth complexity", elapsed),
+        }
         stats.traced_pixels += c.traced_pixels;
         stats.pixels_pass2 += c.pixels_tested;
         stats.pixel_wedge_evaluations += c.edge_updates;

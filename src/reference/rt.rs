@@ -235,7 +235,6 @@ pub struct PixelRays<'a> {
     scene: &'a Scene,
     view: &'a View,
     gbuf: &'a GBuffer,
-    bvh: &'a ShadowBvh,
     light_index: usize,
     sampler: LightSampler,
     nu: u32,
@@ -248,16 +247,16 @@ pub struct PixelRays<'a> {
 const TMAX: f32 = 1.0 - 1.0 / (1u32 << 20) as f32;
 
 impl<'a> PixelRays<'a> {
-    pub fn new(scene: &'a Scene, view: &'a View, gbuf: &'a GBuffer, bvh: &'a ShadowBvh, light_index: usize, samples: u32) -> Self {
+    pub fn new(scene: &'a Scene, view: &'a View, gbuf: &'a GBuffer, light_index: usize, samples: u32) -> Self {
         let sampler = LightSampler::new(&scene.lights[light_index]);
         let (nu, nv) = sampler.grid(samples.max(1));
-        PixelRays { scene, view, gbuf, bvh, light_index, sampler, nu, nv }
+        PixelRays { scene, view, gbuf, light_index, sampler, nu, nv }
     }
 
     /// The visible fraction at pixel `(x, y)` (`None` on background): `N` shadow rays from the
     /// receiver point ([`receiver_point`], with its error bound) to the pixel's stratified light
-    /// samples, each from [`offset_ray_origin_verified`].
-    pub fn pixel(&self, x: u32, y: u32) -> Option<Vec3> {
+    /// samples, each from [`offset_ray_origin_verified`], through `bvh` (the scene's).
+    pub fn pixel(&self, bvh: &ShadowBvh, x: u32, y: u32) -> Option<Vec3> {
         let hit = self.gbuf.hit(x, y)?;
         let tri = self.scene.meshes[hit.mesh as usize].triangle(hit.tri as usize);
         let (p, err) = receiver_point(self.view, x, y, tri, self.gbuf.point(self.view, x, y)?);
@@ -281,7 +280,7 @@ impl<'a> PixelRays<'a> {
                 vis += wgt;
                 return;
             }
-            if !self.bvh.occluded(o, d, 0.0, TMAX) {
+            if !bvh.occluded(o, d, 0.0, TMAX) {
                 vis += wgt;
             }
         });
@@ -309,13 +308,13 @@ pub fn visibility(
     progress: bool,
     sequential: bool,
 ) -> Vec<Vec3> {
-    let rays = PixelRays::new(scene, view, gbuf, bvh, light_index, samples);
+    let rays = PixelRays::new(scene, view, gbuf, light_index, samples);
     let (w, h) = (gbuf.width, gbuf.height);
     let mut out = vec![Vec3::ONE; w as usize * h as usize];
     let bar = progress_bar(progress, h as u64, &format!("rt:{samples}"));
     let row = |y: u32, row: &mut [Vec3]| {
         for x in 0..w {
-            if let Some(v) = rays.pixel(x, y) {
+            if let Some(v) = rays.pixel(bvh, x, y) {
                 row[x as usize] = v;
             }
         }
