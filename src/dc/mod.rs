@@ -40,6 +40,12 @@
 //!   binning.
 //! * **Ties.** `p`'s own triangle is left out of `m_p` and of the anchor ray (the segment only
 //!   touches it at its end), as the ray tracer's offset origin leaves it out.
+//! * **Updates or rays.** Both decide the same samples, so each pixel a wedge reaches may take
+//!   whichever is cheaper ([`Path`]): a pixel with many candidate updates (a multi-part model's
+//!   thin parts, ~10³ per pixel on the FlightHelmet) takes `rt:N`'s shadow rays
+//!   ([`crate::reference::rt::PixelRays`], bit for bit), and once it is known to, no later
+//!   wedge of its tile tests it. The worst case is bounded by `rt:N` plus the tests that
+//!   decide it.
 //!
 //! `V(p) = Σ_j w_j [d_j = 0] / Σ_j w_j` with `rt:N`'s per-pixel stratified samples and weights
 //! (textured lights: per-texel radiance; sphere lights: the disk through the centre facing p).
@@ -637,22 +643,22 @@ pub enum Path {
 /// (any hit, from the receiver to one sample) costs [`RAY_COST`], the anchor's counting ray
 /// (every hit to the light) [`ANCHOR_COST`], building one edge update (in-wedge test share,
 /// multiplicity, the update's planes) [`BUILD_COST`]. A pixel with `u` edge updates costs
-/// `ANCHOR_COST + u·(BUILD_COST + N)` by updates and at most `RAY_COST·N` by rays (measured on
-/// the helmet and the bunny, AVX2: see the issue 22 note).
-pub const RAY_COST: u64 = 300;
+/// `ANCHOR_COST + u·(BUILD_COST + N)` by updates and at most `RAY_COST·N` by rays. Chosen from
+/// runs with `RAY_COST` 100 to 1000 (2-core AMD EPYC, AVX2, issue 22): the helmet, whose
+/// in-wedge pixels have ~10³ updates and cost ~15 in-wedge tests per update, wants it low (its
+/// pixels trace at any of these values); the bunny, whose rays cross its own dense surface and
+/// whose pixels have tens of updates, loses at 200 (8.9k pixels traced, slower than none). A
+/// cost that follows the scene (a deterministic proxy such as BVH nodes per ray) would fit both.
+pub const RAY_COST: u64 = 400;
 /// See [`RAY_COST`].
 pub const ANCHOR_COST: u64 = 600;
 /// See [`RAY_COST`].
 pub const BUILD_COST: u64 = 30;
 
-fn ray_cost() -> u64 {
-    std::env::var("PENUMBRA_RAY_COST").ok().and_then(|v| v.parse().ok()).unwrap_or(RAY_COST)
-}
-
 /// Does a pixel with `updates` edge updates and `n` samples trace rays under [`Path::Auto`]?
 #[inline]
 pub fn prefers_rays(updates: usize, n: usize) -> bool {
-    ANCHOR_COST + updates as u64 * (BUILD_COST + n as u64) > ray_cost() * n as u64
+    ANCHOR_COST + updates as u64 * (BUILD_COST + n as u64) > RAY_COST * n as u64
 }
 
 /// The fewest updates with which a pixel of `n` samples traces, under `path` (`u32::MAX`:
@@ -662,7 +668,7 @@ pub fn trace_threshold(path: Path, n: usize, rays: bool) -> u32 {
         (Path::Updates, _) | (_, false) => u32::MAX,
         (Path::Rays, true) => 1,
         (Path::Auto, true) => {
-            let (ray, per) = (ray_cost() * n as u64, BUILD_COST + n as u64);
+            let (ray, per) = (RAY_COST * n as u64, BUILD_COST + n as u64);
             // The least u with ANCHOR_COST + u·per > ray (prefers_rays).
             (ray.saturating_sub(ANCHOR_COST) / per + 1).min(u32::MAX as u64) as u32
         }
@@ -1251,11 +1257,7 @@ impl Visibility for DepthComplexity {
             stats.time("setup", d);
         }
         // The shadow rays of the pixels that trace, within the BVH memory budget (else none).
-        let path = match std::env::var("PENUMBRA_DC_PATH").as_deref() {
-            Ok("rays") => Path::Rays,
-            Ok("updates") => Path::Updates,
-            _ => self.path,
-        }; // TEMP calibration
+        let path = self.path;
         let budget_ok = || {
             self.rays_bvh.get().is_some()
                 || crate::reference::rt::check_memory(ctx.scene, crate::reference::rt::default_memory_budget()).is_ok()
