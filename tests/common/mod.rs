@@ -410,3 +410,23 @@ pub fn gradient_checker_texture(n: u32, checker: f32) -> penumbra::scene::LightT
         .collect();
     penumbra::scene::LightTexture { width: n, height: n, texels }
 }
+
+/// The CPU's frame context (depth, tile bounds, adjacency) for `sc`, handed to `f`.
+pub fn with_context<R>(sc: &penumbra::Scene, f: impl FnOnce(&penumbra::visibility::FrameContext) -> R) -> R {
+    let view = penumbra::raster::View::new(&sc.camera);
+    let (gbuf, _) = penumbra::raster::rasterize(sc, &view, false);
+    let tile_bounds = gbuf.tile_bounds(&view);
+    let receiver = gbuf.receiver_mask();
+    let adjacency = penumbra::silhouette::adjacency_for(sc);
+    let ctx = penumbra::visibility::FrameContext {
+        scene: sc,
+        view: &view,
+        gbuf: &gbuf,
+        tile_bounds: &tile_bounds,
+        receiver: &receiver,
+        adjacency: &adjacency,
+        sequential: false,
+        progress: false,
+    };
+    f(&ctx)
+}
