@@ -11,7 +11,8 @@
 //! rule; a hole in the part facing away from the light changes nothing; a boundary edge of an
 //! open sheet facing the light is a silhouette edge. Triangles of a `two_sided` material that
 //! face away are flipped into the cap, so a sheet casts the same shadow from either side.
-//! Degenerate triangles (zero area) never join the cap.
+//! Degenerate triangles (zero area) never join the cap; a triangle stored more than once (the
+//! same welded vertices) joins it once, as it blocks light once.
 
 use crate::scene::{Mesh, Scene};
 use glam::{DVec3, Vec3};
@@ -22,50 +23,41 @@ pub struct Adjacency {
     /// Undirected edges `[a, b]` with `a < b` (indices into the mesh's positions).
     pub edges: Vec<[u32; 2]>,
     /// For every triangle, its three edges and the direction it traverses each (+1: a→b).
+    /// `(u32::MAX, 0)` three times for a triangle that repeats an earlier one
+    /// ([`crate::scene::weld::duplicate_triangles`]): a face stored twice casts once.
     pub tri_edges: Vec<[(u32, i8); 3]>,
+    /// Triangles left out as copies of earlier ones.
+    pub duplicates: usize,
 }
 
 impl Adjacency {
+    /// Linear in the triangle count ([`crate::scene::weld::EdgeGroups`]: counting sorts, no
+    /// comparison sort); edges in `(a, b)` order.
     pub fn new(mesh: &Mesh) -> Adjacency {
-        let mut keyed: Vec<(u64, u32)> = Vec::with_capacity(mesh.topology.len() * 3);
-        for (t, tri) in mesh.topology.iter().enumerate() {
-            for k in 0..3 {
-                let (a, b) = (tri[k], tri[(k + 1) % 3]);
-                let (lo, hi) = (a.min(b), a.max(b));
-                keyed.push((((lo as u64) << 32) | hi as u64, (t * 3 + k) as u32));
-            }
-        }
-        {
-            use rayon::slice::ParallelSliceMut;
-            keyed.par_sort_unstable();
-        }
+        use crate::scene::weld::{EdgeGroups, duplicate_triangles};
+        let topo = &mesh.topology;
+        let groups = EdgeGroups::new(topo);
+        let dup = duplicate_triangles(topo, &groups, mesh.material.two_sided);
         let mut edges = Vec::new();
-        let mut tri_edges = vec![[(u32::MAX, 0i8); 3]; mesh.topology.len()];
-        let mut i = 0;
-        while i < keyed.len() {
-            let key = keyed[i].0;
+        let mut tri_edges = vec![[(u32::MAX, 0i8); 3]; topo.len()];
+        groups.for_each(topo, |key, slots| {
             let e = edges.len() as u32;
-            edges.push([(key >> 32) as u32, key as u32]);
-            while i < keyed.len() && keyed[i].0 == key {
-                let slot = keyed[i].1 as usize;
-                let (t, k) = (slot / 3, slot % 3);
-                let tri = mesh.topology[t];
-                let a = tri[k];
-                let b = tri[(k + 1) % 3];
-                tri_edges[t][k] = (
-                    e,
-                    if a == b {
-                        0
-                    } else if a < b {
-                        1
-                    } else {
-                        -1
-                    },
-                );
-                i += 1;
+            edges.push(key);
+            for &slot in slots {
+                let (t, k) = (slot as usize / 3, slot as usize % 3);
+                if dup[t] {
+                    continue;
+                }
+                let (a, b) = (topo[t][k], topo[t][(k + 1) % 3]);
+                tri_edges[t][k] = (e, (a < b) as i8 - (a > b) as i8);
             }
-        }
-        Adjacency { edges, tri_edges }
+        });
+        Adjacency { edges, tri_edges, duplicates: dup.iter().filter(|&&d| d).count() }
+    }
+
+    /// Whether triangle `t` is left out (a copy of an earlier triangle).
+    pub fn skipped(&self, t: usize) -> bool {
+        self.tri_edges[t][0].0 == u32::MAX
     }
 }
 
@@ -151,6 +143,9 @@ pub fn find(scene: &Scene, adjacency: &[Option<Adjacency>], point: Vec3, eye: Ve
         let Some(adj) = adj else { continue };
         let mut mult = vec![0i32; adj.edges.len()];
         for (t, tri) in mesh.topology.iter().enumerate() {
+            if adj.skipped(t) {
+                continue;
+            }
             let p = tri.map(|i| mesh.positions[i as usize].as_dvec3());
             let o = cap_orientation(p, pd, mesh.material.two_sided);
             if o == 0 {
