@@ -1,8 +1,9 @@
 //! Stiff-case suite (issue 13): takes scenes built to stress the numerics — edges towards the
 //! light centre, contact shadows, a tiny (1e-6) and a huge (500×) light, a light close to its
 //! caster, grazing light, the eye in the umbra, 1:10000 slivers, flipped and non-manifold
-//! meshes, a scene far from the origin, a small light far away (rect and sphere), a light
-//! inside a closed mesh — and produces, per case
+//! meshes, a scene far from the origin (moved by the renderer, and at 1e7 in the OBJ or glTF
+//! file itself), a small light far away (rect and sphere), a light inside a closed mesh — and
+//! produces, per case
 //! and method, the mean absolute V-buffer error against an f64 analytic answer (one convex
 //! occluder under a rect light) or a brute-force one (`rt:1024`), asserted within a stated
 //! tolerance. `cargo test --release --test stiff -- --ignored --nocapture table` prints the
@@ -25,6 +26,8 @@ enum Oracle {
     Convex { verts: Vec<DVec3>, ground: f64 },
     /// `rt:N` on every receiver pixel.
     Rt(u32),
+    /// The same method on another scene (the case moved back to the origin), pixel by pixel.
+    Same(Box<Scene>),
     /// A constant on the ground plane y = 0 (pixels whose eye ray meets `exclude`'s bounds
     /// left out).
     Constant { v: f64, exclude: Vec<DVec3> },
@@ -201,6 +204,24 @@ fn cases() -> Vec<Case> {
         note: "the quad scene moved by 2^20 ≈ 1e6 on every axis",
     });
 
+    // Far from the origin in the file itself: the quad scene with every coordinate 1e7 away,
+    // the quad's vertices written so in an OBJ, and as a glTF node translation (1e7 + 0.25:
+    // not an f32, so an f32 parse would move the quad by 0.25). Loaded in f64 and rebased
+    // before rounding, it must render as the scene at the origin (the same files with offset 0).
+    for kind in ["obj", "gltf"] {
+        out.push(Case {
+            family: "far from the origin in the file (1e7)",
+            scene: far_file_scene(kind, 1e7),
+            oracle: Oracle::Same(Box::new(far_file_scene(kind, 0.0))),
+            methods: vec![("hard", Some(1e-3)), ("ssv", Some(1e-3)), ("rt:64", Some(1e-3))],
+            note: if kind == "obj" {
+                "the 0.8 quad at 1e7 in an OBJ, vs. the same file at 0"
+            } else {
+                "the 0.8 quad under a glTF node at 1e7 + 0.25, vs. at 0.25"
+            },
+        });
+    }
+
     // A small light far away (a sun): 0.5 × 0.5 at 1000, off to one side, over the 0.8 quad;
     // the camera looks at the far penumbra (≈ 8e-4 wide on the ground) from below the quad.
     // Receivers ~4000 light half-sizes from the light: pass 2 evaluates them in f64, and both
@@ -241,6 +262,62 @@ fn cases() -> Vec<Case> {
     out
 }
 
+/// The quad scene (ground 6 × 6, the 0.8 quad at 1.5, a 1 × 1 light at 3) with every
+/// coordinate moved by `off` in the scene file, the quad in a mesh file: an OBJ whose vertices
+/// are written at `off`, or a glTF whose node translation is `off + (0.25, 1.5, 0.25)`.
+fn far_file_scene(kind: &str, off: f64) -> Scene {
+    let dir = temp_dir(&format!("stiff-far-{kind}-{off}"));
+    let mesh = match kind {
+        "obj" => {
+            let v: String = [(-0.4, -0.4), (-0.4, 0.4), (0.4, 0.4), (0.4, -0.4)]
+                .iter()
+                .map(|(x, z)| format!("v {} {} {}\n", off + x, off + 1.5, off + z))
+                .collect();
+            std::fs::write(dir.join("quad.obj"), format!("{v}f 1 2 3\nf 1 3 4\n")).unwrap();
+            "quad.obj"
+        }
+        _ => {
+            let mut bin = Vec::new();
+            for [x, z] in [[-0.4f32, -0.4], [-0.4, 0.4], [0.4, 0.4], [0.4, -0.4]] {
+                [x, 0.0, z].iter().for_each(|c| bin.extend_from_slice(&c.to_le_bytes()));
+            }
+            [0u16, 1, 2, 0, 2, 3].iter().for_each(|i| bin.extend_from_slice(&i.to_le_bytes()));
+            let json = format!(
+                r#"{{ "asset": {{ "version": "2.0" }}, "scene": 0, "scenes": [ {{ "nodes": [0] }} ],
+  "nodes": [ {{ "translation": [{}, {}, {}], "mesh": 0 }} ],
+  "meshes": [ {{ "primitives": [ {{ "attributes": {{ "POSITION": 0 }}, "indices": 1 }} ] }} ],
+  "buffers": [ {{ "uri": "data:application/octet-stream;base64,{}", "byteLength": {} }} ],
+  "bufferViews": [ {{ "buffer": 0, "byteOffset": 0, "byteLength": 48 }}, {{ "buffer": 0, "byteOffset": 48, "byteLength": 12 }} ],
+  "accessors": [
+    {{ "bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-0.4, 0, -0.4], "max": [0.4, 0, 0.4] }},
+    {{ "bufferView": 1, "componentType": 5123, "count": 6, "type": "SCALAR" }} ] }}"#,
+                off + 0.25,
+                off + 1.5,
+                off + 0.25,
+                base64(&bin),
+                bin.len()
+            );
+            std::fs::write(dir.join("quad.gltf"), json).unwrap();
+            "quad.gltf"
+        }
+    };
+    let toml = format!(
+        "ambient = [0.05, 0.05, 0.05]\n[camera]\neye = [{o:?}, {:?}, {:?}]\ntarget = [{o:?}, {o:?}, {o:?}]\nfov_y = 45.0\nwidth = {SIZE}\nheight = {SIZE}\n\
+         [[light]]\nkind = \"rect\"\ncenter = [{o:?}, {:?}, {o:?}]\nu = [1.0, 0.0, 0.0]\nv = [0.0, 0.0, 1.0]\n\
+         [[object]]\nname = \"ground\"\nprimitive = \"plane\"\nsize = [6.0, 6.0]\ntranslate = [{o:?}, {o:?}, {o:?}]\ncasts_shadow = false\n\
+         [[object]]\nmesh = \"{mesh}\"\n",
+        off + 4.0,
+        off + 3.5,
+        off + 3.0,
+        o = off
+    );
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, toml).unwrap();
+    let sc = penumbra::scene::file::load_scene(&path).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    sc
+}
+
 /// Ray–convex-polytope test in f64 for the occluder in front of the ground (planar polygons:
 /// through their plane, inside the polygon's bounds).
 fn eye_ray_hits(verts: &[DVec3], e: DVec3, d: DVec3) -> bool {
@@ -261,6 +338,15 @@ fn measure(case: &Case, method: &str) -> (f64, usize) {
     let got: Vec<f64> = f.vbuffers[0].iter().map(|v| v.x as f64).collect();
     let (mut sum, mut n) = (0.0, 0usize);
     match &case.oracle {
+        Oracle::Same(other) => {
+            let r = render(other, &RenderOptions { method: Method::parse(method).unwrap(), ..Default::default() }).unwrap();
+            for (i, (a, b)) in f.receiver.iter().zip(&r.receiver).enumerate() {
+                if *a && *b {
+                    sum += (got[i] - r.vbuffers[0][i].x as f64).abs();
+                    n += 1;
+                }
+            }
+        }
         Oracle::Rt(samples) => {
             let r = render(&case.scene, &RenderOptions { method: Method::parse(&format!("rt:{samples}")).unwrap(), ..Default::default() })
                 .unwrap();

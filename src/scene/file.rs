@@ -336,7 +336,7 @@ pub fn parse_scene(text: &str, base_dir: &Path, path_for_errors: &Path) -> Resul
     // translated, in f64, to its bounds centre before anything is rounded to f32.
     let (lo, hi) = pending.iter().fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| {
         p.positions.iter().fold((lo, hi), |(lo, hi), &q| {
-            let w = p.transform64.transform_point3(q.as_dvec3());
+            let w = p.transform64.transform_point3(q.as_dvec3() + p.offset);
             if w.is_finite() { (lo.min(w), hi.max(w)) } else { (lo, hi) }
         })
     });
@@ -683,7 +683,9 @@ fn load_mesh_file(path: &Path) -> Result<Vec<LoadedMesh>> {
 /// in f32 (the path scenes near the origin take, bit for bit as before) and in f64.
 struct Pending {
     name: String,
+    /// Relative to `offset` (the mesh file's own rebasing, [`LoadedMesh::offset`]).
     positions: Vec<Vec3>,
+    offset: DVec3,
     normals: Option<Vec<Vec3>>,
     indices: Vec<[u32; 3]>,
     transform: Mat4,
@@ -745,7 +747,7 @@ impl Pending {
             None => e.in_file(file),
             Some(by) => referenced_by(e, file, by),
         };
-        if origin == DVec3::ZERO {
+        if origin == DVec3::ZERO && self.offset == DVec3::ZERO {
             return Mesh::with_vertex_data(
                 self.name.clone(),
                 self.positions,
@@ -760,7 +762,7 @@ impl Pending {
         }
         let mut local = Vec::with_capacity(self.positions.len());
         for (i, p) in self.positions.iter().enumerate() {
-            let w = self.transform64.transform_point3(p.as_dvec3());
+            let w = self.transform64.transform_point3(p.as_dvec3() + self.offset);
             if !w.is_finite() || w.abs().max_element() > MAX_COORDINATE as f64 {
                 return Err(map(Error::invalid(format!(
                     "mesh '{}': vertex {i} is at {w} after its transform: coordinates must be finite and at most {MAX_COORDINATE:e} in magnitude",
@@ -813,6 +815,7 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
             out.push(Pending {
                 name,
                 positions,
+                offset: DVec3::ZERO,
                 normals: Some(normals),
                 indices: wind(indices),
                 transform,
@@ -845,7 +848,7 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
                     if !(size.is_finite() && size > 0.0) {
                         return Err(Error::invalid_in(file, format!("{}: {size} must be a positive size", k("fit"))));
                     }
-                    let pts = loaded.iter().flat_map(|m| m.positions.iter()).filter(|p| p.is_finite()).map(|p| p.as_dvec3());
+                    let pts = loaded.iter().flat_map(|m| m.positions.iter().map(|p| p.as_dvec3() + m.offset)).filter(|p| p.is_finite());
                     let (lo, hi) = pts.fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
                     let ext = (hi - lo).max_element();
                     if !(ext > 0.0 && ext.is_finite()) {
@@ -871,6 +874,7 @@ fn object(file: &Path, base_dir: &Path, i: usize, o: &ObjectDef, out: &mut Vec<P
                 out.push(Pending {
                     name,
                     positions: m.positions,
+                    offset: m.offset,
                     normals: m.normals,
                     indices: wind(m.indices),
                     transform,

@@ -4,11 +4,15 @@
 //! plus the metallic-roughness material's `baseColorFactor` and `baseColorTexture` (its
 //! `TEXCOORD_n`, sampler wrap modes and filter; PNG or JPEG, sRGB), `COLOR_0` and
 //! `doubleSided`. Only the images a base colour texture uses are decoded, each once.
+//!
+//! Node transforms are read in f64 from the JSON (the `gltf` crate's are f32) and composed in
+//! f64; a primitive far from the origin compared with its size is stored relative to its bounds
+//! centre ([`LoadedMesh::offset`]) before its positions are rounded to f32.
 
 use super::obj::LoadedMesh;
 use super::texture::{TexFilter, Texture, Wrap};
 use crate::error::{Error, Result};
-use glam::{Mat4, Vec2, Vec3};
+use glam::{DMat4, DQuat, DVec3, Vec2, Vec3};
 use gltf::accessor::{DataType, Dimensions};
 use std::collections::HashMap;
 use std::path::Path;
@@ -95,7 +99,8 @@ pub fn parse_gltf(path: &Path, bytes: &[u8], base: Option<&Path>) -> Result<Vec<
     let mut textures = Textures { root: document.as_json(), path, base, buffers: &buffers, decoded: HashMap::new() };
     let mut out = Vec::new();
     let mut visited = vec![false; document.nodes().len()];
-    let mut stack: Vec<(gltf::Node, Mat4, usize)> = roots.into_iter().rev().map(|n| (n, Mat4::IDENTITY, 0)).collect();
+    let local64 = node_transforms_f64(bytes, document.nodes().len());
+    let mut stack: Vec<(gltf::Node, DMat4, usize)> = roots.into_iter().rev().map(|n| (n, DMat4::IDENTITY, 0)).collect();
     while let Some((node, parent, depth)) = stack.pop() {
         if visited[node.index()] {
             eprintln!(
@@ -109,7 +114,10 @@ pub fn parse_gltf(path: &Path, bytes: &[u8], base: Option<&Path>) -> Result<Vec<
         if depth > MAX_DEPTH {
             return Err(Error::invalid_in(path, format!("node hierarchy deeper than {MAX_DEPTH} levels")));
         }
-        let local = Mat4::from_cols_array_2d(&node.transform().matrix());
+        let local = match local64.as_ref().and_then(|l| l.get(node.index())) {
+            Some(m) => *m,
+            None => glam::Mat4::from_cols_array_2d(&node.transform().matrix()).as_dmat4(),
+        };
         let world = parent * local;
         if !world.is_finite() {
             return Err(Error::invalid_in(path, format!("node {} has a non-finite transform", node.index())));
@@ -131,6 +139,45 @@ pub fn parse_gltf(path: &Path, bytes: &[u8], base: Option<&Path>) -> Result<Vec<
         return Err(Error::invalid_in(path, "glTF file contains no triangle meshes in its scene"));
     }
     Ok(out)
+}
+
+/// Every node's local transform in f64, read from the file's JSON (`matrix`, else
+/// translation · rotation · scale), or `None` when the JSON cannot be read that way (the f32
+/// transforms of the `gltf` crate are used then).
+fn node_transforms_f64(bytes: &[u8], nodes: usize) -> Option<Vec<DMat4>> {
+    #[derive(serde::Deserialize)]
+    struct Root {
+        #[serde(default)]
+        nodes: Vec<Node>,
+    }
+    #[derive(serde::Deserialize)]
+    struct Node {
+        matrix: Option<[f64; 16]>,
+        translation: Option<[f64; 3]>,
+        rotation: Option<[f64; 4]>,
+        scale: Option<[f64; 3]>,
+    }
+    let json: std::borrow::Cow<[u8]> =
+        if bytes.starts_with(b"glTF") { gltf::binary::Glb::from_slice(bytes).ok()?.json } else { std::borrow::Cow::Borrowed(bytes) };
+    let root: Root = serde_json::from_slice(&json).ok()?;
+    if root.nodes.len() != nodes {
+        return None;
+    }
+    let m = root
+        .nodes
+        .iter()
+        .map(|n| match n.matrix {
+            Some(m) => DMat4::from_cols_array(&m),
+            None => {
+                let t = DVec3::from_array(n.translation.unwrap_or([0.0; 3]));
+                let [x, y, z, w] = n.rotation.unwrap_or([0.0, 0.0, 0.0, 1.0]);
+                let q = DQuat::from_xyzw(x, y, z, w);
+                let q = if q.length_squared() > 0.0 { q.normalize() } else { DQuat::IDENTITY };
+                DMat4::from_scale_rotation_translation(DVec3::from_array(n.scale.unwrap_or([1.0; 3])), q, t)
+            }
+        })
+        .collect();
+    Some(m)
 }
 
 /// The base colour textures of a file: each glTF texture decoded on first use (None: it could
@@ -274,7 +321,7 @@ fn load_primitive(
     buffers: &[&[u8]],
     textures: &mut Textures,
     prim: &gltf::Primitive,
-    world: Mat4,
+    world: DMat4,
     label: &str,
 ) -> Result<Option<LoadedMesh>> {
     let name = format!("{label}#{}", prim.index());
@@ -324,15 +371,20 @@ fn load_primitive(
         }
     };
     let reader = prim.reader(|b| buffers.get(b.index()).copied());
-    let positions: Vec<Vec3> = match reader.read_positions() {
-        Some(it) => it.map(|p| world.transform_point3(Vec3::from_array(p))).collect(),
+    let world_points: Vec<DVec3> = match reader.read_positions() {
+        Some(it) => it.map(|p| world.transform_point3(Vec3::from_array(p).as_dvec3())).collect(),
         None => return Err(Error::invalid_in(path, format!("primitive '{name}': POSITION data cannot be read"))),
     };
+    let (offset, positions) = super::obj::rebase_positions(world_points.iter().copied());
+    drop(world_points);
     let normal_matrix = world.inverse().transpose();
     let normals: Option<Vec<Vec3>> = if normals_ok {
         reader
             .read_normals()
-            .map(|it| it.map(|n| normal_matrix.transform_vector3(Vec3::from_array(n)).normalize_or_zero()).collect::<Vec<_>>())
+            .map(|it| {
+                it.map(|n| normal_matrix.transform_vector3(Vec3::from_array(n).as_dvec3()).as_vec3().normalize_or_zero())
+                    .collect::<Vec<_>>()
+            })
             .filter(|n| n.len() == positions.len() && n.iter().all(|v| v.is_finite()))
     } else {
         None
@@ -368,7 +420,8 @@ fn load_primitive(
         },
         _ => (None, None),
     };
-    let mesh = LoadedMesh { name, positions, normals, indices, base_color, double_sided: material.double_sided(), uvs, colors, texture };
+    let mesh =
+        LoadedMesh { name, positions, offset, normals, indices, base_color, double_sided: material.double_sided(), uvs, colors, texture };
     mesh.check(path)?;
     Ok((!mesh.indices.is_empty()).then_some(mesh))
 }

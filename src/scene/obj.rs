@@ -2,11 +2,13 @@
 //! [`LoadedMesh`] per OBJ object/group, triangulated, with a single index buffer, in the file's
 //! own coordinates, with the diffuse colour (`Kd`) and diffuse texture (`map_Kd`) of its
 //! material, texture coordinates (`vt`, `v` flipped to image rows) and vertex colours
-//! (`v x y z r g b`).
+//! (`v x y z r g b`). Positions are parsed in f64 and, for an object far from the origin
+//! compared with its size, stored relative to its bounds centre ([`LoadedMesh::offset`]) before
+//! they are rounded to f32 (the rule of [`super::origin::local_origin_f64`]).
 
 use super::texture::Texture;
 use crate::error::{Error, Result};
-use glam::{Vec2, Vec3};
+use glam::{DVec3, Vec2, Vec3};
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::Arc;
@@ -21,7 +23,12 @@ use std::sync::Arc;
 pub struct LoadedMesh {
     /// Object/group name from the file (may be empty).
     pub name: String,
+    /// Vertex positions relative to [`LoadedMesh::offset`].
     pub positions: Vec<Vec3>,
+    /// Where `positions` are measured from, in the file's frame (f64): zero for a mesh near the
+    /// file's origin (compared with its size), else its bounds centre, subtracted in f64 before
+    /// rounding to f32 so that a georeferenced or CAD file keeps its detail.
+    pub offset: DVec3,
     /// Per-vertex normals (same length as `positions`) when the file has them for every vertex.
     pub normals: Option<Vec<Vec3>>,
     pub indices: Vec<[u32; 3]>,
@@ -102,8 +109,18 @@ impl LoadedMesh {
     }
 }
 
-fn to_vec3s(v: &[f32]) -> Vec<Vec3> {
-    v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()
+fn to_vec3s(v: &[f64]) -> Vec<Vec3> {
+    v.chunks_exact(3).map(|c| Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32)).collect()
+}
+
+/// f64 positions in the file's frame → (offset, f32 positions relative to it): the offset is
+/// zero unless the points' bounds centre is far from the origin compared with their extent
+/// ([`super::origin::local_origin_f64`]), and every difference is taken in f64.
+pub fn rebase_positions(points: impl Iterator<Item = DVec3> + Clone) -> (DVec3, Vec<Vec3>) {
+    let (lo, hi) =
+        points.clone().filter(|p| p.is_finite()).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
+    let offset = super::origin::local_origin_f64(lo, hi);
+    (offset, points.map(|p| (p - offset).as_vec3()).collect())
 }
 
 /// Load an OBJ file: triangulated, single index buffer, one [`LoadedMesh`] per object/group.
@@ -205,10 +222,11 @@ pub fn parse_obj(path: &Path, bytes: &[u8], read_mtl: &dyn Fn(&Path) -> std::res
         if !m.positions.len().is_multiple_of(3) || !m.indices.len().is_multiple_of(3) {
             return Err(Error::parse(path, format!("object '{}': malformed vertex or index data", model.name)));
         }
-        let positions = to_vec3s(&m.positions);
+        let (offset, positions) = rebase_positions(m.positions.chunks_exact(3).map(|c| DVec3::new(c[0], c[1], c[2])));
         let normals = (!m.normals.is_empty() && m.normals.len() == m.positions.len()).then(|| to_vec3s(&m.normals));
         let indices: Vec<[u32; 3]> = m.indices.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-        let mut base_color = m.material_id.and_then(|id| materials.get(id)).and_then(|mat| mat.diffuse).map(Vec3::from_array);
+        let mut base_color =
+            m.material_id.and_then(|id| materials.get(id)).and_then(|mat| mat.diffuse).map(|c| DVec3::from_array(c).as_vec3());
         if let Some(c) = base_color
             && !(c.is_finite() && c.min_element() >= 0.0)
         {
@@ -224,10 +242,20 @@ pub fn parse_obj(path: &Path, bytes: &[u8], read_mtl: &dyn Fn(&Path) -> std::res
         let texture = material.and_then(|mat| mat.diffuse_texture.as_deref()).and_then(&mut texture_of);
         // `vt`: v points up the image; the texture's rows go down.
         let uvs = (texture.is_some() && m.texcoords.len() / 2 == positions.len())
-            .then(|| m.texcoords.chunks_exact(2).map(|c| Vec2::new(c[0], 1.0 - c[1])).collect());
+            .then(|| m.texcoords.chunks_exact(2).map(|c| Vec2::new(c[0] as f32, (1.0 - c[1]) as f32)).collect());
         let colors = (m.vertex_color.len() == m.positions.len()).then(|| to_vec3s(&m.vertex_color));
-        let mesh =
-            LoadedMesh { name: model.name.clone(), positions, normals, indices, base_color, double_sided: false, uvs, colors, texture };
+        let mesh = LoadedMesh {
+            name: model.name.clone(),
+            positions,
+            offset,
+            normals,
+            indices,
+            base_color,
+            double_sided: false,
+            uvs,
+            colors,
+            texture,
+        };
         mesh.check(path)?;
         if !mesh.indices.is_empty() {
             out.push(mesh);

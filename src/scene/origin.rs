@@ -29,7 +29,9 @@ pub fn local_origin_f64(min: DVec3, max: DVec3) -> DVec3 {
         return DVec3::ZERO;
     }
     let c = (min + max) * 0.5;
-    if c.abs().max_element() <= 4.0 * (max - min).max_element() { DVec3::ZERO } else { c.as_vec3().as_dvec3() }
+    let rounded = c.as_vec3().as_dvec3();
+    // (A centre beyond f32 range is no origin: such points are refused later, by name.)
+    if c.abs().max_element() <= 4.0 * (max - min).max_element() || !rounded.is_finite() { DVec3::ZERO } else { rounded }
 }
 
 /// `camera` translated by `-origin`.
