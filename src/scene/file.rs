@@ -323,6 +323,7 @@ pub fn parse_scene(text: &str, base_dir: &Path, path_for_errors: &Path) -> Resul
         return Err(bad("no [[light]]: a scene needs at least one light".into()));
     }
     let mut lights = def.light.iter().enumerate().map(|(i, l)| light(file, base_dir, i, l)).collect::<Result<Vec<_>>>()?;
+    share_identical_textures(&mut lights);
 
     if def.object.is_empty() {
         return Err(bad("no [[object]]: a scene needs at least one object".into()));
@@ -506,6 +507,33 @@ fn light(file: &Path, base_dir: &Path, i: usize, l: &LightDef) -> Result<Light> 
         video,
         visible: l.visible.unwrap_or(true),
     })
+}
+
+/// Makes lights whose textures or video frames hold the same texels share one
+/// `Arc<LightTexture>`: the renderer's coverage textures are cached by texture identity, so
+/// 200 lights playing one video build one coverage texture per frame, not 200.
+fn share_identical_textures(lights: &mut [Light]) {
+    use std::collections::HashMap;
+    use std::hash::{Hash, Hasher};
+    let mut seen: HashMap<u64, Vec<Arc<LightTexture>>> = HashMap::new();
+    let mut share = |t: &mut Arc<LightTexture>| {
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        (t.width, t.height).hash(&mut h);
+        t.texels.iter().for_each(|c| c.to_array().map(f32::to_bits).hash(&mut h));
+        let same = seen.entry(h.finish()).or_default();
+        match same.iter().find(|o| ***o == **t) {
+            Some(o) => *t = o.clone(),
+            None => same.push(t.clone()),
+        }
+    };
+    for l in lights {
+        if let Some(t) = &mut l.texture {
+            share(t);
+        }
+        if let Some(v) = &mut l.video {
+            v.frames.iter_mut().for_each(&mut share);
+        }
+    }
 }
 
 /// Frame files of a video texture: a folder (its .png files by name) or a printf-style pattern
