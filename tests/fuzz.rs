@@ -6,6 +6,9 @@
 //! `catch_unwind`) and never a hang (the test would not finish). Every 25th valid scene is also
 //! rendered at 8×8 with `hard`, `ssv` and `rt:2` and its V-buffer checked to be finite in
 //! [0, 1]. A failure prints the case number and the input (clipped), reproducible from the seed.
+//! A second test takes topology and scale mutations (valence 1e5, 1e5 duplicated faces, 1e6
+//! degenerate triangles, instancing ×1e4, 300 lights) and asserts each loads and renders
+//! under a per-case deadline, with the smoothing's work counter linear in the corners.
 
 mod common;
 
@@ -505,4 +508,137 @@ fn geometry_kernels_hold_on_extreme_values() {
         "coverage: {f32_bad} of 20000 f32 evaluations outside [0, 1] (all with a magnitude > 1e6), {moderate_cases} moderate cases all fine"
     );
     assert!(checked > 5_000 && moderate_cases > 1_000, "{checked} {moderate_cases}");
+}
+
+/// The quad scene's camera, light and ground (16×16), with `objects` and `lights` appended.
+fn topology_scene(objects: &str, lights: &str) -> String {
+    format!(
+        "ambient = [0.05, 0.05, 0.05]\n[camera]\neye = [0.0, 3.0, 4.5]\ntarget = [0.0, 0.3, 0.0]\nfov_y = 40.0\nwidth = 16\nheight = 16\n\
+         {lights}[[object]]\nname = \"ground\"\nprimitive = \"plane\"\nsize = [8.0, 8.0]\ncasts_shadow = false\n{objects}"
+    )
+}
+
+const ONE_LIGHT: &str = "[[light]]\nkind = \"rect\"\ncenter = [0.0, 3.0, 0.0]\nu = [1.0, 0.0, 0.0]\nv = [0.0, 0.0, 1.0]\n";
+
+/// An OBJ fan of `n` triangles around (0, 1.5, 0), rim radius 0.5 at height `1.5 + h`: planar
+/// for `h = 0` (one face normal), a cone apex otherwise (n distinct normals).
+fn fan_obj(n: usize, h: f32) -> String {
+    let mut s = String::from("v 0 1.5 0\n");
+    for k in 0..n {
+        let a = k as f32 / n as f32 * std::f32::consts::TAU;
+        s += &format!("v {} {} {}\n", 0.5 * a.cos(), 1.5 + h, -0.5 * a.sin());
+    }
+    for k in 0..n {
+        s += &format!("f 1 {} {}\n", 2 + k, 2 + (k + 1) % n);
+    }
+    s
+}
+
+/// A glTF instancing one box mesh (12 triangles) under `n` nodes on a grid over the ground.
+fn instanced_gltf(n: usize) -> String {
+    let mut bin = Vec::new();
+    for i in 0..8 {
+        [(i & 1) as f32, ((i >> 1) & 1) as f32, (i >> 2) as f32].iter().for_each(|c| bin.extend_from_slice(&c.to_le_bytes()));
+    }
+    common::CUBE_FACES.iter().flatten().for_each(|&i| bin.extend_from_slice(&(i as u16).to_le_bytes()));
+    let side = (n as f64).sqrt().ceil() as usize;
+    let nodes: Vec<String> = (0..n)
+        .map(|i| {
+            let (x, z) = ((i % side) as f64 / side as f64 * 2.0 - 1.0, (i / side) as f64 / side as f64 * 2.0 - 1.0);
+            format!(r#"{{ "mesh": 0, "translation": [{x}, 1.5, {z}], "scale": [{s}, {s}, {s}] }}"#, s = 0.5 / side as f64)
+        })
+        .collect();
+    let roots: Vec<String> = (0..n).map(|i| i.to_string()).collect();
+    format!(
+        r#"{{ "asset": {{ "version": "2.0" }}, "scene": 0, "scenes": [ {{ "nodes": [{}] }} ], "nodes": [{}],
+  "meshes": [ {{ "primitives": [ {{ "attributes": {{ "POSITION": 0 }}, "indices": 1 }} ] }} ],
+  "buffers": [ {{ "uri": "data:application/octet-stream;base64,{}", "byteLength": {} }} ],
+  "bufferViews": [ {{ "buffer": 0, "byteOffset": 0, "byteLength": 96 }}, {{ "buffer": 0, "byteOffset": 96, "byteLength": 72 }} ],
+  "accessors": [
+    {{ "bufferView": 0, "componentType": 5126, "count": 8, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 1] }},
+    {{ "bufferView": 1, "componentType": 5123, "count": 36, "type": "SCALAR" }} ] }}"#,
+        roots.join(","),
+        nodes.join(","),
+        base64(&bin),
+        bin.len()
+    )
+}
+
+/// Topology and scale mutations real files have (issue 20): a vertex of valence 1e5 (planar
+/// and as a cone apex), 1e5 copies of one face, 1e6 degenerate triangles, one mesh instanced
+/// 1e4 times by glTF nodes, 300 lights (a third of them textured). Each scene is loaded and
+/// rendered with `hard`, `ssv` and `rt:2` at 8² on its own thread, under a deadline of
+/// 300 s per case: generous for a loaded CI machine (each takes a few seconds on the 2-core
+/// VM), so only a hang or a return of the quadratic costs fails it. The V-buffers must be
+/// finite in [0, 1]; the smoothing of every loaded mesh must stay within
+/// [`penumbra::scene::weld::SMALL_VALENCE`] crease comparisons per corner (a counter, not a
+/// timer: the per-corner definition makes 1e10 on the busy vertices).
+#[test]
+fn topology_mutations_finish_within_a_deadline() {
+    use penumbra::scene::weld;
+    let dir = common::temp_dir("fuzz-topology");
+    std::fs::write(dir.join("tex.png"), png_seed()).unwrap();
+    let n = 100_000;
+    let mut lights = String::new();
+    for k in 0..300 {
+        let a = k as f32 / 300.0 * std::f32::consts::TAU;
+        lights += &format!(
+            "[[light]]\nkind = \"rect\"\ncenter = [{}, 3.0, {}]\nu = [0.2, 0.0, 0.0]\nv = [0.0, 0.0, 0.2]\nintensity = 0.01\n{}",
+            2.0 * a.cos(),
+            2.0 * a.sin(),
+            if k % 3 == 0 { "texture = \"tex.png\"\n" } else { "" }
+        );
+    }
+    let dup = format!("v -0.4 1.5 -0.4\nv 0.4 1.5 -0.4\nv 0 1.5 0.4\n{}", "f 1 3 2\n".repeat(n));
+    let degenerate = format!(
+        "v -0.4 1.5 -0.4\nv 0 1.5 0\nv 0.4 1.5 0.4\nv 0.4 1.5 -0.4\nv -0.4 1.5 0.4\n{}f 1 5 3\nf 1 3 4\n",
+        "f 1 2 3\n".repeat(1_000_000)
+    );
+    let mesh = |f: &str| format!("[[object]]\nmesh = \"{f}\"\n");
+    let quad = "[[object]]\nprimitive = \"quad\"\nsize = [0.8, 0.8]\ntranslate = [0.0, 1.5, 0.0]\n";
+    let cases: Vec<(&str, Option<(&str, String)>, String)> = vec![
+        ("valence 1e5 (planar fan)", Some(("fan.obj", fan_obj(n, 0.0))), topology_scene(&mesh("fan.obj"), ONE_LIGHT)),
+        ("valence 1e5 (cone apex)", Some(("cone.obj", fan_obj(n, -0.3))), topology_scene(&mesh("cone.obj"), ONE_LIGHT)),
+        ("1e5 duplicated faces", Some(("dup.obj", dup)), topology_scene(&mesh("dup.obj"), ONE_LIGHT)),
+        ("1e6 degenerate triangles", Some(("degenerate.obj", degenerate)), topology_scene(&mesh("degenerate.obj"), ONE_LIGHT)),
+        ("instancing x1e4", Some(("inst.gltf", instanced_gltf(10_000))), topology_scene(&mesh("inst.gltf"), ONE_LIGHT)),
+        ("300 lights", None, topology_scene(quad, &lights)),
+    ];
+    let deadline = std::time::Duration::from_secs(300);
+    let mut failures = Vec::new();
+    for (what, file, toml) in cases {
+        if let Some((name, text)) = &file {
+            std::fs::write(dir.join(name), text).unwrap();
+        }
+        let path = dir.join("scene.toml");
+        std::fs::write(&path, toml).unwrap();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let start = std::time::Instant::now();
+        std::thread::spawn(move || {
+            let r = catch_unwind(AssertUnwindSafe(|| -> Result<(), String> {
+                let sc = penumbra::scene::file::load_scene(&path).map_err(|e| format!("refused: {e}"))?;
+                for m in sc.meshes.iter() {
+                    let s = weld::smooth_normals_split(&m.positions, &m.indices, weld::DEFAULT_CREASE_DEG);
+                    let corners = 3 * m.indices.len() as u64;
+                    if s.work > weld::SMALL_VALENCE as u64 * corners {
+                        return Err(format!("mesh '{}': {} crease comparisons for {corners} corners", m.name, s.work));
+                    }
+                }
+                check_scene(&sc, true)
+            }));
+            let _ = tx.send(r.unwrap_or_else(|_| Err("panic".into())));
+        });
+        let answer = rx.recv_timeout(deadline);
+        eprintln!("{what}: {:.1} s", start.elapsed().as_secs_f64());
+        match answer {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => failures.push(format!("{what}: {e}")),
+            Err(_) => failures.push(format!("{what}: no answer within {} s (a hang)", deadline.as_secs())),
+        }
+        if let Some((name, _)) = &file {
+            let _ = std::fs::remove_file(dir.join(name));
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
