@@ -11,6 +11,7 @@
 // `!(x > 0.0)` is used on purpose throughout: it also rejects NaN, which `x <= 0.0` would not.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod budget;
 pub mod coverage;
 pub mod dc;
 pub mod emitters;

@@ -139,8 +139,10 @@ struct RenderArgs {
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=4096))]
     threads: Option<u32>,
 
-    /// Memory budget in MiB for the ray tracer's BVH (`rt`): a scene whose BVH would need more
-    /// is refused with an error. Default: half the available memory.
+    /// Memory budget in MiB for the whole render (geometry, adjacency, wedges, coverage
+    /// textures, the ray tracer's BVH, frame buffers; mesh files before they are read): a scene
+    /// that would need more is refused with an error naming its biggest items. Default: half
+    /// the available memory.
     #[arg(long, value_name = "MIB", value_parser = clap::value_parser!(u64).range(1..))]
     max_memory: Option<u64>,
 
@@ -344,6 +346,7 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     };
     if args.plan {
         print!("{}", penumbra::plan(&scene, &opts));
+        print!("{}", penumbra::budget::estimate(&scene, &opts));
     }
 
     if let Some(range) = args.frames {

@@ -421,6 +421,7 @@ impl Renderer {
         if opts.vbuffer_bits != 32 && opts.vbuffer_bits != 8 {
             return Err(crate::Error::invalid(format!("vbuffer_bits = {}: must be 32 or 8", opts.vbuffer_bits)));
         }
+        crate::budget::check(&scene, opts)?;
         let method = self.method(opts);
         render_with(self, &scene, &*method, opts, p.time)
     }

@@ -534,36 +534,6 @@ fn fan_obj(n: usize, h: f32) -> String {
     s
 }
 
-/// A glTF instancing one box mesh (12 triangles) under `n` nodes on a grid over the ground.
-fn instanced_gltf(n: usize) -> String {
-    let mut bin = Vec::new();
-    for i in 0..8 {
-        [(i & 1) as f32, ((i >> 1) & 1) as f32, (i >> 2) as f32].iter().for_each(|c| bin.extend_from_slice(&c.to_le_bytes()));
-    }
-    common::CUBE_FACES.iter().flatten().for_each(|&i| bin.extend_from_slice(&(i as u16).to_le_bytes()));
-    let side = (n as f64).sqrt().ceil() as usize;
-    let nodes: Vec<String> = (0..n)
-        .map(|i| {
-            let (x, z) = ((i % side) as f64 / side as f64 * 2.0 - 1.0, (i / side) as f64 / side as f64 * 2.0 - 1.0);
-            format!(r#"{{ "mesh": 0, "translation": [{x}, 1.5, {z}], "scale": [{s}, {s}, {s}] }}"#, s = 0.5 / side as f64)
-        })
-        .collect();
-    let roots: Vec<String> = (0..n).map(|i| i.to_string()).collect();
-    format!(
-        r#"{{ "asset": {{ "version": "2.0" }}, "scene": 0, "scenes": [ {{ "nodes": [{}] }} ], "nodes": [{}],
-  "meshes": [ {{ "primitives": [ {{ "attributes": {{ "POSITION": 0 }}, "indices": 1 }} ] }} ],
-  "buffers": [ {{ "uri": "data:application/octet-stream;base64,{}", "byteLength": {} }} ],
-  "bufferViews": [ {{ "buffer": 0, "byteOffset": 0, "byteLength": 96 }}, {{ "buffer": 0, "byteOffset": 96, "byteLength": 72 }} ],
-  "accessors": [
-    {{ "bufferView": 0, "componentType": 5126, "count": 8, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 1] }},
-    {{ "bufferView": 1, "componentType": 5123, "count": 36, "type": "SCALAR" }} ] }}"#,
-        roots.join(","),
-        nodes.join(","),
-        base64(&bin),
-        bin.len()
-    )
-}
-
 /// Topology and scale mutations real files have (issue 20): a vertex of valence 1e5 (planar
 /// and as a cone apex), 1e5 copies of one face, 1e6 degenerate triangles, one mesh instanced
 /// 1e4 times by glTF nodes, 300 lights (a third of them textured). Each scene is loaded and
@@ -601,7 +571,7 @@ fn topology_mutations_finish_within_a_deadline() {
         ("valence 1e5 (cone apex)", Some(("cone.obj", fan_obj(n, -0.3))), topology_scene(&mesh("cone.obj"), ONE_LIGHT)),
         ("1e5 duplicated faces", Some(("dup.obj", dup)), topology_scene(&mesh("dup.obj"), ONE_LIGHT)),
         ("1e6 degenerate triangles", Some(("degenerate.obj", degenerate)), topology_scene(&mesh("degenerate.obj"), ONE_LIGHT)),
-        ("instancing x1e4", Some(("inst.gltf", instanced_gltf(10_000))), topology_scene(&mesh("inst.gltf"), ONE_LIGHT)),
+        ("instancing x1e4", Some(("inst.gltf", common::instanced_gltf(10_000))), topology_scene(&mesh("inst.gltf"), ONE_LIGHT)),
         ("300 lights", None, topology_scene(quad, &lights)),
     ];
     let deadline = std::time::Duration::from_secs(300);

@@ -143,7 +143,7 @@ fn reference_keeps_the_shadow_of_a_low_box_on_any_ground_size_and_far_from_the_o
 // ---------------------------------------------------------------------------------------------
 // Inputs that used to panic or be accepted wrongly (issue 13).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 fn tmp(tag: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("penumbra-robustness-{tag}-{}", std::process::id()));
@@ -453,4 +453,36 @@ fn max_memory_refuses_an_rt_bvh_over_it() {
     assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(e.contains("dense.toml") && e.contains("--max-memory") && e.contains("65024 caster triangles"), "{e}");
     assert!(run(&["--max-memory", "64"]).status.success());
+}
+
+/// The whole-render budget (`penumbra::budget`): a glTF instancing a box 10,000 times is
+/// refused before it is read under a budget below its ~17 MiB (naming the file and the
+/// counts), and a 64⁴ coverage texture (64 MiB) is refused under 32 MiB, naming it as the
+/// biggest item; both render under a budget that holds them.
+#[test]
+fn max_memory_refuses_the_whole_render_naming_its_biggest_items() {
+    let d = tmp("budget");
+    std::fs::write(d.join("inst.gltf"), instanced_gltf(10_000)).unwrap();
+    let inst = d.join("inst.toml");
+    std::fs::write(&inst, SCENE_HEAD.to_string() + "[[object]]\nmesh = \"inst.gltf\"\n").unwrap();
+    let tex = d.join("tex.toml");
+    std::fs::write(&tex, SCENE_HEAD.to_string() + "[[object]]\nprimitive = \"quad\"\ntranslate = [0, 1.5, 0]\n").unwrap();
+    let run = |scene: &Path, method: &str, mib: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_penumbra"))
+            .args(["render", "-q", "--method", method, "--max-memory", mib, "-o"])
+            .arg(d.join("o.png"))
+            .arg(scene)
+            .output()
+            .unwrap()
+    };
+    let o = run(&inst, "hard", "8");
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("inst.gltf") && e.contains("120000 triangles") && e.contains("--max-memory"), "{e}");
+    assert!(run(&inst, "hard", "64").status.success());
+    let o = run(&tex, "ssv-tex:64:quad", "32");
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("tex.toml") && e.contains("coverage textures (1 distinct") && e.contains("64 MiB"), "{e}");
+    assert!(run(&tex, "ssv-tex:64:quad", "256").status.success());
 }

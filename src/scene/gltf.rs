@@ -99,6 +99,8 @@ pub fn parse_gltf(path: &Path, bytes: &[u8], base: Option<&Path>) -> Result<Vec<
     let mut textures = Textures { root: document.as_json(), path, base, buffers: &buffers, decoded: HashMap::new() };
     let mut out = Vec::new();
     let mut visited = vec![false; document.nodes().len()];
+    let (triangles, vertices) = count_geometry(&document, &roots);
+    crate::budget::check_mesh_file(path, triangles, vertices)?;
     let local64 = node_transforms_f64(bytes, document.nodes().len());
     let mut stack: Vec<(gltf::Node, DMat4, usize)> = roots.into_iter().rev().map(|n| (n, DMat4::IDENTITY, 0)).collect();
     while let Some((node, parent, depth)) = stack.pop() {
@@ -139,6 +141,28 @@ pub fn parse_gltf(path: &Path, bytes: &[u8], base: Option<&Path>) -> Result<Vec<
         return Err(Error::invalid_in(path, "glTF file contains no triangle meshes in its scene"));
     }
     Ok(out)
+}
+
+/// Triangles and vertices the scene's mesh nodes would load (every instance counted), from
+/// the accessor counts alone, following the hierarchy as the loader does (each node once).
+fn count_geometry(document: &gltf::Document, roots: &[gltf::Node]) -> (u64, u64) {
+    let (mut tris, mut verts) = (0u64, 0u64);
+    let mut visited = vec![false; document.nodes().len()];
+    let mut stack: Vec<(gltf::Node, usize)> = roots.iter().map(|n| (n.clone(), 0)).collect();
+    while let Some((node, depth)) = stack.pop() {
+        if std::mem::replace(&mut visited[node.index()], true) || depth > MAX_DEPTH {
+            continue;
+        }
+        if let Some(mesh) = node.mesh() {
+            for prim in mesh.primitives().filter(|p| p.mode() == gltf::mesh::Mode::Triangles) {
+                let v = prim.get(&gltf::Semantic::Positions).map_or(0, |a| a.count() as u64);
+                verts += v;
+                tris += prim.indices().map_or(v, |a| a.count() as u64) / 3;
+            }
+        }
+        stack.extend(node.children().map(|c| (c, depth + 1)));
+    }
+    (tris, verts)
 }
 
 /// Every node's local transform in f64, read from the file's JSON (`matrix`, else

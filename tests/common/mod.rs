@@ -396,3 +396,33 @@ pub fn temp_dir(tag: &str) -> std::path::PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// A glTF instancing one box mesh (12 triangles) under `n` nodes on a grid over the ground.
+pub fn instanced_gltf(n: usize) -> String {
+    let mut bin = Vec::new();
+    for i in 0..8 {
+        [(i & 1) as f32, ((i >> 1) & 1) as f32, (i >> 2) as f32].iter().for_each(|c| bin.extend_from_slice(&c.to_le_bytes()));
+    }
+    CUBE_FACES.iter().flatten().for_each(|&i| bin.extend_from_slice(&(i as u16).to_le_bytes()));
+    let side = (n as f64).sqrt().ceil() as usize;
+    let nodes: Vec<String> = (0..n)
+        .map(|i| {
+            let (x, z) = ((i % side) as f64 / side as f64 * 2.0 - 1.0, (i / side) as f64 / side as f64 * 2.0 - 1.0);
+            format!(r#"{{ "mesh": 0, "translation": [{x}, 1.5, {z}], "scale": [{s}, {s}, {s}] }}"#, s = 0.5 / side as f64)
+        })
+        .collect();
+    let roots: Vec<String> = (0..n).map(|i| i.to_string()).collect();
+    format!(
+        r#"{{ "asset": {{ "version": "2.0" }}, "scene": 0, "scenes": [ {{ "nodes": [{}] }} ], "nodes": [{}],
+  "meshes": [ {{ "primitives": [ {{ "attributes": {{ "POSITION": 0 }}, "indices": 1 }} ] }} ],
+  "buffers": [ {{ "uri": "data:application/octet-stream;base64,{}", "byteLength": {} }} ],
+  "bufferViews": [ {{ "buffer": 0, "byteOffset": 0, "byteLength": 96 }}, {{ "buffer": 0, "byteOffset": 96, "byteLength": 72 }} ],
+  "accessors": [
+    {{ "bufferView": 0, "componentType": 5126, "count": 8, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 1] }},
+    {{ "bufferView": 1, "componentType": 5123, "count": 36, "type": "SCALAR" }} ] }}"#,
+        roots.join(","),
+        nodes.join(","),
+        base64(&bin),
+        bin.len()
+    )
+}
