@@ -451,7 +451,7 @@ fn geometry_kernels_hold_on_extreme_values() {
     use penumbra::coverage::{disk_edge_coverage, rect_edge_coverage};
     use penumbra::reference::rt::offset_ray_origin_verified;
     let mut rng = Rng(SEED ^ 0xC0FFEE);
-    let (mut checked, mut f32_bad, mut moderate_cases) = (0, 0, 0);
+    let (mut checked, mut f32_bad, mut moderate_cases, mut near_cases) = (0, 0, 0, 0);
     for case in 0..20_000 {
         // Light half-sizes over the range the scene model accepts (edges of 1e-12 to 2e15; a
         // product of half-sizes that underflows f32, below ~1e-38, made the f32 kernel NaN).
@@ -468,12 +468,20 @@ fn geometry_kernels_hold_on_extreme_values() {
         // over the whole range, require none where every magnitude is at most 1e6.
         let c = rect_edge_coverage(hu, hv, p, e0, e1, s) as f64;
         let d = disk_edge_coverage(hu, p, e0, e1, s) as f64;
-        let moderate = [p, e0, e1].iter().flatten().all(|x| x.abs() <= 1e6) && hu.max(hv) <= 1e6;
+        // Scale-free range: every coordinate within 1e6 light half-sizes of the light centre,
+        // whatever the light's size (1e-12 to 1e15: the f32 kernels rescale large inputs,
+        // `penumbra::coverage::rescale`), must hold in f32. (Beyond, a tiny light next to a
+        // far edge endpoint spans more than f32's range in the degree-5 terms; pass 2 takes
+        // receivers beyond FAR_LIGHT_SIZES of the light in f64.)
+        let size = hu.min(hv);
+        let near = [p, e0, e1].iter().flatten().all(|x| x.abs() <= 1e6 * size);
+        let moderate = near || ([p, e0, e1].iter().flatten().all(|x| x.abs() <= 1e6) && hu.max(hv) <= 1e6);
         if !(in01(c) && in01(d)) {
             f32_bad += 1;
             assert!(!moderate, "case {case}: f32 coverage {c} / {d} for {hu} {hv} {p:?} {e0:?} {e1:?} {s}");
         }
         moderate_cases += moderate as usize;
+        near_cases += near as usize;
 
         // A receiver triangle and a point on it, within MAX_COORDINATE.
         let lim = penumbra::scene::MAX_COORDINATE;
@@ -505,9 +513,10 @@ fn geometry_kernels_hold_on_extreme_values() {
         checked += 1;
     }
     eprintln!(
-        "coverage: {f32_bad} of 20000 f32 evaluations outside [0, 1] (all with a magnitude > 1e6), {moderate_cases} moderate cases all fine"
+        "coverage: {f32_bad} of 20000 f32 evaluations outside [0, 1] (none within 1e6 light sizes, none with all \
+         magnitudes <= 1e6), {moderate_cases} such cases, {near_cases} within 1e6 light sizes"
     );
-    assert!(checked > 5_000 && moderate_cases > 1_000, "{checked} {moderate_cases}");
+    assert!(checked > 5_000 && moderate_cases > 1_000 && near_cases > 200, "{checked} {moderate_cases} {near_cases}");
 }
 
 /// The quad scene's camera, light and ground (16×16), with `objects` and `lights` appended.

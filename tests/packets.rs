@@ -126,6 +126,28 @@ fn dispatched_simd_build_equals_portable_build_bit_for_bit() {
     }
 }
 
+/// A huge light: the packets of a unit-scale light scaled by 2^30 (coordinates ~1e9, where the
+/// unscaled f32 kernel overflows) give the unit-scale bits, as the scalar kernel does
+/// (`penumbra::coverage::rescale`: power-of-two scaling is exact).
+#[test]
+fn packets_of_a_huge_light_give_the_bits_at_unit_scale() {
+    let mut r = Rng(0x5eed_0021);
+    let k = 2f32.powi(30);
+    let mut nonzero = 0;
+    for _ in 0..2_000 {
+        let (hu, hv, e0, e1, p, s, _) = random_packet(&mut r);
+        let Some(e) = PacketEdge::new(e0, e1) else { continue };
+        let live = [1u32; LANES];
+        let a = rect_coverage_row(hu, hv, &e, &p[0], &p[1], &p[2], &s, &live);
+        let ek = PacketEdge::new(e0.map(|c| c * k), e1.map(|c| c * k)).unwrap();
+        let pk = p.map(|row| row.map(|c| c * k));
+        let b = rect_coverage_row(hu * k, hv * k, &ek, &pk[0], &pk[1], &pk[2], &s, &live);
+        assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits));
+        nonzero += a.iter().filter(|&&c| c > 0.0).count();
+    }
+    assert!(nonzero > 1_000, "{nonzero}");
+}
+
 /// Every shipped scene (and the bunny where ../shared/assets has it): ssv with the packet
 /// kernel equals ssv with the scalar gold kernel within 1e-5 on every pixel.
 #[test]

@@ -24,6 +24,14 @@
 //! pass 1. Hence `V = 1 − H − Σ_i m_i·s_i·cov_i`: pass 1 writes `1 − H`, pass 2 adds
 //! `−m·s·cov` per wedge. When the projected edge misses L, cov = 0 (L is convex and contains O),
 //! so only points in the edge's penumbra volume need evaluating: that is what wedges bound.
+//!
+//! Range: every quantity of the kernels is a homogeneous polynomial of its inputs (degree up to
+//! 5 in the coordinates: `cross(A, B)` is degree 4, evaluated at a rect corner), so f32 would
+//! overflow for light-frame coordinates above ~1e7 (a huge light, or a far edge endpoint).
+//! The coverage is scale invariant: inputs larger than [`RESCALE_ABOVE`] are first multiplied by
+//! a power of two that brings the largest to [0.5, 1) ([`rescale`]). A power of two scales every
+//! intermediate exactly, so the result is the bits the unscaled computation would give with an
+//! unbounded exponent — and inputs below the threshold are not touched at all.
 
 pub mod packet;
 pub mod texture;
@@ -42,6 +50,7 @@ pub trait Real:
     const ZERO: Self;
     const ONE: Self;
     fn from_f64(v: f64) -> Self;
+    fn to_f64(self) -> f64;
     fn sqrt(self) -> Self;
     fn atan2(self, x: Self) -> Self;
 }
@@ -50,6 +59,9 @@ impl Real for f32 {
     const ONE: f32 = 1.0;
     fn from_f64(v: f64) -> f32 {
         v as f32
+    }
+    fn to_f64(self) -> f64 {
+        self as f64
     }
     fn sqrt(self) -> f32 {
         f32::sqrt(self)
@@ -64,12 +76,51 @@ impl Real for f64 {
     fn from_f64(v: f64) -> f64 {
         v
     }
+    fn to_f64(self) -> f64 {
+        self
+    }
     fn sqrt(self) -> f64 {
         f64::sqrt(self)
     }
     fn atan2(self, x: f64) -> f64 {
         f64::atan2(self, x)
     }
+}
+
+/// Inputs up to this magnitude go to the kernels as they are (2^20: degree-5 terms stay below
+/// 2^100, far from f32's 2^128); above, [`rescale`] scales them.
+pub const RESCALE_ABOVE: f64 = 1048576.0;
+
+/// The power of two that brings `m` (the largest input magnitude) into [0.5, 1), when `m` is
+/// above [`RESCALE_ABOVE`] and finite; `None` otherwise (nothing to do).
+#[inline]
+pub fn rescale<T: Real>(m: T) -> Option<T> {
+    let m = m.to_f64();
+    if !(m > RESCALE_ABOVE && m.is_finite()) {
+        return None;
+    }
+    // m = f · 2^e with f in [0.5, 1): multiply by 2^-e (exact in f32 for e ≤ 126).
+    let e = m.log2().floor() as i32 + 1;
+    Some(T::from_f64(2f64.powi(-e)))
+}
+
+/// The largest magnitude among `v`.
+#[inline]
+fn max_abs<T: Real>(v: &[T]) -> T {
+    let mut m = T::ZERO;
+    for &x in v {
+        let a = if x < T::ZERO { -x } else { x };
+        if a > m {
+            m = a;
+        }
+    }
+    m
+}
+
+/// `v` times `k`, componentwise.
+#[inline]
+fn scaled<T: Real>(v: [T; 3], k: T) -> [T; 3] {
+    [v[0] * k, v[1] * k, v[2] * k]
 }
 
 /// Homogeneous 2D point or line.
@@ -168,6 +219,15 @@ impl<T: Real> Poly<T> {
 /// plane (see the module doc). Returns a value in [0, 1].
 #[inline(always)]
 pub fn rect_edge_coverage<T: Real>(hu: T, hv: T, p: [T; 3], e0: [T; 3], e1: [T; 3], s: T) -> T {
+    let m = max_abs(&[hu, hv, p[0], p[1], p[2], e0[0], e0[1], e0[2], e1[0], e1[1], e1[2]]);
+    match rescale(m) {
+        Some(k) => rect_edge_coverage_unscaled(hu * k, hv * k, scaled(p, k), scaled(e0, k), scaled(e1, k), s),
+        None => rect_edge_coverage_unscaled(hu, hv, p, e0, e1, s),
+    }
+}
+
+#[inline(always)]
+fn rect_edge_coverage_unscaled<T: Real>(hu: T, hv: T, p: [T; 3], e0: [T; 3], e1: [T; 3], s: T) -> T {
     let z = T::ZERO;
     let Some((a, b)) = projected_edge(p, e0, e1) else { return z };
     // Exact early reject: the projected edge lies beyond one side of the light's slab (W ≥ 0,
@@ -196,6 +256,15 @@ pub fn rect_edge_coverage<T: Real>(hu: T, hv: T, p: [T; 3], e0: [T; 3], e1: [T; 
 /// sum over the clipped region's edges of the signed area of disk ∩ triangle(centre, edge).
 #[inline]
 pub fn disk_edge_coverage<T: Real>(r: T, p: [T; 3], e0: [T; 3], e1: [T; 3], s: T) -> T {
+    let m = max_abs(&[r, p[0], p[1], p[2], e0[0], e0[1], e0[2], e1[0], e1[1], e1[2]]);
+    match rescale(m) {
+        Some(k) => disk_edge_coverage_unscaled(r * k, scaled(p, k), scaled(e0, k), scaled(e1, k), s),
+        None => disk_edge_coverage_unscaled(r, p, e0, e1, s),
+    }
+}
+
+#[inline]
+fn disk_edge_coverage_unscaled<T: Real>(r: T, p: [T; 3], e0: [T; 3], e1: [T; 3], s: T) -> T {
     let z = T::ZERO;
     let Some([l1, l2, l3]) = region_lines(p, e0, e1, s) else { return z };
     let sq = Poly { v: [[-r, -r], [r, -r], [r, r], [-r, r], [z; 2], [z; 2], [z; 2], [z; 2]], n: 4 };
@@ -409,5 +478,52 @@ mod tests {
         // n = 200). A wrong sign, a wrong sector side or a missed clip errs by ≥ 0.05 on many
         // of the 200 cases, so 1e-3 separates "exact" from "wrong" with a wide margin.
         assert!(worst < 1e-3, "worst {worst}");
+    }
+
+    #[test]
+    fn huge_lights_give_the_bits_of_the_scene_at_unit_scale() {
+        // The same configurations scaled by 2^30 (a light 1e9 across, coordinates ~1e9: the
+        // unscaled f32 kernels overflow to NaN there) and by 2^-30: the rect kernel and the
+        // texture clip give the same bits as at unit scale (power-of-two scaling is exact), the
+        // disk kernel the same value within 1e-6 (its atan2 sees the same ratios).
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut covered = 0;
+        for case in 0..2000 {
+            let (hu, hv) = (0.2 + rnd(), 0.2 + rnd());
+            let p = [4.0 * rnd() - 2.0, 4.0 * rnd() - 2.0, 2.0 + 2.0 * rnd()];
+            let e0 = [3.0 * rnd() - 1.5, 3.0 * rnd() - 1.5, 0.2 + 2.5 * rnd()];
+            let e1 = [3.0 * rnd() - 1.5, 3.0 * rnd() - 1.5, 0.2 + 2.5 * rnd()];
+            let s = if rnd() < 0.5 { 1.0 } else { -1.0 };
+            let c = rect_edge_coverage(hu, hv, p, e0, e1, s);
+            let d = disk_edge_coverage(hu, p, e0, e1, s);
+            let t = texture::clip_projected_edge(hu, hv, p, e0, e1);
+            covered += (c > 0.0) as usize;
+            for k in [2f32.powi(30), 2f32.powi(-30)] {
+                let sc = |v: [f32; 3]| v.map(|x| x * k);
+                let ck = rect_edge_coverage(hu * k, hv * k, sc(p), sc(e0), sc(e1), s);
+                assert_eq!(ck.to_bits(), c.to_bits(), "case {case}, scale {k}: {ck} vs {c}");
+                let dk = disk_edge_coverage(hu * k, sc(p), sc(e0), sc(e1), s);
+                assert!((dk - d).abs() <= 1e-6, "case {case}, scale {k}: disk {dk} vs {d}");
+                let tk = texture::clip_projected_edge(hu * k, hv * k, sc(p), sc(e0), sc(e1));
+                assert_eq!(tk.map(|(a, b)| [a, b].map(|q| q.map(|x| x / k))), t.map(|(a, b)| [a, b]), "case {case}, scale {k}");
+            }
+        }
+        assert!(covered > 300, "{covered}");
+        // At the scale of the largest coordinate the scene format accepts (1e15, not a power of
+        // two): the f32 result stays within 1e-5 of f64 on a partly covered configuration
+        // (f32 rounding of the inputs: ~1e-7 relative).
+        let k = 3.3e14f32;
+        let (hu, hv, p, e0, e1) = (0.5f32, 0.7f32, [0.3f32, -0.2, 2.0], [0.1f32, 0.1, 1.0], [-0.8f32, 0.6, 1.2]);
+        let sc = |v: [f32; 3]| v.map(|x| x * k);
+        let c = rect_edge_coverage(hu * k, hv * k, sc(p), sc(e0), sc(e1), 1.0);
+        let d64 = |v: [f32; 3]| sc(v).map(f64::from);
+        let c64 = rect_edge_coverage((hu * k) as f64, (hv * k) as f64, d64(p), d64(e0), d64(e1), 1.0);
+        assert!(c.is_finite() && (c as f64 - c64).abs() < 1e-5 && c64 > 0.01, "{c} vs {c64}");
     }
 }

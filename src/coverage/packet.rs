@@ -205,7 +205,14 @@ pub fn rect_coverage_row(
     s: &[f32; LANES],
     live: &[u32; LANES],
 ) -> [f32; LANES] {
-    row_body(hu, hv, e, px, py, hp, s, live)
+    match row_scale(hu, hv, e, px, py, hp, live) {
+        None => row_body(hu, hv, e, px, py, hp, s, live),
+        Some(k) => {
+            let e = PacketEdge { e0: e.e0.map(|c| c * k), e1: e.e1.map(|c| c * k) };
+            let sc = |v: &[f32; LANES]| v.map(|c| c * k);
+            row_body(hu * k, hv * k, &e, &sc(px), &sc(py), &sc(hp), s, live)
+        }
+    }
 }
 
 /// `row_body` for the baseline target only (SSE2 on x86-64): the portable reference the
@@ -222,7 +229,38 @@ pub fn rect_coverage_row_portable(
     s: &[f32; LANES],
     live: &[u32; LANES],
 ) -> [f32; LANES] {
-    row_body(hu, hv, e, px, py, hp, s, live)
+    match row_scale(hu, hv, e, px, py, hp, live) {
+        None => row_body(hu, hv, e, px, py, hp, s, live),
+        Some(k) => {
+            let e = PacketEdge { e0: e.e0.map(|c| c * k), e1: e.e1.map(|c| c * k) };
+            let sc = |v: &[f32; LANES]| v.map(|c| c * k);
+            row_body(hu * k, hv * k, &e, &sc(px), &sc(py), &sc(hp), s, live)
+        }
+    }
+}
+
+/// The power of two the row's inputs are scaled by, as in the scalar kernel
+/// ([`super::rescale`]: `None` when every input of a live lane is within [`super::RESCALE_ABOVE`]).
+#[inline]
+fn row_scale(
+    hu: f32,
+    hv: f32,
+    e: &PacketEdge,
+    px: &[f32; LANES],
+    py: &[f32; LANES],
+    hp: &[f32; LANES],
+    live: &[u32; LANES],
+) -> Option<f32> {
+    let mut m = hu.abs().max(hv.abs());
+    for c in e.e0.iter().chain(&e.e1) {
+        m = m.max(c.abs());
+    }
+    for i in 0..LANES {
+        if live[i] != 0 {
+            m = m.max(px[i].abs()).max(py[i].abs()).max(hp[i].abs());
+        }
+    }
+    super::rescale(m)
 }
 
 /// In-wedge and side tests of one packet: of the lanes in `ranges` (two half-open lane ranges,

@@ -75,6 +75,25 @@ pub fn clip_projected_edge(hu: f32, hv: f32, p: [f32; 3], e0: [f32; 3], e1: [f32
 /// [`clip_projected_edge`] for any [`Real`] (f64 for the accuracy oracle).
 #[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(hp > 0)` also rejects NaN
 pub fn clip_projected_edge_t<T: Real>(hu: T, hv: T, p: [T; 3], e0: [T; 3], e1: [T; 3]) -> Option<([T; 2], [T; 2])> {
+    // Scaled like the exact kernels (`super::rescale`), the clipped points scaled back.
+    let m = [hu, hv, p[0], p[1], p[2], e0[0], e0[1], e0[2], e1[0], e1[1], e1[2]].iter().fold(T::ZERO, |m, &x| {
+        if x > m {
+            x
+        } else if -x > m {
+            -x
+        } else {
+            m
+        }
+    });
+    let Some(k) = super::rescale(m) else { return clip_projected_edge_unscaled(hu, hv, p, e0, e1) };
+    let sc = |v: [T; 3]| [v[0] * k, v[1] * k, v[2] * k];
+    let (a, b) = clip_projected_edge_unscaled(hu * k, hv * k, sc(p), sc(e0), sc(e1))?;
+    let back = T::ONE / k;
+    Some(([a[0] * back, a[1] * back], [b[0] * back, b[1] * back]))
+}
+
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
+fn clip_projected_edge_unscaled<T: Real>(hu: T, hv: T, p: [T; 3], e0: [T; 3], e1: [T; 3]) -> Option<([T; 2], [T; 2])> {
     let z = T::ZERO;
     let (mut a, mut b) = super::projected_edge(p, e0, e1)?;
     // The four sides as homogeneous half-planes l·(X, Y, W) ≥ 0 (W ≥ 0 along the segment, so the
