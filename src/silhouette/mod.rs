@@ -311,4 +311,36 @@ mod tests {
         std::sync::Arc::make_mut(&mut c.meshes)[0].material.two_sided = false;
         assert!(find(&c, &adjacency_for(&c), light, Vec3::ZERO).edges.is_empty());
     }
+
+    #[test]
+    fn a_face_stored_twice_casts_once() {
+        // The two-triangle sheet of `two_sided_sheet_facing_away_casts_like_facing`, then the same
+        // sheet with every triangle stored 1,000 times (and rotated copies): the same silhouette,
+        // multiplicity 1, the copies counted as duplicates and left out of the cap.
+        let p = vec![Vec3::new(0.0, 1.0, 0.0), Vec3::new(1.0, 1.0, 0.0), Vec3::new(1.0, 1.0, 1.0), Vec3::new(0.0, 1.0, 1.0)];
+        let once = vec![[0u32, 2, 1], [0, 3, 2]];
+        let mut many = Vec::new();
+        for k in 0..1000 {
+            many.push(if k % 2 == 0 { [0, 2, 1] } else { [2, 1, 0] });
+            many.push([0, 3, 2]);
+        }
+        let light = Vec3::new(0.5, 5.0, 0.5);
+        let sil = |idx: Vec<[u32; 3]>| {
+            let s = scene_of(Mesh::new("sheet", p.clone(), None, idx, Mat4::IDENTITY, Material::default()).unwrap());
+            let adj = adjacency_for(&s);
+            let mut e: Vec<_> = find(&s, &adj, light, Vec3::new(0.5, -3.0, 0.5))
+                .edges
+                .iter()
+                .map(|e| (e.e0.to_array().map(f32::to_bits), e.e1.to_array().map(f32::to_bits), e.mult))
+                .collect();
+            e.sort();
+            (e, adj[0].as_ref().unwrap().duplicates, find(&s, &adj, light, Vec3::new(0.5, -3.0, 0.5)).eye_count)
+        };
+        let (a, da, ca) = sil(once);
+        let (b, db, cb) = sil(many);
+        assert_eq!(a.len(), 4);
+        assert_eq!(a, b);
+        assert_eq!((da, db), (0, 1998));
+        assert_eq!((ca, cb), (1, 1));
+    }
 }
