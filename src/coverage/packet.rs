@@ -205,14 +205,10 @@ pub fn rect_coverage_row(
     s: &[f32; LANES],
     live: &[u32; LANES],
 ) -> [f32; LANES] {
-    match row_scale(hu, hv, e, px, py, hp, live) {
-        None => row_body(hu, hv, e, px, py, hp, s, live),
-        Some(k) => {
-            let e = PacketEdge { e0: e.e0.map(|c| c * k), e1: e.e1.map(|c| c * k) };
-            let sc = |v: &[f32; LANES]| v.map(|c| c * k);
-            row_body(hu * k, hv * k, &e, &sc(px), &sc(py), &sc(hp), s, live)
-        }
+    if let Some(k) = row_scale(hu, hv, e, px, py, hp, live) {
+        return row_scaled(k, hu, hv, e, px, py, hp, s, live);
     }
+    row_body(hu, hv, e, px, py, hp, s, live)
 }
 
 /// `row_body` for the baseline target only (SSE2 on x86-64): the portable reference the
@@ -229,14 +225,31 @@ pub fn rect_coverage_row_portable(
     s: &[f32; LANES],
     live: &[u32; LANES],
 ) -> [f32; LANES] {
-    match row_scale(hu, hv, e, px, py, hp, live) {
-        None => row_body(hu, hv, e, px, py, hp, s, live),
-        Some(k) => {
-            let e = PacketEdge { e0: e.e0.map(|c| c * k), e1: e.e1.map(|c| c * k) };
-            let sc = |v: &[f32; LANES]| v.map(|c| c * k);
-            row_body(hu * k, hv * k, &e, &sc(px), &sc(py), &sc(hp), s, live)
-        }
+    if let Some(k) = row_scale(hu, hv, e, px, py, hp, live) {
+        return row_scaled(k, hu, hv, e, px, py, hp, s, live);
     }
+    row_body(hu, hv, e, px, py, hp, s, live)
+}
+
+/// `row_body` on the inputs times `k` (a power of two, [`row_scale`]): the rare huge-light
+/// path, out of line so that the common one stays as it was.
+#[cold]
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn row_scaled(
+    k: f32,
+    hu: f32,
+    hv: f32,
+    e: &PacketEdge,
+    px: &[f32; LANES],
+    py: &[f32; LANES],
+    hp: &[f32; LANES],
+    s: &[f32; LANES],
+    live: &[u32; LANES],
+) -> [f32; LANES] {
+    let e = PacketEdge { e0: e.e0.map(|c| c * k), e1: e.e1.map(|c| c * k) };
+    let sc = |v: &[f32; LANES]| v.map(|c| c * k);
+    row_body(hu * k, hv * k, &e, &sc(px), &sc(py), &sc(hp), s, live)
 }
 
 /// The power of two the row's inputs are scaled by, as in the scalar kernel
@@ -256,9 +269,12 @@ fn row_scale(
         m = m.max(c.abs());
     }
     for i in 0..LANES {
-        if live[i] != 0 {
-            m = m.max(px[i].abs()).max(py[i].abs()).max(hp[i].abs());
-        }
+        let l = px[i].abs().max(py[i].abs()).max(hp[i].abs());
+        // Dead lanes (any content) are left out; a NaN is ignored by `max`.
+        m = if live[i] != 0 { m.max(l) } else { m };
+    }
+    if m <= super::RESCALE_ABOVE as f32 {
+        return None;
     }
     super::rescale(m)
 }
