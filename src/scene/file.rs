@@ -389,6 +389,7 @@ pub fn parse_scene(text: &str, base_dir: &Path, path_for_errors: &Path) -> Resul
         return Err(bad("no [[light]]: a scene needs at least one light".into()));
     }
     let mut lights = def.light.iter().enumerate().map(|(i, l)| light(file, base_dir, i, l)).collect::<Result<Vec<_>>>()?;
+    share_identical_textures(&mut lights);
 
     if def.object.is_empty() {
         return Err(bad("no [[object]]: a scene needs at least one object".into()));
@@ -402,7 +403,7 @@ pub fn parse_scene(text: &str, base_dir: &Path, path_for_errors: &Path) -> Resul
     // translated, in f64, to its bounds centre before anything is rounded to f32.
     let (lo, hi) = pending.iter().fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| {
         p.positions.iter().fold((lo, hi), |(lo, hi), &q| {
-            let w = p.transform64.transform_point3(q.as_dvec3());
+            let w = p.transform64.transform_point3(q.as_dvec3() + p.offset);
             if w.is_finite() { (lo.min(w), hi.max(w)) } else { (lo, hi) }
         })
     });
@@ -581,6 +582,33 @@ fn light(file: &Path, base_dir: &Path, i: usize, l: &LightDef) -> Result<Light> 
     })
 }
 
+/// Makes lights whose textures or video frames hold the same texels share one
+/// `Arc<LightTexture>`: the renderer's coverage textures are cached by texture identity, so
+/// 200 lights playing one video build one coverage texture per frame, not 200.
+fn share_identical_textures(lights: &mut [Light]) {
+    use std::collections::HashMap;
+    use std::hash::{Hash, Hasher};
+    let mut seen: HashMap<u64, Vec<Arc<LightTexture>>> = HashMap::new();
+    let mut share = |t: &mut Arc<LightTexture>| {
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        (t.width, t.height).hash(&mut h);
+        t.texels.iter().for_each(|c| c.to_array().map(f32::to_bits).hash(&mut h));
+        let same = seen.entry(h.finish()).or_default();
+        match same.iter().find(|o| ***o == **t) {
+            Some(o) => *t = o.clone(),
+            None => same.push(t.clone()),
+        }
+    };
+    for l in lights {
+        if let Some(t) = &mut l.texture {
+            share(t);
+        }
+        if let Some(v) = &mut l.video {
+            v.frames.iter_mut().for_each(&mut share);
+        }
+    }
+}
+
 /// Frame files of a video texture: a folder (its .png files by name) or a printf-style pattern
 /// with one `%d` / `%0Nd` (numbered from 0, or from 1 if 0 is missing, up to the first gap).
 pub fn video_frame_paths(pattern: &Path) -> Result<Vec<std::path::PathBuf>> {
@@ -756,7 +784,9 @@ fn load_mesh_file(path: &Path) -> Result<Vec<LoadedMesh>> {
 /// in f32 (the path scenes near the origin take, bit for bit as before) and in f64.
 struct Pending {
     name: String,
+    /// Relative to `offset` (the mesh file's own rebasing, [`LoadedMesh::offset`]).
     positions: Vec<Vec3>,
+    offset: DVec3,
     normals: Option<Vec<Vec3>>,
     indices: Vec<[u32; 3]>,
     transform: Mat4,
@@ -818,7 +848,7 @@ impl Pending {
             None => e.in_file(file),
             Some(by) => referenced_by(e, file, by),
         };
-        if origin == DVec3::ZERO {
+        if origin == DVec3::ZERO && self.offset == DVec3::ZERO {
             return Mesh::with_vertex_data(
                 self.name.clone(),
                 self.positions,
@@ -833,7 +863,7 @@ impl Pending {
         }
         let mut local = Vec::with_capacity(self.positions.len());
         for (i, p) in self.positions.iter().enumerate() {
-            let w = self.transform64.transform_point3(p.as_dvec3());
+            let w = self.transform64.transform_point3(p.as_dvec3() + self.offset);
             if !w.is_finite() || w.abs().max_element() > MAX_COORDINATE as f64 {
                 return Err(map(Error::invalid(format!(
                     "mesh '{}': vertex {i} is at {w} after its transform: coordinates must be finite and at most {MAX_COORDINATE:e} in magnitude",
@@ -918,6 +948,7 @@ fn primitive_object(cx: &ObjectCx, kind: PrimitiveKind, out: &mut Vec<Pending>) 
     out.push(Pending {
         name: o.name.clone().unwrap_or_else(|| kind.name().to_string()),
         positions,
+        offset: DVec3::ZERO,
         normals: Some(normals),
         indices: cx.wind(indices),
         transform: cx.transform,
@@ -962,6 +993,7 @@ fn mesh_object(cx: &ObjectCx, base_dir: &Path, rel: &str, out: &mut Vec<Pending>
         out.push(Pending {
             name,
             positions: m.positions,
+            offset: m.offset,
             normals: m.normals,
             indices: cx.wind(m.indices),
             transform,
@@ -983,7 +1015,7 @@ fn fit(cx: &ObjectCx, path: &Path, loaded: &[LoadedMesh]) -> Result<(Mat4, DMat4
     if !(size.is_finite() && size > 0.0) {
         return Err(Error::invalid_in(cx.file, format!("{}: {size} must be a positive size", cx.key("fit"))));
     }
-    let pts = loaded.iter().flat_map(|m| m.positions.iter()).filter(|p| p.is_finite()).map(|p| p.as_dvec3());
+    let pts = loaded.iter().flat_map(|m| m.positions.iter().map(|p| p.as_dvec3() + m.offset)).filter(|p| p.is_finite());
     let (lo, hi) = pts.fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
     let ext = (hi - lo).max_element();
     if !(ext > 0.0 && ext.is_finite()) {
