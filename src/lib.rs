@@ -28,6 +28,7 @@ pub mod report;
 pub mod resolve;
 pub mod scene;
 pub mod shading;
+pub mod shadowmap;
 pub mod silhouette;
 #[cfg(feature = "viewer")]
 pub mod viewer;

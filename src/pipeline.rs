@@ -37,11 +37,24 @@ pub enum Method {
     /// Depth complexity sampling ([`crate::dc`]): per receiver the exact visibility of `rt:N`'s
     /// `samples` light samples, from the wedges of the light's potential silhouette edges.
     SsvDc { samples: u32 },
+    /// Hard shadow map from the light centre, one tap ([`crate::shadowmap`]).
+    Sm { map: crate::shadowmap::MapParams },
+    /// The shadow map filtered with a fixed `taps`-tap percentage-closer kernel.
+    Pcf { taps: u32, map: crate::shadowmap::MapParams },
+    /// Percentage-closer soft shadows: `blocker` search taps, then `filter` PCF taps.
+    Pcss { blocker: u32, filter: u32, map: crate::shadowmap::MapParams },
 }
 
 impl Method {
-    /// Parses `hard`, `ssv`, `rt:N`, `accum:N`.
+    /// Parses `hard`, `ssv`, `rt:N`, `accum:N`, ...; the shadow-map methods take an optional
+    /// `@SIZE[bBIAS]` suffix (map side and bias in texels, as their labels write them).
     pub fn parse(s: &str) -> std::result::Result<Method, String> {
+        if let Some((m, suffix)) = s.split_once('@') {
+            return crate::shadowmap::parse_suffix(s, suffix).and_then(|p| match Method::parse(m)? {
+                m if m.map_params().is_some() => Ok(m.with_map(p)),
+                _ => Err(format!("'{s}': only sm, pcf and pcss take a shadow map size (@N)")),
+            });
+        }
         let (name, arg) = match s.split_once(':') {
             Some((a, b)) => (a, Some(b)),
             None => (s, None),
@@ -82,12 +95,44 @@ impl Method {
                 n if n <= MAX_DC_SAMPLES => Ok(Method::SsvDc { samples: n }),
                 _ => Err(format!("'{s}': ssv-dc takes at most {MAX_DC_SAMPLES} samples per pixel")),
             },
-            _ => Err(format!("unknown method '{s}': expected hard, ssv, ssv-tex[:N[:FILTER]], ssv-dc[:N], rt[:N] or accum[:N]")),
+            "sm" if arg.is_none() => Ok(Method::Sm { map: Default::default() }),
+            "pcf" => Ok(Method::Pcf { taps: crate::shadowmap::parse_taps(s, "the tap count", arg, 16)?, map: Default::default() }),
+            "pcss" => {
+                use crate::shadowmap::{PCSS_DEFAULT_BLOCKER, PCSS_DEFAULT_FILTER, parse_taps};
+                let mut parts = arg.map(|a| a.split(':'));
+                let mut next = || parts.as_mut().and_then(|p| p.next());
+                let blocker = parse_taps(s, "the blocker-search tap count", next(), PCSS_DEFAULT_BLOCKER)?;
+                let filter = parse_taps(s, "the filter tap count", next(), PCSS_DEFAULT_FILTER)?;
+                if next().is_some() {
+                    return Err(format!("'{s}': expected pcss[:B[:F]]"));
+                }
+                Ok(Method::Pcss { blocker, filter, map: Default::default() })
+            }
+            _ => Err(format!(
+                "unknown method '{s}': expected hard, ssv, ssv-tex[:N[:FILTER]], ssv-dc[:N], rt[:N], accum[:N], sm, pcf[:K] or pcss[:B[:F]]"
+            )),
+        }
+    }
+    /// The shadow map options of a shadow-map method (`None` for the others).
+    pub fn map_params(&self) -> Option<crate::shadowmap::MapParams> {
+        match *self {
+            Method::Sm { map } | Method::Pcf { map, .. } | Method::Pcss { map, .. } => Some(map),
+            _ => None,
+        }
+    }
+    /// The method with shadow map options `p` (unchanged if it uses no shadow map).
+    pub fn with_map(&self, p: crate::shadowmap::MapParams) -> Method {
+        match *self {
+            Method::Sm { .. } => Method::Sm { map: p },
+            Method::Pcf { taps, .. } => Method::Pcf { taps, map: p },
+            Method::Pcss { blocker, filter, .. } => Method::Pcss { blocker, filter, map: p },
+            ref m => m.clone(),
         }
     }
     /// The method's [`Visibility`] implementation for these V-buffer bits and kernel.
     /// `bvh`: the prepared scene's shared BVH slot for ray-traced methods (None: a new one).
     pub fn instantiate(&self, vbuffer_bits: u8, kernel: Kernel, bvh: Option<&Arc<OnceLock<ShadowBvh>>>) -> Arc<dyn Visibility> {
+        use crate::shadowmap::{Lookup, ShadowMapped};
         use crate::volumes::{CoverageMode, HardShadows, SoftShadowVolumes};
         match *self {
             Method::Hard => Arc::new(HardShadows),
@@ -99,6 +144,9 @@ impl Method {
             },
             Method::Accum { samples } => Arc::new(crate::reference::Accumulated { samples }),
             Method::SsvDc { samples } => Arc::new(crate::dc::DepthComplexity::new(samples)),
+            Method::Sm { map } => Arc::new(ShadowMapped::new(Lookup::Hard, map)),
+            Method::Pcf { taps, map } => Arc::new(ShadowMapped::new(Lookup::Pcf { taps }, map)),
+            Method::Pcss { blocker, filter, map } => Arc::new(ShadowMapped::new(Lookup::Pcss { blocker, filter }, map)),
         }
     }
     pub fn label(&self) -> String {
@@ -116,6 +164,9 @@ impl Method {
             Method::Rt { samples } => format!("rt:{samples}"),
             Method::Accum { samples } => format!("accum:{samples}"),
             Method::SsvDc { samples } => format!("ssv-dc:{samples}"),
+            Method::Sm { map } => crate::shadowmap::label("sm", *map),
+            Method::Pcf { taps, map } => crate::shadowmap::label(&format!("pcf:{taps}"), *map),
+            Method::Pcss { blocker, filter, map } => crate::shadowmap::label(&format!("pcss:{blocker}:{filter}"), *map),
         }
     }
 }

@@ -346,6 +346,30 @@ fn depth_test(px: &mut GPixel, depth: f32, mesh: u32, tri: u32) {
     }
 }
 
+/// What a depth pass stores per pixel: the G-buffer's [`GPixel`] (depth and triangle), or the
+/// depth alone (`f32`, +∞ where nothing is hit: a shadow map, [`crate::shadowmap`]).
+pub trait DepthPixel: Copy + Send + Sync {
+    /// [`depth_test`]: keeps the nearer fragment (for `f32`, the smaller depth: the same `t`
+    /// the G-buffer keeps).
+    fn test(&mut self, depth: f32, mesh: u32, tri: u32);
+}
+
+impl DepthPixel for GPixel {
+    #[inline]
+    fn test(&mut self, depth: f32, mesh: u32, tri: u32) {
+        depth_test(self, depth, mesh, tri)
+    }
+}
+
+impl DepthPixel for f32 {
+    #[inline]
+    fn test(&mut self, depth: f32, _: u32, _: u32) {
+        if depth < *self {
+            *self = depth;
+        }
+    }
+}
+
 /// A covered pixel centre of a small triangle, found at setup: `index` into the tiled buffer
 /// (the mesh is the chunk's).
 #[derive(Clone, Copy, Debug, Default)]
@@ -500,7 +524,7 @@ fn setup_chunks(scene: &Scene, view: &View, sequential: bool, fragments: bool) -
 /// Rasterizes a binned triangle into one tile: `r` is its rectangle within the tile. Returns the
 /// number of pixel centres covered.
 #[inline]
-fn raster_in_tile(t: &RasterTri, r: &PixelRect, c: &TileCoord, tile: &mut [GPixel]) -> u64 {
+fn raster_in_tile<P: DepthPixel>(t: &RasterTri, r: &PixelRect, c: &TileCoord, tile: &mut [P]) -> u64 {
     const W: usize = TILE;
     let cover = rect_cover(t, r);
     if cover == RectCover::None {
@@ -512,7 +536,7 @@ fn raster_in_tile(t: &RasterTri, r: &PixelRect, c: &TileCoord, tile: &mut [GPixe
         for_each_covered(t, r, |x, y, inv| {
             covered += 1;
             if inv > 0.0 {
-                depth_test(&mut tile[c.local(x, y)], 1.0 / inv, t.mesh, t.tri);
+                tile[c.local(x, y)].test(1.0 / inv, t.mesh, t.tri);
             }
         });
         return covered;
@@ -541,7 +565,7 @@ fn raster_in_tile(t: &RasterTri, r: &PixelRect, c: &TileCoord, tile: &mut [GPixe
             let i = m.trailing_zeros() as usize;
             m &= m - 1;
             if inv[i] > 0.0 {
-                depth_test(&mut row[i], depth[i], t.mesh, t.tri);
+                row[i].test(depth[i], t.mesh, t.tri);
             }
         }
     }
@@ -562,9 +586,17 @@ pub(super) fn coverage_count(scene: &Scene, view: &View) -> Vec<u32> {
 
 /// See [`super::rasterize`]: the tiled G-buffer and the covered-pixel count.
 pub(super) fn rasterize(scene: &Scene, view: &View, sequential: bool) -> (TiledBuffer<GPixel>, u64) {
-    let outs = setup_chunks(scene, view, sequential, true);
     let mut pixels = super::filled_tiled_buffer(view.width, view.height, GPixel::EMPTY, sequential);
+    let covered = rasterize_into(scene, view, sequential, &mut pixels);
+    (pixels, covered)
+}
+
+/// [`rasterize`] into a buffer of `view`'s size, already cleared (to [`GPixel::EMPTY`] or +∞):
+/// the covered-pixel count.
+pub(super) fn rasterize_into<P: DepthPixel>(scene: &Scene, view: &View, sequential: bool, pixels: &mut TiledBuffer<P>) -> u64 {
+    let outs = setup_chunks(scene, view, sequential, true);
     let grid = pixels.grid;
+    debug_assert_eq!(grid, TileGrid::new(view.width, view.height));
     let tiles = grid.tile_count();
     // Binned triangles by the tiles their rectangle overlaps (a counting sort; each tile's list
     // in submission order), as indices into `tris`.
@@ -594,12 +626,10 @@ pub(super) fn rasterize(scene: &Scene, view: &View, sequential: bool) -> (TiledB
         }
         for out in &outs {
             for f in out.tile_frags(c.index) {
-                depth_test(&mut tile[f.index as usize % TILE_PIXELS], f.t, out.mesh, f.tri);
+                tile[f.index as usize % TILE_PIXELS].test(f.t, out.mesh, f.tri);
             }
         }
         counts[c.index].store(covered, std::sync::atomic::Ordering::Relaxed);
     });
-    let covered =
-        counts.iter().map(|c| c.load(std::sync::atomic::Ordering::Relaxed)).sum::<u64>() + outs.iter().map(|o| o.covered).sum::<u64>();
-    (pixels, covered)
+    counts.iter().map(|c| c.load(std::sync::atomic::Ordering::Relaxed)).sum::<u64>() + outs.iter().map(|o| o.covered).sum::<u64>()
 }

@@ -226,6 +226,17 @@ pub fn coverage_count(scene: &Scene, view: &View) -> Vec<u32> {
     depth::coverage_count(scene, view)
 }
 
+/// The depth pass's depths alone, into `depth` (resized to `view`'s tiled size and cleared to
+/// +∞ first, reusing its allocation): per pixel the view depth of the nearest triangle, the same
+/// `t` [`rasterize`] stores (a shadow map, [`crate::shadowmap`]).
+pub fn rasterize_depth(scene: &Scene, view: &View, sequential: bool, depth: &mut TiledBuffer<f32>) {
+    let grid = tiles::TileGrid::new(view.width, view.height);
+    depth.grid = grid;
+    depth.data.resize(grid.tile_count() * tiles::TILE_PIXELS, f32::INFINITY);
+    depth.for_each_tile(sequential, |_, t| t.fill(f32::INFINITY));
+    depth::rasterize_into(scene, view, sequential, depth);
+}
+
 /// Depth pass: rasterizes every triangle of the scene into a [`GBuffer`].
 /// Returns the buffer and the number of pixels that passed the edge tests (for `--stats`).
 pub fn rasterize(scene: &Scene, view: &View, sequential: bool) -> (GBuffer, u64) {
