@@ -150,9 +150,20 @@ struct RenderArgs {
     /// ssv-tex:32:quad), `ssv-dc:N` (depth complexity sampling: the exact visibility of rt:N's
     /// N light samples per pixel from the wedges, no rays but one per penumbra pixel), `rt:N`
     /// (ray-traced reference, N shadow rays per pixel), `accum:N` (average of N hard shadow
-    /// images from points on the light).
+    /// images from points on the light), and the engines' methods on a shadow map from the light
+    /// centre: `sm` (one tap, hard), `pcf:K` (K taps over a √K-texel square), `pcss:B:F`
+    /// (percentage-closer soft shadows: B blocker-search taps, F filter taps; default 16:16).
     #[arg(long, value_name = "METHOD", default_value = "ssv", value_parser = parse_method)]
     method: Method,
+
+    /// Shadow map side in texels (per cube face) for sm, pcf and pcss: 16 to 8192.
+    #[arg(long, value_name = "N", value_parser = penumbra::shadowmap::parse_size)]
+    shadow_map: Option<u32>,
+
+    /// Constant depth bias of sm, pcf and pcss, in texels (default 1; the slope part comes
+    /// from the receiver's plane and needs no setting).
+    #[arg(long, value_name = "TEXELS", value_parser = penumbra::shadowmap::parse_bias)]
+    shadow_bias: Option<f32>,
 
     /// V-buffer precision of the penumbra pass: 32 (float) or 8 (the paper's §4.2 mode: 6 bits
     /// of penumbra levels plus 2 overflow bits, additive and subtractive parts kept apart).
@@ -335,7 +346,7 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     let long_method = matches!(args.method, Method::Rt { .. } | Method::Accum { .. } | Method::SsvDc { .. });
     let progress = !args.quiet && (args.progress || (long_method && std::io::stderr().is_terminal()));
     let opts = RenderOptions {
-        method: args.method.clone(),
+        method: args.method.with_map_options(args.shadow_map, args.shadow_bias),
         sequential: args.threads == Some(1),
         progress,
         vbuffer_bits: args.vbuffer_bits,

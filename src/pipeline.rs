@@ -120,6 +120,14 @@ impl Method {
             _ => None,
         }
     }
+    /// The method with the shadow map side and bias of `--shadow-map` / `--shadow-bias` where
+    /// given (unchanged if it uses no shadow map).
+    pub fn with_map_options(&self, size: Option<u32>, bias: Option<f32>) -> Method {
+        match self.map_params() {
+            Some(p) => self.with_map(crate::shadowmap::MapParams { size: size.unwrap_or(p.size), bias: bias.unwrap_or(p.bias) }),
+            None => self.clone(),
+        }
+    }
     /// The method with shadow map options `p` (unchanged if it uses no shadow map).
     pub fn with_map(&self, p: crate::shadowmap::MapParams) -> Method {
         match *self {

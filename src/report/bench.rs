@@ -29,8 +29,8 @@ pub struct BenchArgs {
     /// Only these benchmark scenes (comma-separated: default, sphere_grid, mesh70k, bunny).
     #[arg(long, value_name = "NAMES", value_delimiter = ',')]
     pub scenes: Vec<String>,
-    /// Only these methods for the scene rows (default: hard,ssv,rt:16).
-    #[arg(long, value_name = "METHODS", value_delimiter = ',', default_value = "hard,ssv,rt:16")]
+    /// Only these methods for the scene rows (default: hard,sm,pcss,ssv,rt:16).
+    #[arg(long, value_name = "METHODS", value_delimiter = ',', default_value = "hard,sm,pcss,ssv,rt:16")]
     pub methods: Vec<String>,
     /// Leave out the sweeps (scene rows only).
     #[arg(long)]

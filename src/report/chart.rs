@@ -28,13 +28,16 @@ const SCALE: u32 = 2;
 
 /// Colour of a method family (by label prefix).
 pub fn family_color(label: &str) -> (Color, &'static str) {
-    let f = label.split(':').next().unwrap_or("");
+    let f = label.split([':', '@']).next().unwrap_or("");
     match f {
         "hard" => (Color::from_rgba8(110, 110, 110, 255), "HARD"),
         "ssv" => (Color::from_rgba8(214, 39, 40, 255), "SSV"),
         "rt" => (Color::from_rgba8(31, 119, 180, 255), "RT:N"),
         "accum" => (Color::from_rgba8(44, 160, 44, 255), "ACCUM:N"),
         "ssv-dc" => (Color::from_rgba8(255, 127, 14, 255), "SSV-DC:N"),
+        "sm" => (Color::from_rgba8(140, 86, 75, 255), "SM"),
+        "pcf" => (Color::from_rgba8(227, 119, 194, 255), "PCF:K"),
+        "pcss" => (Color::from_rgba8(23, 190, 207, 255), "PCSS:B:F"),
         _ => (Color::from_rgba8(148, 103, 189, 255), "OTHER"),
     }
 }

@@ -34,10 +34,18 @@ pub struct CompareArgs {
     #[arg(long, default_value = "rt:4096")]
     pub reference: String,
 
-    /// Comma-separated methods to measure: hard, ssv, ssv-dc:N, rt:N, accum:N; append `+8bit` for the
-    /// 8-bit V-buffer (e.g. ssv+8bit).
-    #[arg(long, default_value = "hard,ssv,ssv-dc:64,ssv-dc:256,rt:16,rt:64,rt:256,accum:64,accum:256")]
+    /// Comma-separated methods to measure: hard, ssv, ssv-dc:N, rt:N, accum:N, sm, pcf:K,
+    /// pcss:B:F; append `+8bit` to ssv for the 8-bit V-buffer (e.g. ssv+8bit).
+    #[arg(long, default_value = "hard,sm,pcf:16,pcss,ssv,ssv-dc:64,ssv-dc:256,rt:16,rt:64,rt:256,accum:64,accum:256")]
     pub methods: String,
+
+    /// Shadow map side in texels (per cube face) for sm, pcf and pcss: 16 to 8192 (default 2048).
+    #[arg(long, value_name = "N", value_parser = crate::shadowmap::parse_size)]
+    pub shadow_map: Option<u32>,
+
+    /// Constant depth bias of sm, pcf and pcss, in texels (default 1).
+    #[arg(long, value_name = "TEXELS", value_parser = crate::shadowmap::parse_bias)]
+    pub shadow_bias: Option<f32>,
 
     /// Output directory (created if missing).
     #[arg(long, value_name = "DIR")]
@@ -235,7 +243,11 @@ pub fn run_compare(args: &CompareArgs) -> Result<()> {
         .methods
         .split(',')
         .filter(|s| !s.trim().is_empty())
-        .map(|s| crate::pipeline::MethodSpec::parse(s).map_err(Error::invalid))
+        .map(|s| {
+            crate::pipeline::MethodSpec::parse(s)
+                .map(|m| crate::pipeline::MethodSpec { method: m.method.with_map_options(args.shadow_map, args.shadow_bias), ..m })
+                .map_err(Error::invalid)
+        })
         .collect::<Result<_>>()?;
     if methods.is_empty() {
         return Err(Error::invalid("--methods is empty: give e.g. hard,ssv,rt:64"));

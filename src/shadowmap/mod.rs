@@ -678,7 +678,6 @@ impl Visibility for ShadowMapped {
             format!("shadow map, light {li} ({} x {n}^2 f32 depth)", layout.face_count()),
             face_px * 4 * layout.face_count() as u64,
         ));
-        plan.buffers.push(("shadow map rasterizer G-buffer (one face at a time)".into(), face_px * 12));
     }
 
     fn light(&self, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Result<Vec<Vec3>> {

@@ -57,8 +57,20 @@ impl Display {
 }
 
 /// Methods offered in a pane's menu (any [`MethodSpec`] string may be typed as well).
-pub const METHOD_CHOICES: [&str; 9] =
-    ["hard", "ssv", "ssv+8bit", "ssv-tex:32:quad", "ssv-tex:16:bilinear", "ssv-dc:256", "rt:256", "rt:1024", "accum:64"];
+pub const METHOD_CHOICES: [&str; 12] = [
+    "hard",
+    "ssv",
+    "ssv+8bit",
+    "ssv-tex:32:quad",
+    "ssv-tex:16:bilinear",
+    "ssv-dc:256",
+    "sm",
+    "pcf:16",
+    "pcss",
+    "rt:256",
+    "rt:1024",
+    "accum:64",
+];
 
 /// A camera orbiting a target point: yaw about +Y, pitch above the horizon, distance.
 #[derive(Clone, Debug, PartialEq)]
