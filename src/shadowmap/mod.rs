@@ -229,55 +229,48 @@ pub fn fit(scene: &Scene, light: &Light, size: u32) -> Layout {
     let l = light.center.as_dvec3();
     let normal = light_normal(light).map(|n| n.as_dvec3());
     let depth = |p: DVec3| normal.map_or((p - l).length(), |n| (p - l).dot(n));
-    let mut sum = DVec3::ZERO;
-    let (mut any, mut straddle, mut far) = (false, false, 0.0f64);
-    let casters = || scene.meshes.iter().filter(|m| m.material.casts_shadow);
-    for m in casters() {
-        for t in 0..m.indices.len() {
-            let v = m.triangle(t).map(|p| p.as_dvec3());
-            let front = v.map(|p| depth(p) > 0.0);
-            if !front.iter().any(|&f| f) {
-                continue;
-            }
-            if !front.iter().all(|&f| f) {
-                straddle = true;
-            }
-            any = true;
-            for p in v {
-                let w = p - l;
-                let len = w.length();
-                far = far.max(len);
-                if len > 0.0 {
-                    sum += w / len;
-                }
+    let casters: Vec<&Mesh> = scene.meshes.iter().filter(|m| m.material.casts_shadow).collect();
+    // Per caster vertex: whether it is a corner of a triangle with a corner in front of the
+    // light (the triangles the map must hold); a triangle with corners on both sides crosses
+    // the light's plane.
+    let (mut straddle, mut used) = (false, Vec::with_capacity(casters.len()));
+    for m in &casters {
+        let front: Vec<bool> = m.positions.iter().map(|p| depth(p.as_dvec3()) > 0.0).collect();
+        let mut u = vec![false; m.positions.len()];
+        for tri in &m.indices {
+            let f = tri.map(|i| front[i as usize]);
+            if f.iter().any(|&x| x) {
+                straddle |= !f.iter().all(|&x| x);
+                tri.iter().for_each(|&i| u[i as usize] = true);
             }
         }
+        used.push(u);
     }
-    if !any {
+    let points = || casters.iter().zip(&used).flat_map(|(m, u)| m.positions.iter().zip(u).filter(|p| *p.1).map(|(p, _)| p.as_dvec3() - l));
+    if points().next().is_none() {
         return Layout::Empty;
+    }
+    let (mut sum, mut far) = (DVec3::ZERO, 0.0f64);
+    for w in points() {
+        let len = w.length();
+        far = far.max(len);
+        if len > 0.0 {
+            sum += w / len;
+        }
     }
     let cube_near = (far * 1e-5).max(1e-30) as f32;
     let axis = sum.normalize_or_zero();
     if !straddle && axis != DVec3::ZERO {
         let (r, u) = axis.any_orthonormal_pair();
         let (mut tan, mut near, mut ok) = (0.0f64, f64::INFINITY, true);
-        for m in casters() {
-            for t in 0..m.indices.len() {
-                let v = m.triangle(t).map(|p| p.as_dvec3());
-                if !v.iter().any(|&p| depth(p) > 0.0) {
-                    continue;
-                }
-                for p in v {
-                    let w = p - l;
-                    let z = w.dot(axis);
-                    if !(z > 0.0) {
-                        ok = false;
-                        continue;
-                    }
-                    near = near.min(z);
-                    tan = tan.max(w.dot(r).abs().max(w.dot(u).abs()) / z);
-                }
+        for w in points() {
+            let z = w.dot(axis);
+            if !(z > 0.0) {
+                ok = false;
+                break;
             }
+            near = near.min(z);
+            tan = tan.max(w.dot(r).abs().max(w.dot(u).abs()) / z);
         }
         // A margin of 4 texels and 1e-6 so that no caster silhouette touches the map's edge.
         let tan = tan * (1.0 + 4.0 / size as f64) + 1e-6;
@@ -288,7 +281,7 @@ pub fn fit(scene: &Scene, light: &Light, size: u32) -> Layout {
     // Cube faces a caster may touch: face i's pyramid is {w : w·F ≥ |w·R|, w·F ≥ |w·U|}; a
     // triangle whose corners all fail one of its four planes misses it.
     let mut faces = [false; 6];
-    for m in casters() {
+    for m in &casters {
         for t in 0..m.indices.len() {
             let v = m.triangle(t).map(|p| p.as_dvec3());
             if !v.iter().any(|&p| depth(p) > 0.0) {
