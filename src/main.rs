@@ -34,6 +34,8 @@ Examples:
       An animation of a video-textured light, one PNG per frame.
   penumbra render --method ssv-tex:64:bilinear --plan
       Soft shadows through a 64^4 coverage texture, after printing the plan.
+  penumbra render --method pcss --shadow-map 1024 --stats
+      The engines' soft shadows (PCSS) on a 1024x1024 shadow map, then the time per pass.
 
 Errors name the file at fault and exit with status 1; usage errors (an unknown option or a bad
 value) exit with status 2.";
