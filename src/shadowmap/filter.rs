@@ -86,10 +86,12 @@ struct Receiver {
     pl: Vec3,
     /// `|p − c|`.
     dist: f32,
-    /// Unit normal of the receiver's triangle (or `-pl` normalized for a degenerate one).
-    normal: Vec3,
-    /// `normal · (p − c)`: the receiver's plane is `normal · (x − c) = k`.
+    /// `normal · (p − c)` for the unit normal of the receiver's triangle (`-pl` normalized for
+    /// a degenerate one): the receiver's plane is `normal · (x − c) = k`.
     k: f32,
+    /// Per face slot, `normal` dotted with the face's right, up and forward axes: `normal · w`
+    /// for the texel ray `w = r·a + u·b + f` is `a·nd.x + b·nd.y + nd.z`.
+    nd: [Vec3; 6],
 }
 
 /// What the taps of one light share.
@@ -104,25 +106,30 @@ impl Tapper<'_> {
     /// The blocker in direction `w` from the light centre, if any: the texel's depth along its
     /// face axis and the texel's centre ray (scaled to 1 along the axis).
     #[inline]
-    fn blocked(&self, r: &Receiver, w: Vec3, stride: Stride) -> Option<(f32, Vec3)> {
+    fn blocked(&self, r: &Receiver, w: Vec3, stride: Stride) -> Option<(f32, usize, f32, f32)> {
         let (i, face) = self.map.face_of(w)?;
         let (idx, a, b) = face.texel(w, self.map.is_cube(), stride)?;
         let zm = face.depth(idx);
         if !zm.is_finite() {
             return None;
         }
-        let wc = face.r * a + face.u * b + face.f;
-        // The receiver's plane along the texel's centre ray, at depth `k / den`; where that ray
-        // misses the plane (or meets it implausibly far: a plane seen edge-on from the light),
-        // the receiver's own distance along it, `dist / |wc|`.
+        // The receiver's plane along the texel's centre ray `wc`, at depth `k / den`; where that
+        // ray misses the plane (or meets it implausibly far: a plane seen edge-on from the
+        // light), the receiver's own distance along it, `dist / |wc|`.
         let keep = 1.0 - (1.0 - self.keep[i]) * stride.s;
-        let den = r.normal.dot(wc);
+        let nd = r.nd[i];
+        let den = a * nd.x + b * nd.y + nd.z;
         let blocked = if r.k * den > 0.0 && r.k.abs() < 4.0 * r.dist * den.abs() {
             zm * den.abs() < r.k.abs() * keep
         } else {
-            zm * wc.length() < r.dist * keep
+            zm * self.centre_ray(i, a, b).length() < r.dist * keep
         };
-        blocked.then_some((zm, wc))
+        blocked.then_some((zm, i, a, b))
+    }
+    /// The centre ray `r·a + u·b + f` of texel `(a, b)` of face slot `i`.
+    #[inline]
+    fn centre_ray(&self, i: usize, a: f32, b: f32) -> Vec3 {
+        self.map.faces[i].as_ref().map_or(Vec3::ZERO, |f| f.r * a + f.u * b + f.f)
     }
 }
 
@@ -181,7 +188,13 @@ pub(super) fn vbuffer(ctx: &FrameContext, li: usize, map: &ShadowMap, lookup: Lo
                 let pl = p - c;
                 let dist = pl.length();
                 let normal = (tb - ta).cross(tcn - ta).normalize_or(-pl.normalize_or(Vec3::Y));
-                let r = Receiver { pl, dist, normal, k: normal.dot(pl) };
+                let mut nd = [Vec3::ZERO; 6];
+                for (d, f) in nd.iter_mut().zip(&map.faces) {
+                    if let Some(f) = f {
+                        *d = Vec3::new(normal.dot(f.r), normal.dot(f.u), normal.dot(f.f));
+                    }
+                }
+                let r = Receiver { pl, dist, k: normal.dot(pl), nd };
                 let mut rng = SplitMix64::new(pixel_seed(x, y, li, TAP_SEED));
                 tile[tc.local(x, y)] = match lookup {
                     Lookup::Hard => Vec3::splat(if tapper.blocked(&r, pl, Stride::ONE).is_some() { 0.0 } else { 1.0 }),
@@ -272,11 +285,20 @@ fn pcss(
         Shape::Sphere { radius } => 2.0 * radius,
     };
     let ks = d_r / z_min - 1.0;
+    // A search kernel wholly outside a single frustum finds nothing: skip its taps. `qmax`
+    // bounds `|q − c|` over the light.
+    let qmax = match *shape {
+        Shape::Rect { u, v, .. } => 0.5 * (u.length_squared() + v.length_squared()).sqrt(),
+        Shape::Sphere { radius } => radius,
+    };
+    if t.map.misses(r.pl, ks * qmax * 1.001) {
+        return Vec3::ONE;
+    }
     let stride = Stride::for_kernel(ks * ext / r.dist, blocker_taps.points.len() as u32, texel, n);
     let (mut sum, mut count) = (0.0f32, 0u32);
     for (s, q) in blocker_taps.shifted(sx, sy) {
-        if let Some((zm, wc)) = t.blocked(r, r.pl + light_point(s, q) * ks, stride) {
-            sum += zm * wc.dot(axis);
+        if let Some((zm, i, a, b)) = t.blocked(r, r.pl + light_point(s, q) * ks, stride) {
+            sum += zm * t.centre_ray(i, a, b).dot(axis);
             count += 1;
         }
     }

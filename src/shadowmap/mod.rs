@@ -480,6 +480,21 @@ impl ShadowMap {
         self.faces[i].as_ref().map(|f| (i, f))
     }
 
+    /// Whether every direction `pl + e` with `|e| ≤ delta` misses a single-frustum map (so a
+    /// kernel of taps there can find no blocker): with `D = pl·f`, a tap's `w·f ≥ D − δ` and
+    /// `|w·r − pl·r| ≤ δ`, so `|a| ≥ (|pl·r| − δ)/(D + δ)`, outside the face beyond its half-width
+    /// (with a 0.1% margin for rounding). Always false for a cube map.
+    #[inline]
+    pub fn misses(&self, pl: Vec3, delta: f32) -> bool {
+        let (Layout::Single { tan_half, .. }, Some(Some(f))) = (&self.layout, self.faces.first()) else { return false };
+        let d = pl.dot(f.f);
+        if !(d > delta) {
+            return false;
+        }
+        let off = (pl.dot(f.r).abs() - delta).max(pl.dot(f.u).abs() - delta);
+        off > tan_half * 1.001 * (d + delta)
+    }
+
     /// The texel a direction falls in: (face slot, tiled index, centre a, centre b).
     #[inline]
     pub fn texel(&self, w: Vec3) -> Option<(usize, usize, f32, f32)> {
