@@ -227,7 +227,7 @@ fn check_scene(sc: &penumbra::Scene, render: bool) -> Result<(), String> {
         let mut sc = sc.clone();
         sc.camera.width = 8;
         sc.camera.height = 8;
-        for m in ["hard", "ssv", "rt:2"] {
+        for m in ["hard", "ssv", "rt:2", "sm@64", "pcss@64"] {
             let opts = RenderOptions { method: Method::parse(m).unwrap(), ..Default::default() };
             // An error is fine (a clear refusal); a frame must hold V in [0, 1].
             if let Ok(f) = penumbra::render(&sc, &opts)

@@ -328,7 +328,7 @@ fn what_the_gpu_does_not_cover_is_a_clear_error() {
     assert!(e.contains("need a rect light"), "{e}");
     // Methods the GPU path does not run.
     let sc = shipped("quad.toml", 32, 32);
-    for m in ["rt:4", "accum:4", "ssv-dc:4"] {
+    for m in ["rt:4", "accum:4", "ssv-dc:4", "sm", "pcss"] {
         let opts = RenderOptions { backend: Backend::Gpu, method: Method::parse(m).unwrap(), ..Default::default() };
         let e = penumbra::render(&sc, &opts).unwrap_err().to_string();
         assert!(e.contains("covers the methods hard, ssv and ssv-tex") && e.contains("--backend cpu"), "{m}: {e}");
