@@ -11,7 +11,6 @@
 // `!(x > 0.0)` is used on purpose throughout: it also rejects NaN, which `x <= 0.0` would not.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-pub mod budget;
 pub mod coverage;
 pub mod dc;
 pub mod emitters;
@@ -23,6 +22,8 @@ pub mod output;
 pub mod pass1;
 pub mod pass2;
 pub mod pipeline;
+/// The whole-render memory and time estimate (part of the frame's plan: [`pipeline::budget`]).
+pub use pipeline::budget;
 pub mod raster;
 pub mod reference;
 pub mod report;

@@ -143,10 +143,14 @@ fn help_claims_hold() {
     let render = help(&["render", "--help"]);
     let compare = help(&["compare", "--help"]);
     let para = |text: &str, flag: &str| text.lines().find(|l| l.trim_start().starts_with(flag)).unwrap_or_default().to_string();
-    let methods: Vec<String> =
-        para(&render, "--method <").split('`').skip(1).step_by(2).map(|m| m.replace(":N", ":4").replace("FILTER", "nearest")).collect();
+    let methods: Vec<String> = para(&render, "--method <")
+        .split('`')
+        .skip(1)
+        .step_by(2)
+        .map(|m| m.replace(":N", ":4").replace("FILTER", "nearest").replace(":B:F", ":4:4").replace(":K", ":4"))
+        .collect();
     let bases: Vec<&str> = methods.iter().map(|m| m.split(':').next().unwrap()).collect();
-    assert_eq!(bases, ["hard", "ssv", "ssv-tex", "ssv-dc", "rt", "accum"], "{methods:?}");
+    assert_eq!(bases, ["hard", "ssv", "ssv-tex", "ssv-dc", "rt", "accum", "sm", "pcf", "pcss"], "{methods:?}");
     let compare_methods = para(&compare, "--methods <");
     let dir = scratch("claims");
     for (m, base) in methods.iter().zip(&bases) {

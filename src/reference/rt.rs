@@ -82,26 +82,7 @@ pub fn estimated_bytes(triangles: usize) -> u64 {
     triangles as u64 * 320
 }
 
-static MEMORY_BUDGET: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-
-/// Sets the BVH memory budget for this process (the CLI's `--max-memory`); 0 restores the
-/// default ([`default_memory_budget`]).
-pub fn set_memory_budget(bytes: u64) {
-    MEMORY_BUDGET.store(bytes, std::sync::atomic::Ordering::Relaxed);
-}
-
-/// The BVH memory budget: the one set by [`set_memory_budget`], else half the machine's
-/// available memory (Linux `/proc/meminfo`), else 16 GiB.
-pub fn default_memory_budget() -> u64 {
-    let set = MEMORY_BUDGET.load(std::sync::atomic::Ordering::Relaxed);
-    if set > 0 {
-        return set;
-    }
-    let avail = std::fs::read_to_string("/proc/meminfo")
-        .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("MemAvailable:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok()));
-    avail.map_or(16 << 30, |kb| kb * 1024 / 2)
-}
+pub use crate::scene::limits::{default_memory_budget, set_memory_budget};
 
 /// Caster triangle count the BVH would hold (before duplicate removal).
 pub fn caster_triangles(scene: &Scene) -> usize {

@@ -25,7 +25,7 @@ pub const REFERENCE_VERSION: u32 = 1;
 /// The source of the code a reference image depends on: rasterization, shading, the
 /// reference methods, shadow passes and the scene model.
 pub const CODE: &[&str] = &[
-    include_str!("../pipeline.rs"),
+    include_str!("../pipeline/mod.rs"),
     include_str!("../visibility.rs"),
     include_str!("../reference/mod.rs"),
     include_str!("../reference/rt.rs"),

@@ -100,7 +100,7 @@ pub fn parse_gltf(path: &Path, bytes: &[u8], base: Option<&Path>) -> Result<Vec<
     let mut out = Vec::new();
     let mut visited = vec![false; document.nodes().len()];
     let (triangles, vertices) = count_geometry(&document, &roots);
-    crate::budget::check_mesh_file(path, triangles, vertices)?;
+    super::limits::check_mesh_file(path, triangles, vertices)?;
     let local64 = node_transforms_f64(bytes, document.nodes().len());
     let mut stack: Vec<(gltf::Node, DMat4, usize, Vec<Part>)> =
         roots.into_iter().rev().map(|n| (n, DMat4::IDENTITY, 0, Vec::new())).collect();

@@ -15,41 +15,14 @@
 use crate::error::{Error, Result};
 use crate::pipeline::{Method, RenderOptions};
 use crate::scene::Scene;
-use std::path::Path;
 
 /// The budget in bytes: `--max-memory` when given, else half the available memory
-/// ([`crate::reference::rt::default_memory_budget`], which the option sets).
+/// ([`crate::scene::limits::default_memory_budget`], which the option sets).
 pub fn memory_budget() -> u64 {
-    crate::reference::rt::default_memory_budget()
+    crate::scene::limits::default_memory_budget()
 }
 
-/// Bytes per triangle from a mesh file to a prepared caster: the loader's indices (12), the
-/// mesh's indices and welded topology (24), the edge adjacency (tri_edges 24 + ~1.5 edges × 8),
-/// and the transient smoothing and edge-grouping buffers of the mesh being built (~72, counted
-/// for every mesh: an upper bound).
-pub const BYTES_PER_LOADED_TRIANGLE: u64 = 144;
-/// Bytes per vertex: loaded position + normal (24), then the mesh's position, normal and a
-/// corner split at a crease (~2 × 24), and the weld's hash grid (~16).
-pub const BYTES_PER_LOADED_VERTEX: u64 = 88;
-
-/// Refuses a mesh file whose geometry would not fit the budget, before it is read: `path`'s
-/// `triangles` and `vertices` (from its headers, e.g. glTF accessor counts over every node).
-pub fn check_mesh_file(path: &Path, triangles: u64, vertices: u64) -> Result<()> {
-    let need = triangles.saturating_mul(BYTES_PER_LOADED_TRIANGLE).saturating_add(vertices.saturating_mul(BYTES_PER_LOADED_VERTEX));
-    let budget = memory_budget();
-    if need > budget {
-        return Err(Error::invalid_in(
-            path,
-            format!(
-                "{triangles} triangles, {vertices} vertices (instances included): about {} MiB to load, over the memory \
-                 budget of {} MiB (--max-memory)",
-                need >> 20,
-                budget >> 20
-            ),
-        ));
-    }
-    Ok(())
-}
+pub use crate::scene::limits::{BYTES_PER_LOADED_TRIANGLE, BYTES_PER_LOADED_VERTEX, check_mesh_file};
 
 /// One estimated item: what, bytes, and seconds of precomputation (0 for a plain buffer).
 #[derive(Clone, Debug, PartialEq)]

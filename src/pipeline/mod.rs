@@ -5,6 +5,8 @@
 //! pass 1, hard shadow quads, §3.2.1 → wedges → pass 2, §3.2.2; see [`crate::volumes`]) →
 //! resolve (Figure 3) → emitters (the visible lights drawn into the image, [`crate::emitters`]).
 
+pub mod budget;
+
 use crate::error::Result;
 use crate::pass2::Kernel;
 use crate::reference::rt::ShadowBvh;
@@ -500,7 +502,7 @@ impl Renderer {
         if opts.vbuffer_bits != 32 && opts.vbuffer_bits != 8 {
             return Err(crate::Error::invalid(format!("vbuffer_bits = {}: must be 32 or 8", opts.vbuffer_bits)));
         }
-        crate::budget::check(&scene, opts)?;
+        budget::check(&scene, opts)?;
         let method = self.method(opts);
         render_with(self, &scene, &*method, opts)
     }
