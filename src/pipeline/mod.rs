@@ -151,6 +151,14 @@ impl Method {
             _ => None,
         }
     }
+    /// An error naming the option for a parameter out of range (a method built directly by a
+    /// library caller rather than parsed); checked before anything is estimated or allocated.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        match self {
+            Method::Sm { map } | Method::Pcf { map, .. } | Method::Pcss { map, .. } => map.check(),
+            _ => Ok(()),
+        }
+    }
     /// Light samples per pixel of the sampling methods (rt, accum, ssv-dc); `None` for the
     /// others.
     pub fn samples(&self) -> Option<u32> {
@@ -502,6 +510,7 @@ impl Renderer {
         if opts.vbuffer_bits != 32 && opts.vbuffer_bits != 8 {
             return Err(crate::Error::invalid(format!("vbuffer_bits = {}: must be 32 or 8", opts.vbuffer_bits)));
         }
+        opts.method.check().map_err(crate::Error::invalid)?;
         budget::check(&scene, opts)?;
         let method = self.method(opts);
         render_with(self, &scene, &*method, opts)

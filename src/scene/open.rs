@@ -102,7 +102,11 @@ impl SceneArgs {
     /// The scene with every override applied, validated. Errors name the scene file (or the
     /// flag at fault).
     pub fn open(&self) -> Result<Scene> {
-        set_assets_dir(self.assets.clone());
+        // Only a given `--assets` is set (process-wide): opening a scene without it leaves the
+        // folder another caller chose, or the default, in place.
+        if let Some(a) = &self.assets {
+            set_assets_dir(Some(a.clone()));
+        }
         let parts = |flag: &str, v: &Option<String>| -> Result<Vec<PartRef>> {
             let Some(v) = v else { return Ok(Vec::new()) };
             let list: Vec<PartRef> = v.split(',').filter(|s| !s.trim().is_empty()).map(PartRef::parse).collect();
