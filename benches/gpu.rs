@@ -21,33 +21,12 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use penumbra::gpu::{GpuShadows, PassTimes};
 use penumbra::pipeline::Backend;
-use penumbra::raster::{View, rasterize};
+use penumbra::raster::View;
 use penumbra::scene::bench;
 use penumbra::visibility::{FrameContext, Stats};
 use penumbra::volumes::{CoverageMode, VolumeMethod};
-use penumbra::{Method, RenderOptions, Renderer, Scene};
+use penumbra::{Method, RenderOptions, Renderer};
 use std::time::{Duration, Instant};
-
-/// Runs `f` on the CPU frame context of `scene` (CPU depth, so only the GPU shadow passes are
-/// timed by the callers).
-fn with_context<R>(scene: &Scene, f: impl FnOnce(&FrameContext) -> R) -> R {
-    let view = View::new(&scene.camera);
-    let (gbuf, _) = rasterize(scene, &view, false);
-    let tile_bounds = gbuf.tile_bounds(&view);
-    let receiver = gbuf.receiver_mask();
-    let adjacency = penumbra::silhouette::adjacency_for(scene);
-    let ctx = FrameContext {
-        scene,
-        view: &view,
-        gbuf: &gbuf,
-        tile_bounds: &tile_bounds,
-        receiver: &receiver,
-        adjacency: &adjacency,
-        sequential: false,
-        progress: false,
-    };
-    f(&ctx)
-}
 
 fn gpu(c: &mut Criterion) {
     let g = match penumbra::gpu::context() {
@@ -77,7 +56,8 @@ fn gpu(c: &mut Criterion) {
             })
         });
         group.bench_function(format!("{name}/depth-wall"), |b| b.iter(|| penumbra::gpu::rasterize(scene, &view).expect("GPU depth")));
-        with_context(scene, |ctx| {
+        // CPU depth, so only the GPU shadow passes are timed.
+        FrameContext::with_cpu(scene, |ctx| {
             let hard = GpuShadows::new(VolumeMethod::hard());
             let ssv = GpuShadows::new(VolumeMethod::soft(CoverageMode::Exact, 32, Default::default()));
             let run = |m: &GpuShadows| -> PassTimes { m.run(ctx, 0, &mut Stats::default()).expect("GPU passes").1 };

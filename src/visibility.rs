@@ -118,6 +118,30 @@ pub struct FrameContext<'a> {
     pub progress: bool,
 }
 
+impl FrameContext<'_> {
+    /// Runs `f` on the CPU's frame context of `scene` at its own camera (depth pass, tile
+    /// bounds, receiver mask, the casters' adjacency; rayon's pool): for running one method's
+    /// light pass outside a frame, as the tests and benchmarks that compare methods or backends
+    /// on the same G-buffer do.
+    pub fn with_cpu<R>(scene: &Scene, f: impl FnOnce(&FrameContext) -> R) -> R {
+        let view = View::new(&scene.camera);
+        let (gbuf, _) = crate::raster::rasterize(scene, &view, false);
+        let tile_bounds = gbuf.tile_bounds(&view);
+        let receiver = gbuf.receiver_mask();
+        let adjacency = crate::silhouette::adjacency_for(scene);
+        f(&FrameContext {
+            scene,
+            view: &view,
+            gbuf: &gbuf,
+            tile_bounds: &tile_bounds,
+            receiver: &receiver,
+            adjacency: &adjacency,
+            sequential: false,
+            progress: false,
+        })
+    }
+}
+
 /// A visibility method: fills one light's V-buffer for a frame.
 pub trait Visibility: Send + Sync {
     /// Whether it needs the casters' edge adjacency (the shadow volume methods).

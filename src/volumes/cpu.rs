@@ -3,7 +3,7 @@
 //! §3.2.2, [`crate::pass2`]: exact coverage, or the §3.3 coverage texture; float or §4.2 8-bit
 //! V-buffer) over the tiles, produces the resolved V-buffer.
 
-use super::{CoverageMode, CoverageSource, FrontEnd, LightVolumes, VolumeMethod, count_pass2, enclosed_light};
+use super::{CoverageMode, CoverageSource, FrontEnd, VolumeMethod, count_pass2, enclosed_light};
 use crate::error::Result;
 use crate::pass2::{self, Kernel};
 use crate::raster::tiles::TiledBuffer;
@@ -31,11 +31,11 @@ impl SoftShadowVolumes {
     }
 }
 
-/// Pass 1 of the prepared volumes: the V-buffer holding `1 − H`.
-fn run_pass1(ctx: &FrameContext, vol: &LightVolumes, stats: &mut Stats) -> TiledBuffer<f32> {
+/// Pass 1 of a light's quads: the V-buffer holding `1 − H`.
+fn run_pass1(ctx: &FrameContext, eye_count: i32, quads: &[pass1::ShadowQuad], stats: &mut Stats) -> TiledBuffer<f32> {
     let t = Instant::now();
-    let mut v = TiledBuffer::new(ctx.view.width, ctx.view.height, 1.0 - vol.eye_count as f32);
-    let tested = pass1::render(&vol.quads, ctx.view, ctx.gbuf, ctx.tile_bounds, &mut v, ctx.sequential);
+    let mut v = TiledBuffer::new(ctx.view.width, ctx.view.height, 1.0 - eye_count as f32);
+    let tested = pass1::render(quads, ctx.view, ctx.gbuf, ctx.tile_bounds, &mut v, ctx.sequential);
     stats.pixels_pass1 += tested;
     stats.time("pass1", t.elapsed());
     // Depth read + V read/write per tested pixel (§5.2 style accounting).
@@ -47,18 +47,8 @@ fn run_pass1(ctx: &FrameContext, vol: &LightVolumes, stats: &mut Stats) -> Tiled
 /// the light's silhouette is empty and the eye is in no volume (all lit).
 pub fn hard_pass(ctx: &FrameContext, li: usize, stats: &mut Stats) -> Option<(TiledBuffer<f32>, Vec<pass1::ShadowQuad>)> {
     let (eye_count, quads) = super::silhouette_quads(ctx, li, stats)?;
-    let light = &ctx.scene.lights[li];
-    let vol = LightVolumes {
-        eye_count,
-        quads,
-        emitter: crate::coverage::Emitter::of(light),
-        wedges: Vec::new(),
-        coverage: None,
-        light_texture: None,
-        dark: glam::BVec3::FALSE,
-    };
-    let v = run_pass1(ctx, &vol, stats);
-    Some((v, vol.quads))
+    let v = run_pass1(ctx, eye_count, &quads, stats);
+    Some((v, quads))
 }
 
 /// Both passes of the front end's method on the CPU: the resolved V-buffer of light `li`.
@@ -67,7 +57,7 @@ fn run(front: &FrontEnd, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Re
         return Ok(v);
     }
     let Some(vol) = front.prepare(ctx, li, stats, u64::MAX)? else { return Ok(vec![Vec3::ONE; ctx.receiver.len()]) };
-    let mut v = run_pass1(ctx, &vol, stats);
+    let mut v = run_pass1(ctx, vol.eye_count, &vol.quads, stats);
     let Some(coverage) = &vol.coverage else { return Ok(resolve::scalar_to_rgb(&v, ctx.receiver)) };
     let m = front.method;
     let (view, gbuf, tb, seq, w) = (ctx.view, ctx.gbuf, ctx.tile_bounds, ctx.sequential, &vol.wedges[..]);

@@ -96,7 +96,7 @@ pub enum CoverageSource {
     /// Exact clipping (rect, with the method's kernel) or disk (sphere) coverage.
     Exact,
     /// A coverage texture (one channel, or three for a textured light) and its filter.
-    Texture { frame: LightFrame, table: Arc<CoverageTexture>, filter: Filter, built: bool },
+    Texture { frame: LightFrame, table: Arc<CoverageTexture>, filter: Filter },
 }
 
 /// One light's shadow volumes, ready for passes 1 and 2 on either backend.
@@ -175,7 +175,7 @@ impl FrontEnd {
                     stats.time("setup", t.elapsed());
                 }
                 stats.coverage_texture_bytes += table.memory_bytes() as u64;
-                CoverageSource::Texture { frame: *frame, table, filter, built }
+                CoverageSource::Texture { frame: *frame, table, filter }
             }
             (Some(_), Emitter::Sphere { .. }) => unreachable!("unsupported() rejects coverage textures for sphere lights"),
         };

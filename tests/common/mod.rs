@@ -413,22 +413,7 @@ pub fn gradient_checker_texture(n: u32, checker: f32) -> penumbra::scene::LightT
 
 /// The CPU's frame context (depth, tile bounds, adjacency) for `sc`, handed to `f`.
 pub fn with_context<R>(sc: &penumbra::Scene, f: impl FnOnce(&penumbra::visibility::FrameContext) -> R) -> R {
-    let view = penumbra::raster::View::new(&sc.camera);
-    let (gbuf, _) = penumbra::raster::rasterize(sc, &view, false);
-    let tile_bounds = gbuf.tile_bounds(&view);
-    let receiver = gbuf.receiver_mask();
-    let adjacency = penumbra::silhouette::adjacency_for(sc);
-    let ctx = penumbra::visibility::FrameContext {
-        scene: sc,
-        view: &view,
-        gbuf: &gbuf,
-        tile_bounds: &tile_bounds,
-        receiver: &receiver,
-        adjacency: &adjacency,
-        sequential: false,
-        progress: false,
-    };
-    f(&ctx)
+    penumbra::visibility::FrameContext::with_cpu(sc, f)
 }
 
 /// A glTF instancing one box mesh (12 triangles) under `n` nodes on a grid over the ground.
