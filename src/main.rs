@@ -548,6 +548,7 @@ fn stats_table(s: &Stats, render_time: Duration) -> String {
         row(&mut t, "per-sample updates (ssv-dc)", grouped(s.sample_updates));
         row(&mut t, "pixels decided by rays (ssv-dc ties)", grouped(s.ray_fallback_pixels));
         row(&mut t, "pixels traced by rt's rays (ssv-dc, cheaper)", grouped(s.traced_pixels));
+        row(&mut t, "  of which: tile test budget spent", grouped(s.budget_traced_pixels));
     }
     row(&mut t, "shadow-pass bandwidth", format!("{:.2} MB", s.shadow_bandwidth_bytes as f64 / 1e6));
     if !s.times.is_empty() {

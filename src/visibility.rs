@@ -41,6 +41,9 @@ pub struct Stats {
     /// Depth complexity sampling: pixels some wedge reaches that took `rt:N`'s shadow rays,
     /// the cheaper way for them ([`crate::dc::Path`]).
     pub traced_pixels: u64,
+    /// Depth complexity sampling: of [`Stats::traced_pixels`], those traced because their
+    /// tile's in-wedge tests reached the cost of its rays ([`crate::dc::TILE_BUDGET`]).
+    pub budget_traced_pixels: u64,
     /// Bytes of depth and V-buffer read and written by the shadow passes (paper §5.2).
     pub shadow_bandwidth_bytes: u64,
     /// Lights whose shadow passes were left out (they emit away from every receiver in view).

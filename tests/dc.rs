@@ -411,7 +411,9 @@ fn update_and_ray_paths_agree() {
         eprintln!("{name}: traced {} (rays), {} (auto), {} (updates)", sr.traced_pixels, sa.traced_pixels, su.traced_pixels);
         assert!(sr.traced_pixels > 100, "{name}: forced rays traced only {} pixels", sr.traced_pixels);
         assert_eq!(su.traced_pixels, 0, "{name}");
-        assert!(sa.traced_pixels <= sr.traced_pixels, "{name}");
+        // Auto traces no pixel forced rays leave to pass 1, except in a tile that spent its test
+        // budget (its undecided pixels all trace).
+        assert!(sa.traced_pixels <= sr.traced_pixels + sa.budget_traced_pixels, "{name}");
         let (mut rays_off_rt, mut ups_off_rt) = (0, 0);
         for i in 0..rt.len() {
             // Not traced under forced rays: no wedge reaches the pixel, pass 1 decides it both ways.
@@ -420,14 +422,18 @@ fn update_and_ray_paths_agree() {
                 assert_eq!(rays[i], ups[i], "{name} pixel {i}: differs from rt:{n} but was not decided by pass 1");
             }
             ups_off_rt += (ups[i] != rt[i]) as usize;
-            assert!(auto[i] == rays[i] || auto[i] == ups[i], "{name} pixel {i}: auto {} is neither path's", auto[i]);
+            // (or rt:N's own value: a pixel of a tile that spent its budget and that no wedge
+            // reaches is traced by auto, decided by pass 1 under both forced paths)
+            let ok = auto[i] == rays[i] || auto[i] == ups[i] || (sa.budget_traced_pixels > 0 && auto[i] == rt[i]);
+            assert!(ok, "{name} pixel {i}: auto {} is neither path's", auto[i]);
         }
         let receivers = rt.len();
         assert!(rays_off_rt * 1000 <= receivers, "{name}: forced rays off rt:{n} on {rays_off_rt} pixels");
         assert!(ups_off_rt * 1000 <= receivers, "{name}: forced updates off rt:{n} on {ups_off_rt} pixels");
         if *name == "helmet" {
             // A multi-part model takes both ways.
-            assert!(sa.traced_pixels > 0 && sa.traced_pixels < sr.traced_pixels, "{name}: auto traced {}", sa.traced_pixels);
+            let (t, b) = (sa.traced_pixels, sa.budget_traced_pixels);
+            assert!(t > 0 && t - b < sr.traced_pixels, "{name}: auto traced {t} ({b} by the budget)");
         }
     }
 }

@@ -44,8 +44,12 @@
 //!   whichever is cheaper ([`Path`]): a pixel with many candidate updates (a multi-part model's
 //!   thin parts, ~10³ per pixel on the FlightHelmet) takes `rt:N`'s shadow rays
 //!   ([`crate::reference::rt::PixelRays`], bit for bit), and once it is known to, no later
-//!   wedge of its tile tests it. The worst case is bounded by `rt:N` plus the tests that
-//!   decide it.
+//!   wedge of its tile tests it. A tile stops testing once its tests have cost what
+//!   its undecided pixels' rays would ([`TILE_BUDGET`]) and traces those pixels: the worst
+//!   case is bounded by about twice `rt:N`'s rays, whatever the bin lists hold.
+//! * **Pass 1 where it is read.** Pass 1's count is read only by a pixel that no wedge changes;
+//!   a tile whose pixels all take rays or updates never runs pass 1 ([`HardPass`]); the other
+//!   tiles run it exactly as [`crate::pass1::render`] does (the same bits).
 //!
 //! `V(p) = Σ_j w_j [d_j = 0] / Σ_j w_j` with `rt:N`'s per-pixel stratified samples and weights
 //! (textured lights: per-texel radiance; sphere lights: the disk through the centre facing p).
@@ -616,6 +620,19 @@ pub struct DcCounts {
     pub fallback_pixels: u64,
     /// Pixels some wedge reaches that were decided by `rt:N`'s shadow rays ([`Path`]).
     pub traced_pixels: u64,
+    /// Pass 1's footprint tests, in the tiles that needed its count.
+    pub pass1_tested: u64,
+    /// Of `traced_pixels`, those traced because their tile spent its test budget.
+    pub budget_pixels: u64,
+}
+
+/// Pass 1 of one light, run per tile where [`render`] needs its count (a tile whose pixels all
+/// take rays or updates never reads it): the eye count, the shadow quads from the light centre
+/// and their screen setup and tile bins ([`crate::pass1::bin`]; `None`: no quad reaches a tile).
+pub struct HardPass<'a> {
+    pub eye_count: i32,
+    pub quads: &'a [ShadowQuad],
+    pub binned: Option<(Vec<Option<crate::pass1::QuadRaster>>, crate::raster::tiles::Bins)>,
 }
 
 /// Which way a pixel that some candidate's wedge reaches gets its `N` samples decided. Both
@@ -623,7 +640,8 @@ pub struct DcCounts {
 /// describe (and where it traces, the pixel is `rt:N`'s, bit for bit).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Path {
-    /// Per pixel, the cheaper of the two by [`prefers_rays`].
+    /// Per pixel, the cheaper of the two by [`prefers_rays`]; per tile, rays for the pixels still
+    /// undecided once its tests have cost what their rays would ([`tile_budget`]).
     #[default]
     Auto,
     /// The anchor ray and the edge updates (counting rays only where the anchor ties).
@@ -668,6 +686,28 @@ pub fn trace_threshold(path: Path, n: usize, rays: bool) -> u32 {
     }
 }
 
+/// Work units of one box test against a wedge's planes in [`LightPass::tile_updates`] (one
+/// lane of the in-wedge test is 1).
+const BOX_WORK: u64 = 4;
+
+/// A tile's budget of in-wedge test work (lanes tested plus box tests, [`BOX_WORK`]) before its
+/// pixels still undecided take rays: the rays' cost, `live` pixels × `n` rays at
+/// [`TILE_BUDGET`] work units per ray. Past it the tile's cost is at most its rays' plus that
+/// much again (rent or buy), however many wedges its bin list holds: on the FlightHelmet a tile
+/// under the helmet has up to 43k wedges in its list and ~80% of its pixels trace anyway.
+fn tile_budget(live: u64, n: usize) -> u64 {
+    live * n as u64 * TILE_BUDGET
+}
+
+/// Work units one shadow ray costs, for [`tile_budget`]: measured on the FlightHelmet at 512²
+/// (2-core AMD EPYC, AVX2, issue 22): ~4 ns per unit of in-wedge test work (113M units in
+/// ~0.45 s), ~190 ns per rt:16 ray, so ≈ 48. Swept 4–64 single-threaded (min of 5 runs, CPU
+/// time): helmet ssv-dc:16 1529 ms without a budget → 1277 at 48 (1137–1200 at 8–32), ssv-dc:64
+/// 2595 → 2251; the bunny, whose rays are dearer (its in-wedge rays graze its dense surface),
+/// unchanged at 48 (758 → 786, 921 → 874, the noise) and slower below 32 (ssv-dc:64 1278 at 16,
+/// 1594 at 4).
+pub const TILE_BUDGET: u64 = 48;
+
 /// Per-pixel scratch: the pixel's samples, weights and counters.
 #[derive(Default)]
 struct Scratch {
@@ -683,12 +723,19 @@ struct TileUpdates {
     start: [u32; TILE_PIXELS],
     end: [u32; TILE_PIXELS],
     traced: [bool; TILE_PIXELS],
+    /// Traced because the tile spent its test budget ([`tile_budget`]).
+    budget: [bool; TILE_PIXELS],
     updates: Vec<EdgeUpdate>,
 }
 
 impl TileUpdates {
-    const EMPTY: TileUpdates =
-        TileUpdates { start: [0; TILE_PIXELS], end: [0; TILE_PIXELS], traced: [false; TILE_PIXELS], updates: Vec::new() };
+    const EMPTY: TileUpdates = TileUpdates {
+        start: [0; TILE_PIXELS],
+        end: [0; TILE_PIXELS],
+        traced: [false; TILE_PIXELS],
+        budget: [false; TILE_PIXELS],
+        updates: Vec::new(),
+    };
     fn of(&self, i: usize) -> &[EdgeUpdate] {
         &self.updates[self.start[i] as usize..self.end[i] as usize]
     }
@@ -786,7 +833,7 @@ struct LightPass<'a> {
     cands: &'a Candidates,
     view: &'a View,
     gbuf: &'a GBuffer,
-    hard: &'a TiledBuffer<f32>,
+    hard: &'a HardPass<'a>,
     bvh: &'a anchor::AnchorBvh,
     /// `rt:N`'s shadow rays (`None`: [`Path::Updates`], never traced).
     rays: Option<&'a Tracer<'a>>,
@@ -842,12 +889,22 @@ impl LightPass<'_> {
         // way gives rt:N's samples).
         let stride = STRIDE.min(list.len().max(1));
         let mut done = 0u64;
+        // The tile's test budget: what its live pixels' rays would cost ([`TILE_BUDGET`]).
+        let live0: u64 = live.iter().map(|l| l.iter().filter(|&&v| v != 0).count() as u64).sum();
+        let budget = if self.path == Path::Auto && threshold != u32::MAX { tile_budget(live0, self.n) } else { u64::MAX };
+        let mut spent = 0u64;
+        let mut cut = false;
         'passes: for s in 0..stride {
             for &wi in list.iter().skip(s).step_by(stride) {
                 done += 1;
                 let Some(tb) = &tile_box else { break 'passes };
+                if spent > budget {
+                    cut = true;
+                    break 'passes;
+                }
                 let w = &cands.wedges[wi as usize];
                 let Some(wr) = rects[wi as usize] else { continue };
+                spent += BOX_WORK;
                 if !box_may_enter(w.planes(), tb) {
                     continue;
                 }
@@ -857,9 +914,11 @@ impl LightPass<'_> {
                 let mut tris = None;
                 for pair in ry0 / 2..ry1.div_ceil(2) {
                     let Some(b) = &boxes[pair] else { continue };
+                    spent += BOX_WORK;
                     if !box_may_enter(w.planes(), b) {
                         continue;
                     }
+                    spent += LANES as u64;
                     let range = |row: usize| {
                         if (ry0..ry1).contains(&row) { ((i0 + (row % 2) * TILE) as u32, (i1 + (row % 2) * TILE) as u32) } else { (0, 0) }
                     };
@@ -937,9 +996,12 @@ impl LightPass<'_> {
         let mut traced_lanes = [0u32; TILE / 2];
         let mut total = 0;
         for i in 0..TILE_PIXELS {
-            // Saturated: valid, with hits, and no longer live.
-            let trace = count[i] > 0 && live[i / (2 * TILE)][i % (2 * TILE)] == 0;
+            // Saturated: valid, with hits, and no longer live; or, where the tile spent its
+            // budget, every pixel still live (its remaining wedges untested).
+            let l = live[i / (2 * TILE)][i % (2 * TILE)] != 0;
+            let trace = (count[i] > 0 && !l) || (cut && l);
             out.traced[i] = trace;
+            out.budget[i] = cut && l;
             traced_lanes[i / (2 * TILE)] |= (trace as u32) << (i % (2 * TILE));
             out.start[i] = total;
             out.end[i] = total;
@@ -1015,7 +1077,14 @@ impl LightPass<'_> {
     /// Every pixel of the tile from its updates: none, pass 1's count; else `rt:N`'s shadow
     /// rays or the anchor ray and the updates, as [`Path`] says.
     fn resolve_tile(&self, tc: TileCoord, tile: &mut [Vec3], ups: &TileUpdates, k: &mut DcCounts) {
-        let (hv, gt) = (self.hard.tile(tc.index), self.gbuf.pixels.tile(tc.index));
+        let gt = self.gbuf.pixels.tile(tc.index);
+        // Pass 1's count, only for a tile where some pixel keeps it (none traced, no update).
+        let mut hv = [1.0 - self.hard.eye_count as f32; TILE_PIXELS];
+        if (0..TILE_PIXELS).any(|i| gt[i].is_hit() && !ups.traced[i] && ups.of(i).is_empty()) {
+            if let Some(b) = &self.hard.binned {
+                k.pass1_tested += crate::pass1::render_tile(self.hard.quads, b, self.view, self.gbuf, tc, &mut hv);
+            }
+        }
         let mut sc = Scratch::default();
         for y in tc.y0..tc.y1 {
             for x in tc.x0..tc.x1 {
@@ -1026,6 +1095,7 @@ impl LightPass<'_> {
                 }
                 if ups.traced[i] {
                     k.traced_pixels += 1;
+                    k.budget_pixels += ups.budget[i] as u64;
                     tile[i] = self.rays.map_or(Vec3::ONE, |r| r.pixel(x, y));
                     continue;
                 }
@@ -1101,8 +1171,9 @@ impl LightPass<'_> {
     }
 }
 
-/// The depth-complexity V-buffer of light `li` (RGB, row-major, 1 on background), from pass 1's
-/// `hard` (`1 − H`) and the light's candidates. `rays`: `rt:N`'s shadow rays for the pixels
+/// The depth-complexity V-buffer of light `li` (RGB, row-major, 1 on background), from pass 1
+/// (`hard`, the count `H` at the light centre, run per tile where needed) and the light's
+/// candidates. `rays`: `rt:N`'s shadow rays for the pixels
 /// `path` traces (`None`: none is traced).
 #[allow(clippy::too_many_arguments)]
 pub fn render(
@@ -1113,7 +1184,7 @@ pub fn render(
     view: &View,
     gbuf: &GBuffer,
     tile_bounds: &[Option<Aabb>],
-    hard: &TiledBuffer<f32>,
+    hard: &HardPass,
     bvh: &anchor::AnchorBvh,
     rays: Option<&Tracer>,
     path: Path,
@@ -1148,7 +1219,7 @@ pub fn render(
     };
     let mut out = TiledBuffer::new(view.width, view.height, Vec3::ONE);
     let binned = pass2::bin(&cands.wedges, view, tile_bounds, &out.grid, sequential);
-    let counters = [(); 5].map(|_| AtomicU64::new(0));
+    let counters = [(); 7].map(|_| AtomicU64::new(0));
     out.for_each_tile(sequential, |tc, tile| {
         let mut k = DcCounts::default();
         let ups = match &binned {
@@ -1156,12 +1227,22 @@ pub fn render(
             _ => TileUpdates::EMPTY,
         };
         pass.resolve_tile(tc, tile, &ups, &mut k);
-        for (c, v) in counters.iter().zip([k.pixels_tested, k.edge_updates, k.sample_updates, k.fallback_pixels, k.traced_pixels]) {
+        let all = [k.pixels_tested, k.edge_updates, k.sample_updates, k.fallback_pixels, k.traced_pixels, k.pass1_tested, k.budget_pixels];
+        for (c, v) in counters.iter().zip(all) {
             c.fetch_add(v, Relaxed);
         }
     });
-    let [a, b, c, d, e] = counters.map(|c| c.into_inner());
-    (out, DcCounts { pixels_tested: a, edge_updates: b, sample_updates: c, fallback_pixels: d, traced_pixels: e })
+    let [a, b, c, d, e, f, g] = counters.map(|c| c.into_inner());
+    let counts = DcCounts {
+        pixels_tested: a,
+        edge_updates: b,
+        sample_updates: c,
+        fallback_pixels: d,
+        traced_pixels: e,
+        pass1_tested: f,
+        budget_pixels: g,
+    };
+    (out, counts)
 }
 
 /// Depth complexity sampling as a [`Visibility`] method (`ssv-dc:N`): silhouettes and pass 1
@@ -1224,10 +1305,13 @@ impl Visibility for DepthComplexity {
             return Ok(v);
         }
         let light = &ctx.scene.lights[li];
-        let hard = match crate::volumes::hard_pass(ctx, li, stats) {
-            Some((v, _)) => v,
-            None => TiledBuffer::new(ctx.view.width, ctx.view.height, 1.0),
-        };
+        // Pass 1's setup and bins; its tiles run inside `render`, where a pixel keeps its count.
+        let (eye_count, quads) = crate::volumes::silhouette_quads(ctx, li, stats).unwrap_or_default();
+        let t = Instant::now();
+        let grid = crate::raster::tiles::TileGrid::new(ctx.view.width, ctx.view.height);
+        let binned = crate::pass1::bin(&quads, ctx.view, ctx.tile_bounds, &grid);
+        let hard = HardPass { eye_count, quads: &quads, binned };
+        stats.time("pass1 (setup and bins)", t.elapsed());
         // One-off, per prepared scene: each edge's triangles and the triangle normals.
         let t = Instant::now();
         let mut fresh = false;
@@ -1285,6 +1369,9 @@ impl Visibility for DepthComplexity {
             None => stats.time("depth complexity", elapsed),
         }
         stats.traced_pixels += c.traced_pixels;
+        stats.pixels_pass1 += c.pass1_tested;
+        stats.budget_traced_pixels += c.budget_pixels;
+        stats.shadow_bandwidth_bytes += c.pass1_tested * 12;
         stats.pixels_pass2 += c.pixels_tested;
         stats.pixel_wedge_evaluations += c.edge_updates;
         stats.sample_updates += c.sample_updates;

@@ -348,36 +348,49 @@ pub fn render(
     sequential: bool,
 ) -> u64 {
     let grid = vbuf.grid;
-    let Some((setups, bins)) = bin(quads, view, tile_bounds, &grid) else { return 0 };
+    let Some(binned) = bin(quads, view, tile_bounds, &grid) else { return 0 };
     let tested = std::sync::atomic::AtomicU64::new(0);
     vbuf.for_each_tile(sequential, |c, tile| {
-        let list = &bins.lists[c.index];
-        if list.is_empty() {
-            return;
-        }
-        let tp = TilePoints::new(view, gbuf, c, None);
-        let mut xs = [0.0f32; TILE];
-        for (i, x) in xs.iter_mut().enumerate() {
-            *x = (c.x0 + i as u32) as f32;
-        }
-        let mut n = 0u64;
-        for &qi in list {
-            let q = &quads[qi as usize];
-            let s = setups[qi as usize].as_ref().unwrap();
-            let r = s.rect.intersect(&PixelRect { x0: c.x0, y0: c.y0, x1: c.x1, y1: c.y1 });
-            let (i0, i1) = ((r.x0 - c.x0) as usize, (r.x1 - c.x0) as usize);
-            for y in r.y0..r.y1 {
-                let row = (y - c.y0) as usize;
-                let yf = y as f32;
-                let rows = [s.edges[0].row(yf), s.edges[1].row(yf), s.edges[2].row(yf), s.edges[3].row(yf)];
-                let (p, v) = (&tp.world, &mut tile[row * TILE..(row + 1) * TILE]);
-                n += crossings_row(s, q, &rows, &xs, &p[0][row], &p[1][row], &p[2][row], &tp.valid[row], i0, i1, v.try_into().unwrap())
-                    as u64;
-            }
-        }
+        let n = render_tile(quads, &binned, view, gbuf, c, tile);
         tested.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
     });
     tested.into_inner()
+}
+
+/// One tile of [`render`] (`tile` holds `1 − eye_count` on entry), from [`bin`]'s output: the
+/// same bits as the whole pass gives that tile. Returns the number of pixels tested.
+pub fn render_tile(
+    quads: &[ShadowQuad],
+    (setups, bins): &(Vec<Option<QuadRaster>>, Bins),
+    view: &View,
+    gbuf: &GBuffer,
+    c: TileCoord,
+    tile: &mut [f32],
+) -> u64 {
+    let list = &bins.lists[c.index];
+    if list.is_empty() {
+        return 0;
+    }
+    let tp = TilePoints::new(view, gbuf, c, None);
+    let mut xs = [0.0f32; TILE];
+    for (i, x) in xs.iter_mut().enumerate() {
+        *x = (c.x0 + i as u32) as f32;
+    }
+    let mut n = 0u64;
+    for &qi in list {
+        let q = &quads[qi as usize];
+        let s = setups[qi as usize].as_ref().unwrap();
+        let r = s.rect.intersect(&PixelRect { x0: c.x0, y0: c.y0, x1: c.x1, y1: c.y1 });
+        let (i0, i1) = ((r.x0 - c.x0) as usize, (r.x1 - c.x0) as usize);
+        for y in r.y0..r.y1 {
+            let row = (y - c.y0) as usize;
+            let yf = y as f32;
+            let rows = [s.edges[0].row(yf), s.edges[1].row(yf), s.edges[2].row(yf), s.edges[3].row(yf)];
+            let (p, v) = (&tp.world, &mut tile[row * TILE..(row + 1) * TILE]);
+            n += crossings_row(s, q, &rows, &xs, &p[0][row], &p[1][row], &p[2][row], &tp.valid[row], i0, i1, v.try_into().unwrap()) as u64;
+        }
+    }
+    n
 }
 
 /// Hard shadow visibility (1 lit, 0 shadowed) of every pixel from a point light at `point`,

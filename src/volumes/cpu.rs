@@ -43,14 +43,6 @@ fn run_pass1(ctx: &FrameContext, eye_count: i32, quads: &[pass1::ShadowQuad], st
     v
 }
 
-/// Silhouettes and pass 1 of light `li`: the V-buffer holding `1 − H`, the quads; `None` when
-/// the light's silhouette is empty and the eye is in no volume (all lit).
-pub fn hard_pass(ctx: &FrameContext, li: usize, stats: &mut Stats) -> Option<(TiledBuffer<f32>, Vec<pass1::ShadowQuad>)> {
-    let (eye_count, quads) = super::silhouette_quads(ctx, li, stats)?;
-    let v = run_pass1(ctx, eye_count, &quads, stats);
-    Some((v, quads))
-}
-
 /// Both passes of the front end's method on the CPU: the resolved V-buffer of light `li`.
 fn run(front: &FrontEnd, ctx: &FrameContext, li: usize, stats: &mut Stats) -> Result<Vec<Vec3>> {
     if let Some(v) = enclosed_light(ctx, li, stats) {

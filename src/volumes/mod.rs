@@ -27,7 +27,7 @@ use glam::Vec3;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-pub use cpu::{HardShadows, SoftShadowVolumes, hard_pass};
+pub use cpu::{HardShadows, SoftShadowVolumes};
 
 /// How pass 2 gets an edge's coverage.
 #[derive(Clone, Copy, Debug, PartialEq)]
