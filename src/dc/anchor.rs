@@ -11,8 +11,9 @@
 //! drawn per pixel from a hash is in no such plane but by measure-zero chance.
 
 use crate::scene::Scene;
+use crate::silhouette::Adjacency;
 use glam::{DVec3, Vec3A};
-use obvhs::{BvhBuildParams, cwbvh::CwBvh, cwbvh::builder::build_cwbvh_from_tris, ray::Ray, triangle::Triangle};
+use obvhs::{cwbvh::CwBvh, ray::Ray, triangle::Triangle};
 use std::time::{Duration, Instant};
 
 /// One caster triangle as the counting ray needs it.
@@ -23,7 +24,10 @@ struct Tri {
     two_sided: bool,
 }
 
-/// CWBVH over every non-degenerate caster triangle (welded positions, as the silhouettes use).
+/// CWBVH over every non-degenerate caster triangle (welded positions, as the silhouettes use),
+/// copies of an earlier triangle of the same mesh left out as the silhouettes leave them out
+/// ([`Adjacency::skipped`]: a face stored twice casts once, and counting it twice would put
+/// every sample behind it one crossing off).
 pub struct AnchorBvh {
     bvh: Option<CwBvh>,
     tris: Vec<Tri>,
@@ -31,11 +35,16 @@ pub struct AnchorBvh {
 }
 
 impl AnchorBvh {
-    pub fn build(scene: &Scene) -> AnchorBvh {
+    /// `adjacency[i]`: mesh `i`'s, `Some` for every caster mesh (as ssv-dc's context has it).
+    pub fn build(scene: &Scene, adjacency: &[Option<Adjacency>]) -> AnchorBvh {
         let start = Instant::now();
         let mut tris = Vec::new();
         for (mi, m) in scene.meshes.iter().enumerate().filter(|(_, m)| m.material.casts_shadow) {
+            let adj = adjacency.get(mi).and_then(Option::as_ref);
             for (t, tri) in m.topology.iter().enumerate() {
+                if adj.is_some_and(|a| a.skipped(t)) {
+                    continue;
+                }
                 let p = tri.map(|i| m.positions[i as usize].as_dvec3());
                 if (p[1] - p[0]).cross(p[2] - p[0]) != DVec3::ZERO {
                     tris.push(Tri { p, id: (mi as u32, t as u32), two_sided: m.material.two_sided });
@@ -49,7 +58,7 @@ impl AnchorBvh {
             .iter()
             .map(|t| Triangle { v0: t.p[0].as_vec3().into(), v1: t.p[1].as_vec3().into(), v2: t.p[2].as_vec3().into() })
             .collect();
-        let bvh = build_cwbvh_from_tris(&input, BvhBuildParams::medium_build(), &mut Duration::default());
+        let (bvh, _) = crate::reference::tree::build(&input);
         let tris = bvh.primitive_indices.iter().map(|&i| tris[i as usize]).collect();
         AnchorBvh { bvh: Some(bvh), tris, build_time: start.elapsed() }
     }

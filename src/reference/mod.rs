@@ -10,6 +10,7 @@ pub mod accum;
 pub mod analytic;
 pub mod rt;
 pub mod sampling;
+pub mod tree;
 
 use crate::error::Result;
 use crate::scene::Scene;

@@ -10,7 +10,7 @@ use super::sampling::{LightSampler, SEED, SplitMix64, for_each_stratified, norma
 use crate::raster::{GBuffer, View};
 use crate::scene::Scene;
 use glam::{DVec3, Vec3, Vec3A};
-use obvhs::{BvhBuildParams, cwbvh::CwBvh, cwbvh::builder::build_cwbvh_from_tris, ray::Ray, triangle::Triangle};
+use obvhs::{cwbvh::CwBvh, ray::Ray, triangle::Triangle};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
@@ -133,9 +133,7 @@ pub fn build(scene: &Scene) -> ShadowBvh {
     if input.is_empty() {
         return ShadowBvh { bvh: None, tris: Vec::new(), triangles, removed, build_time: start.elapsed() };
     }
-    // medium_build: PLOC + reinsertion, the preset obvhs recommends for traversal quality at a
-    // build cost comparable to embree's.
-    let bvh = build_cwbvh_from_tris(&input, BvhBuildParams::medium_build(), &mut Duration::default());
+    let (bvh, _) = super::tree::build(&input);
     let tris = bvh.primitive_indices.iter().map(|&i| input[i as usize]).collect();
     ShadowBvh { bvh: Some(bvh), tris, triangles, removed, build_time: start.elapsed() }
 }
