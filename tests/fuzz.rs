@@ -18,6 +18,7 @@ use penumbra::scene::{Material, Mesh, VertexData};
 use penumbra::{Method, RenderOptions};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 /// xorshift64*: the whole run is a function of [`SEED`].
 struct Rng(u64);
@@ -546,9 +547,10 @@ fn fan_obj(n: usize, h: f32) -> String {
 /// Topology and scale mutations real files have (issue 20): a vertex of valence 1e5 (planar
 /// and as a cone apex), 1e5 copies of one face, 1e6 degenerate triangles, one mesh instanced
 /// 1e4 times by glTF nodes, 300 lights (a third of them textured). Each scene is loaded and
-/// rendered with `hard`, `ssv` and `rt:2` at 8² on its own thread, under a deadline of
-/// 300 s per case: generous for a loaded CI machine (each takes a few seconds on the 2-core
-/// VM), so only a hang or a return of the quadratic costs fails it. The V-buffers must be
+/// rendered with `hard`, `ssv` and `rt:2` at 8² on its own thread (the fans' shadow-ray BVH
+/// also built over all their triangles), under a deadline of 300 s per case, 60 s for the fans:
+/// generous for a loaded CI machine (each takes a few seconds on the 2-core VM), so only a hang
+/// or a return of the quadratic costs fails it. The V-buffers must be
 /// finite in [0, 1]; the smoothing of every loaded mesh must stay within
 /// [`penumbra::scene::weld::SMALL_VALENCE`] crease comparisons per corner (a counter, not a
 /// timer: the per-corner definition makes 1e10 on the busy vertices).
@@ -575,22 +577,26 @@ fn topology_mutations_finish_within_a_deadline() {
     );
     let mesh = |f: &str| format!("[[object]]\nmesh = \"{f}\"\n");
     let quad = "[[object]]\nprimitive = \"quad\"\nsize = [0.8, 0.8]\ntranslate = [0.0, 1.5, 0.0]\n";
-    let cases: Vec<(&str, Option<(&str, String)>, String)> = vec![
-        ("valence 1e5 (planar fan)", Some(("fan.obj", fan_obj(n, 0.0))), topology_scene(&mesh("fan.obj"), ONE_LIGHT)),
-        ("valence 1e5 (cone apex)", Some(("cone.obj", fan_obj(n, -0.3))), topology_scene(&mesh("cone.obj"), ONE_LIGHT)),
-        ("1e5 duplicated faces", Some(("dup.obj", dup)), topology_scene(&mesh("dup.obj"), ONE_LIGHT)),
-        ("1e6 degenerate triangles", Some(("degenerate.obj", degenerate)), topology_scene(&mesh("degenerate.obj"), ONE_LIGHT)),
-        ("instancing x1e4", Some(("inst.gltf", common::instanced_gltf(10_000))), topology_scene(&mesh("inst.gltf"), ONE_LIGHT)),
-        ("300 lights", None, topology_scene(quad, &lights)),
+    // The fans: a few seconds on the 2-core VM (the BVH of 1e5 triangles sharing an apex took
+    // 20-50 s with obvhs' PLOC, now built by binned SAH); 60 s fits a loaded CI machine and
+    // still fails the PLOC build's return there.
+    let (fan_deadline, deadline) = (Duration::from_secs(60), Duration::from_secs(300));
+    let cases: Vec<(&str, Option<(&str, String)>, String, Duration)> = vec![
+        ("valence 1e5 (planar fan)", Some(("fan.obj", fan_obj(n, 0.0))), topology_scene(&mesh("fan.obj"), ONE_LIGHT), fan_deadline),
+        ("valence 1e5 (cone apex)", Some(("cone.obj", fan_obj(n, -0.3))), topology_scene(&mesh("cone.obj"), ONE_LIGHT), fan_deadline),
+        ("1e5 duplicated faces", Some(("dup.obj", dup)), topology_scene(&mesh("dup.obj"), ONE_LIGHT), deadline),
+        ("1e6 degenerate triangles", Some(("degenerate.obj", degenerate)), topology_scene(&mesh("degenerate.obj"), ONE_LIGHT), deadline),
+        ("instancing x1e4", Some(("inst.gltf", common::instanced_gltf(10_000))), topology_scene(&mesh("inst.gltf"), ONE_LIGHT), deadline),
+        ("300 lights", None, topology_scene(quad, &lights), deadline),
     ];
-    let deadline = std::time::Duration::from_secs(300);
     let mut failures = Vec::new();
-    for (what, file, toml) in cases {
+    for (what, file, toml, deadline) in cases {
         if let Some((name, text)) = &file {
             std::fs::write(dir.join(name), text).unwrap();
         }
         let path = dir.join("scene.toml");
         std::fs::write(&path, toml).unwrap();
+        let fan = what.starts_with("valence");
         let (tx, rx) = std::sync::mpsc::channel();
         let start = std::time::Instant::now();
         std::thread::spawn(move || {
@@ -603,7 +609,16 @@ fn topology_mutations_finish_within_a_deadline() {
                         return Err(format!("mesh '{}': {} crease comparisons for {corners} corners", m.name, s.work));
                     }
                 }
-                check_scene(&sc, true)
+                check_scene(&sc, true)?;
+                if fan {
+                    // The shadow-ray BVH over all 1e5 triangles, as rt:N and ssv-dc:N build it
+                    // (the 8² renders above may not trace them all).
+                    let bvh = penumbra::reference::rt::build(&sc);
+                    if bvh.triangles != 100_000 {
+                        return Err(format!("the BVH holds {} of the fan's 100000 triangles", bvh.triangles));
+                    }
+                }
+                Ok(())
             }));
             let _ = tx.send(r.unwrap_or_else(|_| Err("panic".into())));
         });

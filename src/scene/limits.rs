@@ -36,8 +36,22 @@ pub const BYTES_PER_LOADED_TRIANGLE: u64 = 144;
 /// corner split at a crease (~2 × 24), and the weld's hash grid (~16).
 pub const BYTES_PER_LOADED_VERTEX: u64 = 88;
 
-/// Refuses a mesh file whose geometry would not fit the budget, before it is read: `path`'s
-/// `triangles` and `vertices` (from its headers, e.g. glTF accessor counts over every node).
+/// Refuses a mesh file larger than the whole budget before it is read into memory (OBJ: the
+/// loader holds the file's bytes while it parses them).
+pub fn check_file_size(path: &Path, bytes: u64) -> Result<()> {
+    let budget = default_memory_budget();
+    if bytes > budget {
+        return Err(Error::invalid_in(
+            path,
+            format!("{} MiB file, over the memory budget of {} MiB (--max-memory) before it is parsed", bytes >> 20, budget >> 20),
+        ));
+    }
+    Ok(())
+}
+
+/// Refuses a mesh file whose geometry would not fit the budget, before it is parsed: `path`'s
+/// `triangles` and `vertices` (from its headers, e.g. glTF accessor counts over every node, or
+/// an OBJ's `f` and `v` lines).
 pub fn check_mesh_file(path: &Path, triangles: u64, vertices: u64) -> Result<()> {
     let need = triangles.saturating_mul(BYTES_PER_LOADED_TRIANGLE).saturating_add(vertices.saturating_mul(BYTES_PER_LOADED_VERTEX));
     let budget = default_memory_budget();
@@ -45,7 +59,7 @@ pub fn check_mesh_file(path: &Path, triangles: u64, vertices: u64) -> Result<()>
         return Err(Error::invalid_in(
             path,
             format!(
-                "{triangles} triangles, {vertices} vertices (instances included): about {} MiB to load, over the memory \
+                "{triangles} triangles, {vertices} vertices (instances included, if any): about {} MiB to load, over the memory \
                  budget of {} MiB (--max-memory)",
                 need >> 20,
                 budget >> 20

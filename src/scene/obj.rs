@@ -140,6 +140,8 @@ pub fn rebase_positions(points: impl Iterator<Item = DVec3> + Clone) -> (DVec3, 
 /// A missing or broken `.mtl` or texture is a warning on stderr, not an error. Every parse
 /// problem, out-of-range index or NaN coordinate is an [`Error`] naming the file.
 pub fn load_obj(path: &Path) -> Result<Vec<LoadedMesh>> {
+    let size = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
+    super::limits::check_file_size(path, size)?;
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let base = path.parent().unwrap_or(Path::new(".")).to_path_buf();
     parse_obj(path, &bytes, &|mtl: &Path| std::fs::read(base.join(mtl)).map_err(|e| e.to_string()))
@@ -171,9 +173,33 @@ pub fn check_mtl(text: &str) -> std::result::Result<(), String> {
     Ok(())
 }
 
+/// The geometry an OBJ holds, counted from its lines before it is parsed: `(triangles,
+/// vertices)`, a face of `k` corners counting `k − 2` triangles (as tobj triangulates it), a
+/// `v` line one vertex. One pass over the bytes, no allocation (~1 GB/s).
+pub fn count_geometry(bytes: &[u8]) -> (u64, u64) {
+    let (mut triangles, mut vertices) = (0u64, 0u64);
+    for line in bytes.split(|&b| b == b'\n') {
+        let line = line.trim_ascii_start();
+        let blank = |b: Option<&u8>| b.is_some_and(|b| b.is_ascii_whitespace());
+        match line.first() {
+            Some(b'v') if blank(line.get(1)) => vertices += 1,
+            Some(b'f') if blank(line.get(1)) => {
+                let corners = line[1..].split(|b| b.is_ascii_whitespace()).filter(|w| !w.is_empty()).count() as u64;
+                triangles += corners.saturating_sub(2);
+            }
+            _ => {}
+        }
+    }
+    (triangles, vertices)
+}
+
 /// [`load_obj`] on the file's bytes (`path` names it in messages; `read_mtl` reads a material
-/// library or texture named in it, relative to the OBJ's folder).
+/// library or texture named in it, relative to the OBJ's folder). A file whose counted
+/// geometry ([`count_geometry`]) would not fit the memory budget is refused before tobj parses
+/// it ([`super::limits::check_mesh_file`]).
 pub fn parse_obj(path: &Path, bytes: &[u8], read_mtl: &dyn Fn(&Path) -> std::result::Result<Vec<u8>, String>) -> Result<Vec<LoadedMesh>> {
+    let (triangles, vertices) = count_geometry(bytes);
+    super::limits::check_mesh_file(path, triangles, vertices)?;
     let options = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
     let mtl_loader = |p: &Path| -> tobj::MTLLoadResult {
         let data = read_mtl(p).map_err(|e| {
