@@ -1246,7 +1246,7 @@ impl Visibility for DepthComplexity {
         stats.time("wedges", t.elapsed());
         let mut built = None;
         let bvh = self.bvh.get_or_init(|| {
-            let b = anchor::AnchorBvh::build(ctx.scene, ctx.adjacency);
+            let b = anchor::AnchorBvh::build(ctx.scene, ctx.adjacency, &self.rays_bvh);
             built = Some(b.build_time);
             b
         });

@@ -15,18 +15,42 @@ use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
 /// The occlusion structure: a CWBVH over every triangle of every mesh whose material casts
-/// shadows (degenerate and exactly duplicated triangles left out), triangles stored in BVH leaf
-/// order.
+/// shadows (degenerate and exactly duplicated triangles left out of the rays), triangles stored
+/// in BVH leaf order. The same tree serves ssv-dc's anchor count ([`crate::dc::anchor`]): each
+/// slot also holds the triangle on the mesh's welded topology (which the silhouettes use), its
+/// box the union of both; a slot only one of the two uses is inert for the other (a triangle
+/// the rays skip is stored with three equal vertices, which no ray hits).
 pub struct ShadowBvh {
     bvh: Option<CwBvh>,
     /// Triangles indexed by BVH primitive slot (`tris[k]` = input triangle `primitive_indices[k]`).
     tris: Vec<Triangle>,
-    /// Number of caster triangles in the BVH (after removing degenerate and duplicate ones).
+    /// Per slot, the same triangle for the anchor count ([`WeldedTri`]).
+    pub welded: Vec<WeldedTri>,
+    /// Number of caster triangles the rays test (after removing degenerate and duplicate ones).
     pub triangles: usize,
-    /// Caster triangles left out: zero area, or an exact duplicate of another one.
+    /// Caster triangles left out of the rays: zero area, or an exact duplicate of another one.
     pub removed: usize,
     /// Wall time of [`build`] (gathering triangles + BVH construction).
     pub build_time: Duration,
+}
+
+/// One slot's triangle on its mesh's welded topology (`positions[topology[t]]`), for ssv-dc's
+/// anchor count.
+#[derive(Clone, Copy, Debug)]
+pub struct WeldedTri {
+    pub p: [Vec3; 3],
+    /// (mesh, triangle) in the scene.
+    pub id: (u32, u32),
+    pub two_sided: bool,
+    /// Zero area in f64 (the anchor skips it).
+    pub degenerate: bool,
+}
+
+impl ShadowBvh {
+    /// The CWBVH (`None`: no caster triangle), its primitive slots index [`ShadowBvh::welded`].
+    pub fn cwbvh(&self) -> Option<&CwBvh> {
+        self.bvh.as_ref()
+    }
 }
 
 impl ShadowBvh {
@@ -77,9 +101,9 @@ pub fn hit_f64(tri: &Triangle, o: DVec3, d: DVec3, tmin: f64, tmax: f64) -> bool
 
 /// Bytes [`build`] needs for `triangles` caster triangles (input copy, leaf-order copy, the
 /// PLOC build's working set and the compressed wide BVH; measured ~250 B per triangle with
-/// obvhs 0.4, rounded up).
+/// obvhs 0.4; plus the welded copy for the anchor count, 48 B, and the boxes, 32 B; rounded up).
 pub fn estimated_bytes(triangles: usize) -> u64 {
-    triangles as u64 * 320
+    triangles as u64 * 400
 }
 
 pub use crate::scene::limits::{default_memory_budget, set_memory_budget};
@@ -105,37 +129,82 @@ pub fn check_memory(scene: &Scene, budget: u64) -> crate::error::Result<()> {
 }
 
 /// Builds the [`ShadowBvh`] of `scene` (its time is in [`ShadowBvh::build_time`]).
+///
+/// A triangle is in the tree if the rays or the anchor count use it. The rays skip zero-area
+/// triangles (f32) and exact duplicates (the same three vertex positions in any order, over
+/// all meshes: they occlude the same rays). A duplicate within one mesh whose welded triangle
+/// repeats the first one's with its winding (either winding on a two-sided mesh) is a copy the
+/// silhouettes skip as well ([`crate::scene::weld::duplicate_triangles`]) and is left out
+/// entirely: a file of many identical faces would otherwise make the PLOC build quadratic.
 pub fn build(scene: &Scene) -> ShadowBvh {
     let start = Instant::now();
     let mut input: Vec<Triangle> = Vec::new();
-    // Exact duplicates (the same three vertex positions in any order) occlude the same rays; a
-    // file of many identical faces would otherwise make the PLOC build quadratic.
-    let mut seen: std::collections::HashSet<[[u32; 3]; 3]> = std::collections::HashSet::new();
-    let mut removed = 0;
-    for m in scene.meshes.iter().filter(|m| m.material.casts_shadow) {
+    let mut welded: Vec<WeldedTri> = Vec::new();
+    let mut boxes: Vec<obvhs::aabb::Aabb> = Vec::new();
+    // Raw position key -> (mesh, welded key) of its first occurrence.
+    let mut seen: std::collections::HashMap<[[u32; 3]; 3], (usize, [u32; 3])> = std::collections::HashMap::new();
+    let (mut removed, mut triangles) = (0, 0);
+    for (mi, m) in scene.meshes.iter().enumerate().filter(|(_, m)| m.material.casts_shadow) {
+        let two_sided = m.material.two_sided;
         for t in 0..m.indices.len() {
             let [a, b, c] = m.triangle(t);
+            let topo = m.topology[t];
+            let wp = topo.map(|i| m.positions[i as usize]);
+            let wd = wp.map(|p| p.as_dvec3());
+            let w_degenerate = (wd[1] - wd[0]).cross(wd[2] - wd[0]) == DVec3::ZERO;
+            let wkey = if two_sided {
+                let mut k = topo;
+                k.sort_unstable();
+                k
+            } else {
+                let r = (0..3).min_by_key(|&k| topo[k]).unwrap_or(0);
+                [topo[r], topo[(r + 1) % 3], topo[(r + 2) % 3]]
+            };
             // Zero-area triangles block no ray, and obvhs' wide-BVH conversion can index out of
             // bounds on them (seen with several coincident degenerate triangles): leave them out.
+            let mut rays = false;
             if (b - a).cross(c - a).length_squared() > 0.0 {
                 let mut key = [a, b, c].map(|p| p.to_array().map(|x| (x + 0.0).to_bits()));
                 key.sort_unstable();
-                if seen.insert(key) {
-                    input.push(Triangle { v0: a.into(), v1: b.into(), v2: c.into() });
+                match seen.entry(key) {
+                    std::collections::hash_map::Entry::Vacant(e) => {
+                        e.insert((mi, wkey));
+                        rays = true;
+                    }
+                    std::collections::hash_map::Entry::Occupied(e) => {
+                        if *e.get() == (mi, wkey) {
+                            removed += 1;
+                            continue;
+                        }
+                    }
+                }
+            }
+            if !rays {
+                removed += 1;
+                if w_degenerate {
                     continue;
                 }
             }
-            removed += 1;
+            triangles += rays as usize;
+            let tri = if rays {
+                Triangle { v0: a.into(), v1: b.into(), v2: c.into() }
+            } else {
+                Triangle { v0: a.into(), v1: a.into(), v2: a.into() }
+            };
+            let w = Triangle { v0: wp[0].into(), v1: wp[1].into(), v2: wp[2].into() };
+            boxes.push(if rays { tri.aabb().union(&w.aabb()) } else { w.aabb() });
+            input.push(tri);
+            welded.push(WeldedTri { p: wp, id: (mi as u32, t as u32), two_sided, degenerate: w_degenerate });
         }
     }
     drop(seen);
-    let triangles = input.len();
     if input.is_empty() {
-        return ShadowBvh { bvh: None, tris: Vec::new(), triangles, removed, build_time: start.elapsed() };
+        return ShadowBvh { bvh: None, tris: Vec::new(), welded, triangles, removed, build_time: start.elapsed() };
     }
-    let (bvh, _) = super::tree::build(&input);
+    let (bvh, _) = super::tree::build_boxes(boxes);
     let tris = bvh.primitive_indices.iter().map(|&i| input[i as usize]).collect();
-    ShadowBvh { bvh: Some(bvh), tris, triangles, removed, build_time: start.elapsed() }
+    let welded = bvh.primitive_indices.iter().map(|&i| welded[i as usize]).collect();
+    ShadowBvh { bvh: Some(bvh), tris, welded, triangles, removed, build_time: start.elapsed() }
 }
 
 /// The receiver point of pixel `(x, y)` on its hit triangle `[a, b, c]`, and a bound on its

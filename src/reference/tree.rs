@@ -15,7 +15,7 @@ use obvhs::{
     BvhBuildParams,
     aabb::Aabb,
     bvh2::{Bvh2, node::Bvh2Node},
-    cwbvh::{CwBvh, builder::build_cwbvh_from_tris, bvh2_to_cwbvh::bvh2_to_cwbvh},
+    cwbvh::{CwBvh, builder::build_cwbvh, bvh2_to_cwbvh::bvh2_to_cwbvh},
     triangle::Triangle,
 };
 use std::time::Duration;
@@ -53,12 +53,18 @@ pub enum Builder {
 
 /// The CWBVH over `tris` (primitive ids index `tris`), from the builder the input suits.
 pub fn build(tris: &[Triangle]) -> (CwBvh, Builder) {
-    let aabbs: Vec<Aabb> = tris.iter().map(|t| t.aabb()).collect();
+    build_boxes(tris.iter().map(|t| t.aabb()).collect())
+}
+
+/// The CWBVH over primitives with boxes `aabbs` (ids index `aabbs`), from the builder the input
+/// suits. With each box a triangle's, the same tree as [`build`] on the triangles.
+pub fn build_boxes(aabbs: Vec<Aabb>) -> (CwBvh, Builder) {
     let builder = if overlap(&aabbs) > DEGENERATE_OVERLAP { Builder::Sah } else { Builder::Ploc };
     let bvh = match builder {
         // medium_build: PLOC + reinsertion, the preset obvhs recommends for traversal quality
-        // at a build cost comparable to embree's.
-        Builder::Ploc => build_cwbvh_from_tris(tris, BvhBuildParams::medium_build(), &mut Duration::default()),
+        // at a build cost comparable to embree's (no pre-splits: the same tree as
+        // `build_cwbvh_from_tris` on the triangles of these boxes).
+        Builder::Ploc => build_cwbvh(&aabbs, BvhBuildParams::medium_build(), &mut Duration::default()),
         Builder::Sah => bvh2_to_cwbvh(&build_sah(&aabbs), BvhBuildParams::medium_build().max_prims_per_leaf.clamp(1, 3), true, false),
     };
     (bvh, builder)
