@@ -156,7 +156,8 @@ pub fn estimate(scene: &Scene, opts: &RenderOptions) -> Estimate {
             push(format!("coverage textures ({} distinct, {kept} kept, {n}^4)", distinct.len()), bytes, seconds);
         }
     }
-    if matches!(opts.method, Method::Rt { .. }) && shadow_lights > 0 {
+    // ssv-dc counts its anchors and traces its costly pixels through the same BVH.
+    if matches!(opts.method, Method::Rt { .. } | Method::SsvDc { .. }) && shadow_lights > 0 {
         push(
             format!("shadow-ray BVH over {caster_tris} caster triangles"),
             crate::reference::rt::estimated_bytes(caster_tris as usize),
