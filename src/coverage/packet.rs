@@ -211,6 +211,34 @@ pub fn rect_coverage_row(
     row_body(hu, hv, e, px, py, hp, s, live)
 }
 
+/// Can [`rect_coverage_row`] skip its per-row rescale check for every row whose receivers'
+/// light-frame coordinates are at most `points_max` in magnitude? True when the light, the
+/// edge and `points_max` are all within [`super::RESCALE_ABOVE`] (then `row_scale` is `None`).
+#[inline]
+pub fn unscaled(hu: f32, hv: f32, e: &PacketEdge, points_max: f32) -> bool {
+    let mut m = hu.abs().max(hv.abs()).max(points_max);
+    for c in e.e0.iter().chain(&e.e1) {
+        m = m.max(c.abs());
+    }
+    m <= super::RESCALE_ABOVE as f32
+}
+
+/// [`rect_coverage_row`] without the rescale check, for rows [`unscaled`] clears: the same bits.
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
+#[allow(clippy::too_many_arguments)]
+pub fn rect_coverage_row_unscaled(
+    hu: f32,
+    hv: f32,
+    e: &PacketEdge,
+    px: &[f32; LANES],
+    py: &[f32; LANES],
+    hp: &[f32; LANES],
+    s: &[f32; LANES],
+    live: &[u32; LANES],
+) -> [f32; LANES] {
+    row_body(hu, hv, e, px, py, hp, s, live)
+}
+
 /// `row_body` for the baseline target only (SSE2 on x86-64): the portable reference the
 /// dispatched build must equal bit for bit.
 #[inline(never)]

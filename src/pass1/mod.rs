@@ -230,6 +230,11 @@ pub struct TilePoints {
     /// Some receiver is far from the light for f32 coverage ([`crate::coverage::LightFrame::is_far`]):
     /// decided once per tile, so the wedges of the other tiles skip the per-lane check.
     pub any_far: bool,
+    /// The largest light-frame coordinate magnitude of the tile's receivers (0 without a rect
+    /// frame; a NaN coordinate is ignored, as by the packet kernel's rescale check): with the
+    /// light's and the edge's below [`crate::coverage::RESCALE_ABOVE`], no row of the tile
+    /// needs the kernel's rescale, decided once per tile instead of per row.
+    pub light_max: f32,
 }
 
 impl TilePoints {
@@ -239,6 +244,7 @@ impl TilePoints {
             light: [[[f32::NAN; TILE]; TILE]; 3],
             valid: [[0; TILE]; TILE],
             any_far: false,
+            light_max: 0.0,
         };
         let g = gbuf.pixels.tile(c.index);
         for y in c.y0..c.y1 {
@@ -260,6 +266,7 @@ impl TilePoints {
                         tp.light[k][r][i] = q;
                     }
                     tp.any_far |= f.is_far(q);
+                    tp.light_max = tp.light_max.max(q[0].abs().max(q[1].abs()).max(q[2].abs()));
                 }
             }
         }

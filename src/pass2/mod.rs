@@ -12,7 +12,7 @@
 
 pub mod wedge;
 
-use crate::coverage::packet::{LANES, PacketEdge, rect_coverage_row};
+use crate::coverage::packet::{LANES, PacketEdge, rect_coverage_row, rect_coverage_row_unscaled, unscaled};
 pub use crate::coverage::{Emitter, LightFrame};
 use crate::coverage::{disk_edge_coverage, rect_edge_coverage};
 use crate::pass1::ShadowQuad;
@@ -21,7 +21,7 @@ use crate::raster::tiles::{Bins, PixelRect, TILE, TiledBuffer};
 use crate::raster::{GBuffer, View};
 use crate::scene::Aabb;
 use glam::{DMat3, DVec3, Vec3};
-pub use wedge::{MAX_PLANES, Wedge, classify_row};
+pub use wedge::{MAX_PLANES, Wedge, classify_row, classify_row_early};
 
 /// Screen rectangle of the convex region {wedge planes} ∩ `bounds` ∩ {in front of the eye}: the
 /// receivers' box (padded) is clipped by each half-space as a vertex set in which every vertex
@@ -231,6 +231,16 @@ impl Coverage for Exact {
                 let p = &tp.light;
                 *out = match packet {
                     None => [0.0; LANES],
+                    Some(e) if unscaled(l.hu, l.hv, e, tp.light_max) => rect_coverage_row_unscaled(
+                        l.hu,
+                        l.hv,
+                        e,
+                        TilePoints::pair(&p[0], k),
+                        TilePoints::pair(&p[1], k),
+                        TilePoints::pair(&p[2], k),
+                        s,
+                        inside,
+                    ),
                     Some(e) => rect_coverage_row(
                         l.hu,
                         l.hv,
@@ -417,8 +427,8 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
                 };
                 let (mut inside, mut s) = ([0u32; LANES], [0.0f32; LANES]);
                 let p = &tp.world;
-                let (t, n_in) = classify_row(
-                    &w.planes,
+                let (t, n_in) = classify_row_early(
+                    w.planes(),
                     n,
                     lc,
                     TilePoints::pair(&p[0], k),

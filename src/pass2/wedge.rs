@@ -263,3 +263,50 @@ pub fn classify_row(
     }
     (tested, count)
 }
+
+/// [`classify_row`] for pass 2's ssv loop, the same decisions (`inside`, the count, and `s`
+/// where some lane is inside; when none is, `s` is left undefined): only the wedge's own planes
+/// (`planes`: [`Wedge::planes`]; the zero slots only keep finite points, so leaving them out
+/// decides the same), one plane at a time over all lanes, stopping at the first plane that
+/// leaves no lane inside (most row pairs a wedge's rectangle reaches have none: on the helmet
+/// 53% of them), and the side test only for a row pair with a lane inside.
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
+#[allow(clippy::too_many_arguments)]
+pub fn classify_row_early(
+    planes: &[Vec4],
+    n: glam::Vec3,
+    anchor: glam::Vec3,
+    x: &[f32; LANES],
+    y: &[f32; LANES],
+    z: &[f32; LANES],
+    valid: &[u32; LANES],
+    (a0, a1): (u32, u32),
+    (b0, b1): (u32, u32),
+    inside: &mut [u32; LANES],
+    s: &mut [f32; LANES],
+) -> (u32, u32) {
+    let mut tested = 0;
+    for i in 0..LANES {
+        let j = i as u32;
+        let lane = valid[i] & ((a0 <= j && j < a1) || (b0 <= j && j < b1)) as u32;
+        tested += lane;
+        inside[i] = lane;
+    }
+    for pl in planes {
+        let mut any = 0;
+        for i in 0..LANES {
+            inside[i] &= (pl.x * x[i] + pl.y * y[i] + pl.z * z[i] + pl.w >= 0.0) as u32;
+            any |= inside[i];
+        }
+        if any == 0 {
+            return (tested, 0);
+        }
+    }
+    let mut count = 0;
+    for i in 0..LANES {
+        count += inside[i];
+        let side = n.x * (x[i] - anchor.x) + n.y * (y[i] - anchor.y) + n.z * (z[i] - anchor.z);
+        s[i] = if side >= 0.0 { 1.0 } else { -1.0 };
+    }
+    (tested, count)
+}
