@@ -155,9 +155,10 @@ fn area(hu: f32, hv: f32, inv_area: f32, a: [f32; 3], b: [f32; 3], s: f32) -> f3
 }
 
 /// The packet kernel over [`LANES`] points (`px, py, hp`: light frame; `s`: plane sides ±1) for
-/// the lanes with `live[i] != 0` (the others give 0). Two stages: all lanes project the edge and
-/// take the exact reject, and only if some live lane survives do all lanes measure the area
-/// (about 45% of in-wedge points are rejected, in runs of whole rows).
+/// the lanes with `live[i] != 0` (the others give 0). Two stages, each over the [`GROUP`]s of
+/// lanes that need it: the groups with a live lane project the edge and take the exact reject,
+/// and only the groups where some live lane survives measure the area (about 45% of in-wedge
+/// points are rejected, in runs of whole rows).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn row_body(
@@ -172,25 +173,42 @@ fn row_body(
 ) -> [f32; LANES] {
     let mut ab = [[0.0f32; LANES]; 6];
     let mut keep = [0u32; LANES];
-    for i in 0..LANES {
-        let (a, b, rejected) = project(hu, hv, e, px[i], py[i], hp[i]);
-        for k in 0..3 {
-            ab[k][i] = a[k];
-            ab[3 + k][i] = b[k];
+    for g in (0..LANES).step_by(GROUP) {
+        if live[g..g + GROUP].iter().fold(0, |a, &k| a | k) == 0 {
+            continue;
         }
-        keep[i] = live[i] & (!rejected) as u32;
+        for i in g..g + GROUP {
+            let (a, b, rejected) = project(hu, hv, e, px[i], py[i], hp[i]);
+            for k in 0..3 {
+                ab[k][i] = a[k];
+                ab[3 + k][i] = b[k];
+            }
+            keep[i] = live[i] & (!rejected) as u32;
+        }
     }
     let mut out = [0.0f32; LANES];
     if keep.iter().fold(0, |a, &k| a | k) == 0 {
         return out;
     }
     let inv_area = 1.0 / (4.0 * hu * hv);
-    for i in 0..LANES {
-        let c = area(hu, hv, inv_area, [ab[0][i], ab[1][i], ab[2][i]], [ab[3][i], ab[4][i], ab[5][i]], s[i]);
-        out[i] = if keep[i] != 0 && c > 0.0 { c } else { 0.0 };
+    for g in (0..LANES).step_by(GROUP) {
+        if keep[g..g + GROUP].iter().fold(0, |a, &k| a | k) == 0 {
+            continue;
+        }
+        for i in g..g + GROUP {
+            let c = area(hu, hv, inv_area, [ab[0][i], ab[1][i], ab[2][i]], [ab[3][i], ab[4][i], ab[5][i]], s[i]);
+            out[i] = if keep[i] != 0 && c > 0.0 { c } else { 0.0 };
+        }
     }
     out
 }
+
+/// Lanes per group of `row_body`'s stages: one AVX2 register of f32. A group with no live
+/// lane skips the projection, one with no kept lane the area (each lane's bits are its own, so
+/// the output is the same; in-wedge lanes come in runs, and on the 2-core EPYC, AVX2, this took
+/// the sequential frame's CPU time from 84.7 to 81.7 ms on the bunny and 984 to 929 ms on the
+/// helmet, min of 9 and 3 interleaved frames).
+const GROUP: usize = 8;
 
 /// `row_body` compiled for the best SIMD extension of the running CPU (run-time detection).
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
