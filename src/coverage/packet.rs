@@ -155,10 +155,10 @@ fn area(hu: f32, hv: f32, inv_area: f32, a: [f32; 3], b: [f32; 3], s: f32) -> f3
 }
 
 /// The packet kernel over [`LANES`] points (`px, py, hp`: light frame; `s`: plane sides ±1) for
-/// the lanes with `live[i] != 0` (the others give 0). Two stages, each over the [`GROUP`]s of
-/// lanes that need it: the groups with a live lane project the edge and take the exact reject,
-/// and only the groups where some live lane survives measure the area (about 45% of in-wedge
-/// points are rejected, in runs of whole rows).
+/// the lanes with `live[i] != 0` (the others give 0), [`GROUP`] lanes at a time. Two stages: a
+/// group with a live lane projects the edge and takes the exact reject, and only if some live
+/// lane of the group survives does it measure the area (about 45% of in-wedge points are
+/// rejected, in runs of whole rows).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn row_body(
@@ -171,33 +171,30 @@ fn row_body(
     s: &[f32; LANES],
     live: &[u32; LANES],
 ) -> [f32; LANES] {
-    let mut ab = [[0.0f32; LANES]; 6];
-    let mut keep = [0u32; LANES];
+    let mut out = [0.0f32; LANES];
+    let inv_area = 1.0 / (4.0 * hu * hv);
     for g in (0..LANES).step_by(GROUP) {
         if live[g..g + GROUP].iter().fold(0, |a, &k| a | k) == 0 {
             continue;
         }
-        for i in g..g + GROUP {
+        let mut ab = [[0.0f32; GROUP]; 6];
+        let mut keep = [0u32; GROUP];
+        for j in 0..GROUP {
+            let i = g + j;
             let (a, b, rejected) = project(hu, hv, e, px[i], py[i], hp[i]);
             for k in 0..3 {
-                ab[k][i] = a[k];
-                ab[3 + k][i] = b[k];
+                ab[k][j] = a[k];
+                ab[3 + k][j] = b[k];
             }
-            keep[i] = live[i] & (!rejected) as u32;
+            keep[j] = live[i] & (!rejected) as u32;
         }
-    }
-    let mut out = [0.0f32; LANES];
-    if keep.iter().fold(0, |a, &k| a | k) == 0 {
-        return out;
-    }
-    let inv_area = 1.0 / (4.0 * hu * hv);
-    for g in (0..LANES).step_by(GROUP) {
-        if keep[g..g + GROUP].iter().fold(0, |a, &k| a | k) == 0 {
+        if keep.iter().fold(0, |a, &k| a | k) == 0 {
             continue;
         }
-        for i in g..g + GROUP {
-            let c = area(hu, hv, inv_area, [ab[0][i], ab[1][i], ab[2][i]], [ab[3][i], ab[4][i], ab[5][i]], s[i]);
-            out[i] = if keep[i] != 0 && c > 0.0 { c } else { 0.0 };
+        for j in 0..GROUP {
+            let i = g + j;
+            let c = area(hu, hv, inv_area, [ab[0][j], ab[1][j], ab[2][j]], [ab[3][j], ab[4][j], ab[5][j]], s[i]);
+            out[i] = if keep[j] != 0 && c > 0.0 { c } else { 0.0 };
         }
     }
     out
@@ -205,9 +202,11 @@ fn row_body(
 
 /// Lanes per group of `row_body`'s stages: one AVX2 register of f32. A group with no live
 /// lane skips the projection, one with no kept lane the area (each lane's bits are its own, so
-/// the output is the same; in-wedge lanes come in runs, and on the 2-core EPYC, AVX2, this took
-/// the sequential frame's CPU time from 84.7 to 81.7 ms on the bunny and 984 to 929 ms on the
-/// helmet, min of 9 and 3 interleaved frames).
+/// the output is the same; in-wedge lanes come in runs), and a group's projected edges stay in
+/// its own small arrays (no zeroed row-wide buffer). On the 2-core EPYC, AVX2, sequential
+/// frame CPU time, min of interleaved frames: groups for both stages, bunny 84.7 → 81.7 ms,
+/// helmet 984 → 929 ms; both stages fused per group, helmet 1010 → 925 and 1322 → 1221 ms (two
+/// runs), bunny 84.4 → 82.2 and 83.0 → 82.5 ms.
 const GROUP: usize = 8;
 
 /// `row_body` compiled for the best SIMD extension of the running CPU (run-time detection).
