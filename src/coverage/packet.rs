@@ -155,9 +155,10 @@ fn area(hu: f32, hv: f32, inv_area: f32, a: [f32; 3], b: [f32; 3], s: f32) -> f3
 }
 
 /// The packet kernel over [`LANES`] points (`px, py, hp`: light frame; `s`: plane sides ±1) for
-/// the lanes with `live[i] != 0` (the others give 0). Two stages: all lanes project the edge and
-/// take the exact reject, and only if some live lane survives do all lanes measure the area
-/// (about 45% of in-wedge points are rejected, in runs of whole rows).
+/// the lanes with `live[i] != 0` (the others give 0), [`GROUP`] lanes at a time. Two stages: a
+/// group with a live lane projects the edge and takes the exact reject, and only if some live
+/// lane of the group survives does it measure the area (about 45% of in-wedge points are
+/// rejected, in runs of whole rows).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn row_body(
@@ -170,27 +171,43 @@ fn row_body(
     s: &[f32; LANES],
     live: &[u32; LANES],
 ) -> [f32; LANES] {
-    let mut ab = [[0.0f32; LANES]; 6];
-    let mut keep = [0u32; LANES];
-    for i in 0..LANES {
-        let (a, b, rejected) = project(hu, hv, e, px[i], py[i], hp[i]);
-        for k in 0..3 {
-            ab[k][i] = a[k];
-            ab[3 + k][i] = b[k];
-        }
-        keep[i] = live[i] & (!rejected) as u32;
-    }
     let mut out = [0.0f32; LANES];
-    if keep.iter().fold(0, |a, &k| a | k) == 0 {
-        return out;
-    }
     let inv_area = 1.0 / (4.0 * hu * hv);
-    for i in 0..LANES {
-        let c = area(hu, hv, inv_area, [ab[0][i], ab[1][i], ab[2][i]], [ab[3][i], ab[4][i], ab[5][i]], s[i]);
-        out[i] = if keep[i] != 0 && c > 0.0 { c } else { 0.0 };
+    for g in (0..LANES).step_by(GROUP) {
+        if live[g..g + GROUP].iter().fold(0, |a, &k| a | k) == 0 {
+            continue;
+        }
+        let mut ab = [[0.0f32; GROUP]; 6];
+        let mut keep = [0u32; GROUP];
+        for j in 0..GROUP {
+            let i = g + j;
+            let (a, b, rejected) = project(hu, hv, e, px[i], py[i], hp[i]);
+            for k in 0..3 {
+                ab[k][j] = a[k];
+                ab[3 + k][j] = b[k];
+            }
+            keep[j] = live[i] & (!rejected) as u32;
+        }
+        if keep.iter().fold(0, |a, &k| a | k) == 0 {
+            continue;
+        }
+        for j in 0..GROUP {
+            let i = g + j;
+            let c = area(hu, hv, inv_area, [ab[0][j], ab[1][j], ab[2][j]], [ab[3][j], ab[4][j], ab[5][j]], s[i]);
+            out[i] = if keep[j] != 0 && c > 0.0 { c } else { 0.0 };
+        }
     }
     out
 }
+
+/// Lanes per group of `row_body`'s stages: one AVX2 register of f32. A group with no live
+/// lane skips the projection, one with no kept lane the area (each lane's bits are its own, so
+/// the output is the same; in-wedge lanes come in runs), and a group's projected edges stay in
+/// its own small arrays (no zeroed row-wide buffer). On the 2-core EPYC, AVX2, sequential
+/// frame CPU time, min of interleaved frames: groups for both stages, bunny 84.7 → 81.7 ms,
+/// helmet 984 → 929 ms; both stages fused per group, helmet 1010 → 925 and 1322 → 1221 ms (two
+/// runs), bunny 84.4 → 82.2 and 83.0 → 82.5 ms.
+const GROUP: usize = 8;
 
 /// `row_body` compiled for the best SIMD extension of the running CPU (run-time detection).
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
@@ -208,6 +225,34 @@ pub fn rect_coverage_row(
     if let Some(k) = row_scale(hu, hv, e, px, py, hp, live) {
         return row_scaled(k, hu, hv, e, px, py, hp, s, live);
     }
+    row_body(hu, hv, e, px, py, hp, s, live)
+}
+
+/// Can [`rect_coverage_row`] skip its per-row rescale check for every row whose receivers'
+/// light-frame coordinates are at most `points_max` in magnitude? True when the light, the
+/// edge and `points_max` are all within [`super::RESCALE_ABOVE`] (then `row_scale` is `None`).
+#[inline]
+pub fn unscaled(hu: f32, hv: f32, e: &PacketEdge, points_max: f32) -> bool {
+    let mut m = hu.abs().max(hv.abs()).max(points_max);
+    for c in e.e0.iter().chain(&e.e1) {
+        m = m.max(c.abs());
+    }
+    m <= super::RESCALE_ABOVE as f32
+}
+
+/// [`rect_coverage_row`] without the rescale check, for rows [`unscaled`] clears: the same bits.
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
+#[allow(clippy::too_many_arguments)]
+pub fn rect_coverage_row_unscaled(
+    hu: f32,
+    hv: f32,
+    e: &PacketEdge,
+    px: &[f32; LANES],
+    py: &[f32; LANES],
+    hp: &[f32; LANES],
+    s: &[f32; LANES],
+    live: &[u32; LANES],
+) -> [f32; LANES] {
     row_body(hu, hv, e, px, py, hp, s, live)
 }
 
