@@ -33,13 +33,30 @@ enum Oracle {
     Constant { v: f64, exclude: Vec<DVec3> },
 }
 
+/// What a row asserts.
+#[derive(Clone, Copy)]
+enum Tol {
+    /// The MAE and the largest per-pixel error over the compared pixels.
+    Err { mae: f64, max: f64 },
+    /// The relative error of the blocked fraction, Σ|V − V*| / Σ(1 − V*): for a case whose
+    /// shadow is too faint for an absolute bound to tell a missing occluder (1 for a renderer
+    /// that ignores it) from the method's error.
+    Blocked(f64),
+}
+use Tol::*;
+
 struct Case {
     family: &'static str,
     scene: Scene,
     oracle: Oracle,
-    /// (method, tolerance on the MAE; `None`: measured and reported, not asserted).
-    methods: Vec<(&'static str, Option<f64>)>,
+    /// (method, what it must meet).
+    methods: Vec<(&'static str, Tol)>,
     note: &'static str,
+}
+
+/// MAE and max-error bounds.
+const fn err(mae: f64, max: f64) -> Tol {
+    Err { mae, max }
 }
 
 fn mesh(name: &str, p: Vec<Vec3>, idx: Vec<[u32; 3]>, casts: bool) -> Mesh {
@@ -75,9 +92,12 @@ fn ground_at(offset: Vec3, half: f32) -> Mesh {
 }
 
 fn cases() -> Vec<Case> {
-    let soft = |ssv: f64, rt: f64, acc: f64| vec![("ssv", Some(ssv)), ("rt:256", Some(rt)), ("accum:256", Some(acc))];
+    let soft = |ssv: Tol, rt: Tol, acc: Tol| vec![("ssv", ssv), ("rt:256", rt), ("accum:256", acc)];
     let cam = camera(SIZE, SIZE);
     let light = down_light(Vec3::new(0.0, 3.0, 0.0), 1.0, 1.0);
+    // ssv on one planar occluder: the exact coverage up to the receiver point's f32
+    // reconstruction and V's f32 rounding (measured MAE <= 3.7e-8, max <= 3.7e-7 on these rows).
+    let planar = err(1e-7, 1e-6);
     let mut out = Vec::new();
 
     // Edges pointing at the light centre's projection: wedges of edges nearly through the light
@@ -88,7 +108,7 @@ fn cases() -> Vec<Case> {
         family: "edges towards the light centre",
         scene: scene(vec![ground(3.0), polygon(&tri, material(true))], cam.clone(), light.clone()),
         oracle: Oracle::Convex { verts, ground: 0.0 },
-        methods: soft(1e-4, 4e-3, 4e-3),
+        methods: soft(planar, err(4e-3, 5e-2), err(4e-3, 4e-2)),
         note: "0.9 square with two edges through the point below the light centre",
     });
 
@@ -98,7 +118,7 @@ fn cases() -> Vec<Case> {
         family: "contact shadow",
         scene: scene(vec![ground(3.0), b], cam.clone(), light.clone()),
         oracle: Oracle::Convex { verts: c, ground: 0.0 },
-        methods: soft(1e-4, 1e-4, 1e-4),
+        methods: soft(err(1e-8, 1e-6), err(4e-5, 2.5e-2), err(5e-5, 2.5e-2)),
         note: "box standing on the ground (footprint ±0.01 excluded)",
     });
 
@@ -108,7 +128,9 @@ fn cases() -> Vec<Case> {
         family: "tiny light (1e-6)",
         scene: scene(vec![ground(3.0), q.clone()], cam.clone(), down_light(Vec3::new(0.0, 3.0, 0.0), 1e-6, 1e-6)),
         oracle: Oracle::Convex { verts: qv.clone(), ground: 0.0 },
-        methods: vec![("hard", Some(1e-3)), ("ssv", Some(1e-3)), ("rt:256", Some(1e-3)), ("accum:256", Some(1e-3))],
+        // Its penumbra is ~1e-6 wide on the ground, 1e-5 of a pixel: every pixel is umbra or lit
+        // (measured 0 for all four); ssv and the samplers may round a lit pixel by an ulp.
+        methods: vec![("hard", err(0.0, 0.0)), ("ssv", err(1e-8, 1e-6)), ("rt:256", err(1e-8, 1e-6)), ("accum:256", err(1e-8, 1e-6))],
         note: "0.8 quad at 1.5 under a 1e-6 light: a hard shadow",
     });
 
@@ -117,8 +139,13 @@ fn cases() -> Vec<Case> {
         family: "huge light (500×)",
         scene: scene(vec![ground(3.0), q.clone()], cam.clone(), down_light(Vec3::new(0.0, 3.0, 0.0), 400.0, 400.0)),
         oracle: Oracle::Convex { verts: qv.clone(), ground: 0.0 },
-        methods: soft(1e-4, 1e-4, 1e-4),
-        note: "400 × 400 light over the 0.8 quad: V ≈ 1 − 1e-5",
+        // The quad blocks 2.56 / 160000 = 1.6e-5 of the light everywhere on the ground: an
+        // absolute bound cannot tell that from no shadow, so the blocked fraction's relative
+        // error is asserted. rt:256 (noise 2.8e-5) and accum:256 (steps of 1/256) cannot
+        // resolve it and are left out.
+        // Measured 2.8e-3: V rounds to f32 steps of 6e-8 near 1, 3.7e-3 of the blocked 1.6e-5.
+        methods: vec![("ssv", Blocked(1e-2))],
+        note: "400 × 400 light over the 0.8 quad: V ≈ 1 − 1.6e-5",
     });
 
     // Light close to the caster: 0.05 above the quad.
@@ -126,7 +153,7 @@ fn cases() -> Vec<Case> {
         family: "light close to a caster",
         scene: scene(vec![ground(3.0), q.clone()], cam.clone(), down_light(Vec3::new(0.1, 1.55, 0.05), 1.0, 1.0)),
         oracle: Oracle::Convex { verts: qv.clone(), ground: 0.0 },
-        methods: soft(1e-4, 1.5e-2, 1.5e-2),
+        methods: soft(planar, err(1.5e-2, 8e-2), err(1.5e-2, 6e-2)),
         note: "1 × 1 light 0.05 above the 0.8 quad",
     });
 
@@ -141,7 +168,8 @@ fn cases() -> Vec<Case> {
         family: "grazing light (8°)",
         scene: scene(vec![ground(1000.0), b], gcam, graze),
         oracle: Oracle::Convex { verts: c, ground: 0.0 },
-        methods: soft(2e-3, 2e-3, 2e-3),
+        // ssv: the §3.2.2 overlap approximation on the box (measured MAE 7.3e-4, max 0.17).
+        methods: soft(err(1e-3, 0.25), err(1.2e-3, 6e-2), err(1.4e-3, 5e-2)),
         note: "0.03-tall box on a 2000 × 2000 ground",
     });
 
@@ -151,7 +179,7 @@ fn cases() -> Vec<Case> {
         family: "eye in the umbra",
         scene: scene(vec![ground(3.0), q.clone()], ecam, light.clone()),
         oracle: Oracle::Convex { verts: qv.clone(), ground: 0.0 },
-        methods: soft(1e-4, 8e-3, 8e-3),
+        methods: soft(planar, err(8e-3, 5e-2), err(8e-3, 5e-2)),
         note: "eye at height 0.8 under the 0.8 quad (inside its umbra)",
     });
 
@@ -163,7 +191,7 @@ fn cases() -> Vec<Case> {
         family: "slivers (1:10000)",
         scene: scene(vec![ground(3.0), sliver], cam.clone(), light.clone()),
         oracle: Oracle::Convex { verts: qv.clone(), ground: 0.0 },
-        methods: soft(1e-4, 4e-3, 4e-3),
+        methods: soft(planar, err(4e-3, 5e-2), err(4e-3, 6e-2)),
         note: "the quad as 4 triangles, one of aspect 1:10000",
     });
 
@@ -173,7 +201,8 @@ fn cases() -> Vec<Case> {
         family: "flipped mesh (inside out)",
         scene: scene(vec![ground(3.0), b], cam.clone(), light.clone()),
         oracle: Oracle::Convex { verts: c, ground: 0.0 },
-        methods: soft(3e-3, 2e-3, 2e-3),
+        // ssv: the overlap approximation (measured MAE 1.4e-3, max 9.4e-2).
+        methods: soft(err(2e-3, 0.14), err(2e-3, 4e-2), err(2e-3, 5e-2)),
         note: "closed box with every triangle reversed",
     });
 
@@ -188,7 +217,8 @@ fn cases() -> Vec<Case> {
         family: "non-manifold mesh",
         scene: scene(vec![ground(3.0), mesh("edge-sharing boxes", p, idx, true)], cam.clone(), light.clone()),
         oracle: Oracle::Rt(2048),
-        methods: vec![("ssv", Some(2e-2)), ("rt:256", Some(4e-3)), ("accum:256", Some(5e-3))],
+        // ssv: two overlapping silhouettes (measured MAE 9.2e-3, max 0.32).
+        methods: vec![("ssv", err(1.4e-2, 0.45)), ("rt:256", err(4e-3, 7e-2)), ("accum:256", err(5e-3, 6e-2))],
         note: "two boxes sharing one edge, one mesh; brute force: rt:2048",
     });
 
@@ -200,7 +230,7 @@ fn cases() -> Vec<Case> {
         family: "far from the origin (2^20)",
         scene: scene(vec![ground_at(off, 3.0), qf], fcam, down_light(Vec3::new(0.0, 3.0, 0.0) + off, 1.0, 1.0)),
         oracle: Oracle::Convex { verts: qfv, ground: off.y as f64 },
-        methods: soft(1e-4, 3e-3, 3e-3),
+        methods: soft(planar, err(3e-3, 5e-2), err(3e-3, 4e-2)),
         note: "the quad scene moved by 2^20 ≈ 1e6 on every axis",
     });
 
@@ -213,7 +243,8 @@ fn cases() -> Vec<Case> {
             family: "far from the origin in the file (1e7)",
             scene: far_file_scene(kind, 1e7),
             oracle: Oracle::Same(Box::new(far_file_scene(kind, 0.0))),
-            methods: vec![("hard", Some(1e-3)), ("ssv", Some(1e-3)), ("rt:64", Some(1e-3))],
+            // Rebased before rounding, both files give the same f32 scene: the same bits (measured 0).
+            methods: vec![("hard", err(0.0, 0.0)), ("ssv", err(0.0, 0.0)), ("rt:64", err(0.0, 0.0))],
             note: if kind == "obj" {
                 "the 0.8 quad at 1e7 in an OBJ, vs. the same file at 0"
             } else {
@@ -235,7 +266,8 @@ fn cases() -> Vec<Case> {
         family: "distant small light (a sun)",
         scene: sun_scene.clone(),
         oracle: Oracle::Convex { verts: qv.clone(), ground: 0.0 },
-        methods: soft(1e-4, 5e-3, 5e-3),
+        // ssv: f64 coverage from world coordinates (measured MAE 1.1e-5, max 6e-5).
+        methods: soft(err(2e-5, 1.2e-4), err(5e-3, 5e-2), err(5e-3, 4e-2)),
         note: "0.5 × 0.5 light 1000 away over the 0.8 quad, camera on the far penumbra",
     });
 
@@ -246,7 +278,8 @@ fn cases() -> Vec<Case> {
         family: "distant small light (a sun)",
         scene: sphere_sun,
         oracle: Oracle::Rt(2048),
-        methods: vec![("ssv", Some(1e-3)), ("rt:256", Some(5e-3))],
+        // ssv against rt:2048's own noise (measured MAE 4.8e-4, max 4.3e-3).
+        methods: vec![("ssv", err(1e-3, 1e-2)), ("rt:256", err(5e-3, 4e-2))],
         note: "sphere light of radius 0.25 1000 away, the same view; brute force: rt:2048",
     });
 
@@ -256,7 +289,8 @@ fn cases() -> Vec<Case> {
         family: "light inside a closed mesh",
         scene: scene(vec![ground(3.0), b], cam.clone(), light.clone()),
         oracle: Oracle::Constant { v: 0.0, exclude: c },
-        methods: vec![("hard", Some(1e-6)), ("ssv", Some(1e-6)), ("ssv-dc:64", Some(1e-6)), ("rt:256", Some(1e-6)), ("accum:256", Some(1e-6))],
+        // Exactly 0 by construction (the winding number; every ray blocked): measured 0.
+        methods: ["hard", "ssv", "ssv-dc:64", "rt:256", "accum:256"].map(|m| (m, err(0.0, 0.0))).to_vec(),
         note: "1 × 1 light inside a closed 1.4 box: V = 0 below (the shadow volume methods detect the enclosed centre by its winding number)",
     });
     out
@@ -332,18 +366,34 @@ fn eye_ray_hits(verts: &[DVec3], e: DVec3, d: DVec3) -> bool {
     t0 <= t1
 }
 
-/// (MAE, pixels compared) of `method` on `case`.
-fn measure(case: &Case, method: &str) -> (f64, usize) {
+/// What one row measured over the compared pixels.
+#[derive(Clone, Copy)]
+struct Meas {
+    mae: f64,
+    max: f64,
+    /// Σ|V − V*| / Σ(1 − V*).
+    blocked: f64,
+    n: usize,
+}
+
+/// The errors of `method` on `case`.
+fn measure(case: &Case, method: &str) -> Meas {
     let f = render(&case.scene, &RenderOptions { method: Method::parse(method).unwrap(), ..Default::default() }).unwrap();
     let got: Vec<f64> = f.vbuffers[0].iter().map(|v| v.x as f64).collect();
-    let (mut sum, mut n) = (0.0, 0usize);
+    let (mut sum, mut max, mut shadow, mut n) = (0.0, 0.0f64, 0.0, 0usize);
+    let mut add = |got: f64, want: f64| {
+        let e = (got - want).abs();
+        sum += e;
+        max = max.max(if e.is_nan() { f64::INFINITY } else { e });
+        shadow += 1.0 - want;
+        n += 1;
+    };
     match &case.oracle {
         Oracle::Same(other) => {
             let r = render(other, &RenderOptions { method: Method::parse(method).unwrap(), ..Default::default() }).unwrap();
             for (i, (a, b)) in f.receiver.iter().zip(&r.receiver).enumerate() {
                 if *a && *b {
-                    sum += (got[i] - r.vbuffers[0][i].x as f64).abs();
-                    n += 1;
+                    add(got[i], r.vbuffers[0][i].x as f64);
                 }
             }
         }
@@ -352,8 +402,7 @@ fn measure(case: &Case, method: &str) -> (f64, usize) {
                 .unwrap();
             for (i, m) in f.receiver.iter().enumerate() {
                 if *m {
-                    sum += (got[i] - r.vbuffers[0][i].x as f64).abs();
-                    n += 1;
+                    add(got[i], r.vbuffers[0][i].x as f64);
                 }
             }
         }
@@ -365,8 +414,7 @@ fn measure(case: &Case, method: &str) -> (f64, usize) {
                     let d = view.ray_col(x) + view.ray_row(y) + view.forward;
                     let e = view.eye.as_dvec3();
                     if f.receiver[i] && -e.y / d.y > 0.0 && !eye_ray_hits(exclude, e, d) {
-                        sum += (got[i] - v).abs();
-                        n += 1;
+                        add(got[i], *v);
                     }
                 }
             }
@@ -390,48 +438,64 @@ fn measure(case: &Case, method: &str) -> (f64, usize) {
                         continue; // the contact footprint
                     }
                     let Some(exact) = convex_visibility(l.center.as_dvec3(), u.as_dvec3(), v.as_dvec3(), verts, p) else { continue };
-                    sum += (got[i] - exact).abs();
-                    n += 1;
+                    add(got[i], exact);
                 }
             }
         }
     }
-    (sum / n.max(1) as f64, n)
+    Meas { mae: sum / n.max(1) as f64, max, blocked: sum / shadow, n }
 }
 
-/// Every case and method: (family, method, MAE, pixels, tolerance, note).
-/// One measured row: (family, method, MAE, pixels, tolerance, note).
-type Row = (&'static str, &'static str, f64, usize, Option<f64>, &'static str);
+/// One measured row: (family, method, measured, tolerance, note).
+type Row = (&'static str, &'static str, Meas, Tol, &'static str);
 
 fn table() -> Vec<Row> {
     let mut rows = Vec::new();
     for c in cases() {
         for &(m, tol) in &c.methods {
-            let (mae, n) = measure(&c, m);
-            rows.push((c.family, m, mae, n, tol, c.note));
+            rows.push((c.family, m, measure(&c, m), tol, c.note));
         }
     }
     rows
 }
 
+/// A tolerance or measurement the way it is written in the README (1.5e-2, not 1e-2).
+fn sci(x: f64) -> String {
+    if x == 0.0 { "0".into() } else { format!("{x:e}") }
+}
+
+/// `tol`'s verdict on `m`: `None` if it passes, else what failed.
+fn check(m: &Meas, tol: Tol) -> Option<String> {
+    let over = |got: f64, bound: f64| got.is_nan() || got > bound;
+    match tol {
+        Err { mae, max } if over(m.mae, mae) || over(m.max, max) => {
+            Some(format!("MAE {:.3e} (bound {}), max {:.3e} (bound {})", m.mae, sci(mae), m.max, sci(max)))
+        }
+        Blocked(b) if over(m.blocked, b) => {
+            Some(format!("blocked-fraction relative error {:.3e} > {} (MAE {:.3e})", m.blocked, sci(b), m.mae))
+        }
+        _ => None,
+    }
+}
+
 #[test]
 fn stiff_cases_are_within_their_tolerances() {
-    // Tolerances (MAE of V over the compared pixels, 48² images), each about 2× the value
-    // measured on the 2-core VM (README "Numerical stability") so that a real regression fails:
-    // rt:256's stratified noise is 1e-3..8e-3 depending on how much of the image is penumbra
-    // (it falls like N^-3/4); accum:256 adds its 256 hard-shadow banding; ssv's exact clipping
-    // coverage on one planar occluder measures <= 4e-8 (tolerance 1e-4: the receiver point's
-    // f32 reconstruction), on a box 1e-3 (the paper's §3.2.2 approximation where the wedges of
-    // a closed box's silhouette overlap), on edge-sharing boxes 9e-3 (two overlapping
-    // silhouettes: the same approximation, compared against rt:2048).
+    // Tolerances: the MAE and the largest per-pixel error of V over the compared pixels (48²
+    // images), each near the value measured on the 2-core VM (README "Numerical stability",
+    // which lists both) so that a real regression, one pixel included, fails. rt:256's
+    // stratified noise is 1e-3..8e-3 MAE depending on how much of the image is penumbra (it
+    // falls like N^-3/4), its max the noise of one pixel; accum:256 adds its 256 hard-shadow
+    // banding; ssv's exact clipping coverage on one planar occluder measures <= 4e-8 MAE (the
+    // receiver point's f32 reconstruction and V's f32 rounding), on a box 1e-3 (the paper's
+    // §3.2.2 approximation where the wedges of a closed box's silhouette overlap), on
+    // edge-sharing boxes 9e-3 (two overlapping silhouettes: the same approximation, compared
+    // against rt:2048).
     let rows = table();
     let mut failures = Vec::new();
-    for (family, m, mae, n, tol, _) in &rows {
-        assert!(*n > 100, "{family}: only {n} pixels compared");
-        if let Some(t) = tol
-            && (mae.is_nan() || *mae > *t)
-        {
-            failures.push(format!("{family} / {m}: MAE {mae:.3e} > {t:.0e}"));
+    for (family, method, m, tol, note) in &rows {
+        assert!(m.n > 100, "{family}: only {} pixels compared", m.n);
+        if let Some(f) = check(m, *tol) {
+            failures.push(format!("{family} ({note}) / {method}: {f}"));
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
@@ -442,10 +506,13 @@ fn stiff_cases_are_within_their_tolerances() {
 #[test]
 #[ignore]
 fn table_for_the_readme() {
-    println!("| family | case | method | MAE | tolerance | pixels |");
-    println!("|---|---|---|---:|---:|---:|");
-    for (family, m, mae, n, tol, note) in table() {
-        let t = tol.map_or("reported".to_string(), |t| format!("{t:.0e}"));
-        println!("| {family} | {note} | `{m}` | {mae:.2e} | {t} | {n} |");
+    println!("| family | case | method | MAE | max | tolerance | pixels |");
+    println!("|---|---|---|---:|---:|---:|---:|");
+    for (family, method, m, tol, note) in table() {
+        let t = match tol {
+            Err { mae, max } => format!("{} / {}", sci(mae), sci(max)),
+            Blocked(b) => format!("1−V rel. {:.2e} ≤ {}", m.blocked, sci(b)),
+        };
+        println!("| {family} | {note} | `{method}` | {:.2e} | {:.2e} | {t} | {} |", m.mae, m.max, m.n);
     }
 }
