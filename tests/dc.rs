@@ -14,7 +14,7 @@
 
 mod common;
 
-use common::{camera, down_light, ground, material};
+use common::{asset, camera, down_light, ground, material};
 use glam::{DVec3, Mat4, Vec3};
 use penumbra::reference::sampling::{LightSampler, SEED, SplitMix64, for_each_stratified, normalize, pixel_seed};
 use penumbra::scene::file::load_scene;
@@ -261,9 +261,7 @@ fn deterministic_across_threads() {
 /// The bunny (when the asset is present): a real mesh, self-shadowing on its own surface.
 #[test]
 fn bunny_if_present() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/stanford-bunny/stanford-bunny.obj");
-    if !path.exists() {
-        eprintln!("skipped: {} not found", path.display());
+    if asset("ssv-dc on the bunny", "stanford-bunny/stanford-bunny.obj").is_none() {
         return;
     }
     check("bunny", &scene_file("bunny.toml", 128, 128), 32);
@@ -395,12 +393,9 @@ fn light_vbuffer(sc: &Scene, method: &dyn penumbra::visibility::Visibility) -> (
 #[test]
 fn update_and_ray_paths_agree() {
     use penumbra::dc::{DepthComplexity, Path as DcPath};
-    let helmet = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/khronos-flighthelmet/FlightHelmet.gltf");
     let mut scenes = vec![("fig18", scene_file("fig18_overlap.toml", 96, 96)), ("fig6", scene_file("fig6_simple.toml", 96, 96))];
-    if helmet.exists() {
+    if asset("the helmet's update and ray paths", "khronos-flighthelmet/FlightHelmet.gltf").is_some() {
         scenes.push(("helmet", scene_file("helmet.toml", 128, 128)));
-    } else {
-        eprintln!("helmet skipped: {} not found", helmet.display());
     }
     for (name, sc) in &scenes {
         let n = 32;

@@ -12,6 +12,8 @@
 //! may round to different sides; they differ by ~1e-15 relative, `EDGE` = 1e-9 is a million
 //! times that. Each test counts the pixels so left out and requires it to be tiny.
 
+#[path = "common/skip.rs"]
+mod skip;
 use glam::{DVec3, Mat4, Vec3};
 use penumbra::pipeline::{Frame, FrameParams};
 use penumbra::scene::{Camera, Light, LightShape, LightTexture, Material, Mesh, Scene, VideoTexture};
@@ -554,8 +556,7 @@ fn aa_filters_the_light_edges_like_its_sub_pixels() {
 #[test]
 fn the_gpu_backend_draws_the_lights_over_its_own_depth_pass() {
     if let Err(e) = penumbra::gpu::context() {
-        assert!(!std::env::var("CI").is_ok_and(|v| v == "true"), "CI=true and no GPU: {e}");
-        eprintln!("skipped (no GPU adapter): {e}");
+        skip::no_gpu("GPU lights over its own depth pass", e);
         return;
     }
     let (x0, x1) = (-1.37, 0.41);

@@ -4,6 +4,8 @@
 //! window or run for minutes by design. Also: output formats follow the extension, and bad
 //! output names fail before any rendering.
 
+#[path = "common/skip.rs"]
+mod skip;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -207,7 +209,7 @@ fn help_claims_hold() {
             }
         }
     } else {
-        eprintln!("GPU claims skipped: no GPU adapter");
+        skip::no_gpu("the README's GPU claims", "penumbra::gpu::context failed");
     }
     std::fs::remove_dir_all(&dir).ok();
 }

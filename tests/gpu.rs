@@ -3,7 +3,7 @@
 //! `hard`, both passes = `ssv`, the 8-bit V-buffer), whole GPU frames, the analytic quad case,
 //! the eye inside a shadow volume, and the errors for what the GPU path does not cover.
 //!
-//! Skips without a GPU adapter, except under CI (`CI=true`), where that is a failure.
+//! Skips without a GPU adapter, except under CI (`CI` = 1, true or yes), where that is a failure.
 #![cfg(feature = "gpu")]
 
 mod common;
@@ -22,9 +22,8 @@ fn gpu() -> bool {
             eprintln!("GPU: {}", g.name());
             true
         }
-        Err(e) if std::env::var("CI").is_ok_and(|v| v == "true") => panic!("CI=true and no GPU: {e}"),
         Err(e) => {
-            eprintln!("skipped (no GPU adapter; under CI=true this fails): {e}");
+            no_gpu("GPU test", e);
             false
         }
     }

@@ -11,7 +11,7 @@ use penumbra::scene::{Material, Mesh, Scene, primitives};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use common::temp_dir;
+use common::{asset, missing_asset, temp_dir};
 
 fn write(dir: &Path, name: &str, data: impl AsRef<[u8]>) -> PathBuf {
     let p = dir.join(name);
@@ -275,12 +275,8 @@ fn truncated_and_corrupted_files_never_panic() {
 
 #[test]
 fn khronos_box_if_present() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/khronos-box");
     for name in ["Box.gltf", "Box.glb"] {
-        let p = dir.join(name);
-        if !p.exists() {
-            continue;
-        }
+        let Some(p) = asset("the Khronos box", &format!("khronos-box/{name}")) else { continue };
         let meshes = load_gltf(&p).unwrap();
         let tris: usize = meshes.iter().map(|m| m.indices.len()).sum();
         assert_eq!(tris, 12, "{name}");
@@ -494,7 +490,8 @@ fn shipped_scenes_load_and_validate() {
         let p = entry.unwrap().path();
         if p.extension().is_some_and(|e| e == "toml") {
             // Scenes of third-party assets (bunny.toml, assets.toml) need ../shared/assets,
-            // which a clone does not have: skipped then.
+            // which a clone does not have: skipped then (said, and a failure under CI); a scene
+            // whose files are there must load.
             let text = std::fs::read_to_string(&p).unwrap();
             let missing = text
                 .lines()
@@ -502,7 +499,8 @@ fn shipped_scenes_load_and_validate() {
                 .filter_map(|l| l.split('"').next())
                 .find(|m| !m.strip_prefix("assets:").map_or(dir.join(m), |r| penumbra::scene::file::assets_dir().0.join(r)).exists());
             if let Some(m) = missing {
-                eprintln!("skipping {}: {m} not present", p.display());
+                let f = m.strip_prefix("assets:").map_or(dir.join(m), |r| penumbra::scene::file::assets_dir().0.join(r));
+                missing_asset(&p.display().to_string(), &f);
                 names.push(p.file_name().unwrap().to_string_lossy().into_owned());
                 continue;
             }

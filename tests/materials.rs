@@ -14,7 +14,7 @@ use penumbra::pipeline::{Method, RenderOptions, render};
 use penumbra::scene::file::load_scene;
 use std::path::Path;
 
-use common::{QUAD, TEXELS, png_2x2, temp_dir};
+use common::{QUAD, TEXELS, asset, png_2x2, temp_dir};
 
 /// [`common::quad_gltf`] with its buffer in `quad.bin`.
 fn quad_gltf(
@@ -334,18 +334,13 @@ fn textured_frames_are_identical_on_one_thread_and_many_and_the_plan_says_so() {
 /// and the pixels vary). What each looks like is in the closing note of issue 12.
 #[test]
 fn khronos_assets_render_with_their_textures_if_present() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets");
     let cases = [
         ("khronos-duck/Duck.glb", 1, "fit = 1.0"),
         ("khronos-fox/Fox.glb", 1, "fit = 1.6\nrotate = [0.0, 90.0, 0.0]"),
         ("khronos-flighthelmet/FlightHelmet.gltf", 6, "fit = 1.0"),
     ];
     for (file, textured, extra) in cases {
-        let path = root.join(file);
-        if !path.exists() {
-            eprintln!("skipping {file}: not present");
-            continue;
-        }
+        let Some(path) = asset("textured glTF asset", file) else { continue };
         let dir = temp_dir("asset");
         let toml = scene_toml(&path.display().to_string(), extra)
             .replace("eye = [0.0, 0.0, 3.0]", "eye = [0.0, 0.5, 1.8]")

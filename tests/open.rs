@@ -25,9 +25,14 @@ fn boxes(dir: &Path) -> PathBuf {
     p
 }
 
+/// The third-party assets folder, `None` (said; a failure under CI) where it is absent.
 fn assets() -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets");
-    d.is_dir().then_some(d)
+    let d = common::assets_root();
+    if d.is_dir() {
+        return Some(d);
+    }
+    common::missing_asset("third-party models", &d);
+    None
 }
 
 fn casters(s: &Scene) -> Aabb {

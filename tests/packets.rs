@@ -55,7 +55,7 @@ fn random_packet(r: &mut Rng) -> (f32, f32, [f32; 3], [f32; 3], [[f32; LANES]; 3
 #[test]
 fn packet_kernel_matches_scalar_kernel_lane_by_lane() {
     let mut r = Rng(0x5eed_0008);
-    let (mut worst, mut nonzero, mut cases) = (0.0f32, 0, 0);
+    let (mut worst, mut worst_abs, mut nonzero, mut cases) = (0.0f64, 0.0f32, 0, 0);
     let (mut worst_packet, mut worst_scalar) = (0.0f64, 0.0f64);
     for _ in 0..20_000 {
         let (hu, hv, e0, e1, p, s, on_plane) = random_packet(&mut r);
@@ -92,10 +92,13 @@ fn packet_kernel_matches_scalar_kernel_lane_by_lane() {
             );
             // The condition of the projection: a receiver at height h_p above the light plane
             // magnifies input rounding (~6e-8 of the edge's size) by ~1/h_p.
-            let cond = 1.0 + 1.0 / (p[2][i] as f64);
+            // |h_p|: receivers below the light plane (h_p < 0, drawn down to -0.2) magnify it
+            // too (1 + 1/h_p was negative there, so those lanes never raised the worst).
+            let cond = 1.0 + 1.0 / (p[2][i] as f64).abs();
             worst_packet = worst_packet.max((got[i] as f64 - exact).abs() / cond);
             worst_scalar = worst_scalar.max((want as f64 - exact).abs() / cond);
-            worst = worst.max((got[i] - want).abs());
+            worst = worst.max((got[i] as f64 - want as f64).abs() / cond);
+            worst_abs = worst_abs.max((got[i] - want).abs());
         }
     }
     // Both are f32 evaluations of the same area by different formulas (polygon clipping vs
@@ -103,14 +106,16 @@ fn packet_kernel_matches_scalar_kernel_lane_by_lane() {
     // conditioning of the projection from p: errors are measured relative to 1 + 1/h_p (a
     // receiver at height h_p above the light plane magnifies the inputs' rounding by ~1/h_p;
     // the random cases go down to h_p ~ 1e-4, where both kernels err by ~1e-3 absolute).
-    // Measured: ~1e-5 for both at worst (tiny edges, p level with an endpoint). The packet
-    // kernel must be no less accurate than the scalar one (25% slack for the different
-    // rounding paths) and within 5e-5. A wrong side, a missed clip, a wrong sign or a wrong
-    // exact reject errs by ≥ 1e-2 on many of the ~600k lanes.
-    eprintln!("worst vs f64: packet {worst_packet:e}, scalar {worst_scalar:e}; packet vs scalar {worst:e}");
+    // Measured: 1.01e-5 for both at worst (tiny edges, p level with an endpoint), and 3.2e-6
+    // between them (7.9e-4 absolute, at h_p ~ 1e-4). The packet kernel must be no less
+    // accurate than the scalar one (25% slack for the different rounding paths) and within
+    // 1.5e-5, and within 5e-6 of the scalar kernel. A wrong side, a missed clip, a wrong sign
+    // or a wrong exact reject errs by ≥ 1e-2 on many of the ~600k lanes.
+    eprintln!("worst vs f64: packet {worst_packet:e}, scalar {worst_scalar:e}; packet vs scalar {worst:e} (absolute {worst_abs:e})");
     assert!(nonzero > 20_000, "{nonzero} of {cases} lanes with partial coverage");
     assert!(worst_packet <= 1.25 * worst_scalar + 1e-7, "worst |packet - f64| = {worst_packet:e}, scalar {worst_scalar:e}");
-    assert!(worst_packet < 5e-5, "worst |packet - f64| = {worst_packet:e}");
+    assert!(worst_packet < 1.5e-5, "worst |packet - f64| = {worst_packet:e}");
+    assert!(worst < 5e-6, "worst |packet - scalar| / (1 + 1/|h_p|) = {worst:e}");
 }
 
 #[test]
@@ -149,15 +154,18 @@ fn packets_of_a_huge_light_give_the_bits_at_unit_scale() {
 }
 
 /// Every shipped scene (and the bunny where ../shared/assets has it): ssv with the packet
-/// kernel equals ssv with the scalar gold kernel within 1e-5 on every pixel.
+/// kernel equals ssv with the scalar gold kernel within 3e-6 on every pixel.
 #[test]
 fn packet_pass2_equals_scalar_pass2_on_every_scene() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     let mut scenes = vec![("default".to_string(), penumbra::scene::file::default_scene())];
     for name in ["fig6_simple", "fig15_sphere_grid", "fig17_box_large_light", "fig18_overlap", "quad", "sphere_light", "bunny"] {
+        // The bunny is skipped only where its mesh is missing; one that is there must load.
+        if name == "bunny" && common::asset("packet pass 2 on the bunny", "stanford-bunny/stanford-bunny.obj").is_none() {
+            continue;
+        }
         match penumbra::scene::file::load_scene(&dir.join(format!("{name}.toml"))) {
             Ok(s) => scenes.push((name.to_string(), s)),
-            Err(e) if name == "bunny" => eprintln!("skipping bunny: {e}"),
             Err(e) => panic!("{name}: {e}"),
         }
     }
@@ -168,8 +176,9 @@ fn packet_pass2_equals_scalar_pass2_on_every_scene() {
         let (a, b) = (run(Kernel::Packet), run(Kernel::Scalar));
         assert_eq!(a.stats.pixel_wedge_evaluations, b.stats.pixel_wedge_evaluations, "{name}: same in-wedge decisions");
         let worst = a.vbuffers[0].iter().zip(&b.vbuffers[0]).map(|(x, y)| (*x - *y).abs().max_element()).fold(0.0f32, f32::max);
-        // Per pixel the wedges' contributions add up; each differs by ≤ 2e-6 (test above).
-        assert!(worst <= 1e-5, "{name}: max |ΔV| = {worst:e}");
+        // Per pixel the wedges' contributions add up, each differing by rounding (test above):
+        // measured ≤ 8.9e-7 on the shipped scenes, 1.5e-6 on the bunny.
+        assert!(worst <= 3e-6, "{name}: max |ΔV| = {worst:e}");
         eprintln!("{name}: max |ΔV| packet vs scalar = {worst:e}");
     }
 }

@@ -114,18 +114,14 @@ fn pcss_matches_the_analytic_quad() {
 
 fn load(name: &str) -> Option<Scene> {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name);
-    match penumbra::scene::file::load_scene(&path) {
-        Ok(mut s) => {
-            s.camera.width = 160;
-            s.camera.height = 120;
-            Some(s)
-        }
-        Err(e) if name == "bunny.toml" => {
-            eprintln!("skipping the bunny (../shared/assets absent?): {e}");
-            None
-        }
-        Err(e) => panic!("{name}: {e}"),
+    // The bunny is skipped only where its mesh is missing; one that is there must load.
+    if name == "bunny.toml" && asset("the bunny", "stanford-bunny/stanford-bunny.obj").is_none() {
+        return None;
     }
+    let mut s = penumbra::scene::file::load_scene(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+    s.camera.width = 160;
+    s.camera.height = 120;
+    Some(s)
 }
 
 /// Hard occlusion of the segment from `p` to the light centre `l`, leaving `p` by a relative

@@ -3,6 +3,8 @@
 //! paper §5.3), so the tolerances are the measured errors plus a margin, and each test also
 //! asserts that SSV is far closer to the reference than hard shadows are.
 
+#[path = "common/skip.rs"]
+mod skip;
 use penumbra::metrics::compare;
 use penumbra::scene::file::load_scene;
 use penumbra::{Method, RenderOptions, render};
@@ -84,11 +86,7 @@ fn default_scene_with_torus() {
 /// open scanned mesh. Skipped when the assets are absent (a user's clone has none).
 #[test]
 fn stanford_bunny_open_scan_when_present() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/stanford-bunny/stanford-bunny.obj");
-    if !path.exists() {
-        eprintln!("skipped: {} not present", path.display());
-        return;
-    }
+    let Some(path) = skip::asset("the bunny as an open scan", "stanford-bunny/stanford-bunny.obj") else { return };
     let toml = format!(
         r#"
 [camera]

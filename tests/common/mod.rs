@@ -3,6 +3,10 @@
 
 use glam::{DVec2, DVec3, Mat4, Vec3};
 
+pub mod skip;
+#[allow(unused_imports)]
+pub use skip::*;
+
 /// Seeded xorshift64 generator: the random cases of every test are reproducible.
 pub struct Rng(pub u64);
 
