@@ -11,6 +11,9 @@
 //! three of 256 on one default-scene pixel, where rt's offset moved them together), and ssv-dc
 //! off the oracle on ≤ 0.1% of receivers (measured: on none, in every scene here: each remaining
 //! difference is a pixel where rt is the one off the oracle).
+//! The two share the sampler, seeds and receiver points, so an error they share is invisible to
+//! that comparison: the oracle also checks a seeded sample of the penumbra pixels where they
+//! agree (300 per scene, 100 on the bunny), bound 0 (measured 0 in every scene).
 
 mod common;
 
@@ -88,6 +91,19 @@ struct Agreement {
     rt_off_oracle: usize,
     /// Pixels differing from rt by more than 2/N where rt is not off the oracle.
     far_rt_right: usize,
+    /// Penumbra pixels (0 < V < 1 in a channel) where ssv-dc equals rt.
+    agreeing_penumbra: usize,
+    /// Of those, the seeded sample checked against the oracle too (a shared error of the two,
+    /// which use the same sampler, seeds and receiver points, is invisible to rt).
+    agreeing_checked: usize,
+    /// Sampled agreeing pixels where both are off the oracle.
+    agreeing_off_oracle: usize,
+}
+
+/// How many agreeing penumbra pixels per scene the oracle checks: 300, or 100 where one oracle
+/// pixel costs over 1e6 segment tests (the bunny: 69k triangles × N).
+fn agreeing_sample(tris: usize, n: u32) -> usize {
+    if tris * n as usize > 1_000_000 { 100 } else { 300 }
 }
 
 fn agreement(sc: &Scene, n: u32) -> (Agreement, Frame) {
@@ -96,8 +112,19 @@ fn agreement(sc: &Scene, n: u32) -> (Agreement, Frame) {
     let view = penumbra::raster::View::new(&sc.camera);
     let (g, _) = penumbra::raster::rasterize(sc, &view, true);
     let tris = caster_tris(sc);
-    let mut a = Agreement { receivers: 0, equal_rt: 0, max_diff: 0.0, off_oracle: 0, rt_off_oracle: 0, far_rt_right: 0 };
+    let mut a = Agreement {
+        receivers: 0,
+        equal_rt: 0,
+        max_diff: 0.0,
+        off_oracle: 0,
+        rt_off_oracle: 0,
+        far_rt_right: 0,
+        agreeing_penumbra: 0,
+        agreeing_checked: 0,
+        agreeing_off_oracle: 0,
+    };
     let w = sc.camera.width;
+    let mut agreeing = Vec::new();
     for li in 0..sc.lights.len() {
         for (i, ((x, y), &r)) in dc.vbuffers[li].iter().zip(&rt.vbuffers[li]).zip(&dc.receiver).enumerate() {
             if !r {
@@ -109,6 +136,9 @@ fn agreement(sc: &Scene, n: u32) -> (Agreement, Frame) {
             a.max_diff = a.max_diff.max(d);
             if d == 0.0 {
                 a.equal_rt += 1;
+                if x.to_array().iter().any(|&c| c > 0.0 && c < 1.0) {
+                    agreeing.push((li, i));
+                }
                 continue;
             }
             let (px, py) = (i as u32 % w, i as u32 / w);
@@ -119,6 +149,20 @@ fn agreement(sc: &Scene, n: u32) -> (Agreement, Frame) {
             a.far_rt_right += (d > 2.0 / n as f32 + 1e-6 && o == *y) as usize;
         }
     }
+    // A seeded sample of the agreeing penumbra pixels (a partial Fisher–Yates shuffle).
+    a.agreeing_penumbra = agreeing.len();
+    let mut rng = common::Rng(0x5eed_0023);
+    for k in 0..agreeing.len().min(agreeing_sample(tris.len(), n)) {
+        let len = agreeing.len();
+        let j = (k + (rng.f() * (len - k) as f64) as usize).min(len - 1);
+        agreeing.swap(k, j);
+        let (li, i) = agreeing[k];
+        let (px, py) = (i as u32 % w, i as u32 / w);
+        let hit = g.hit(px, py).unwrap();
+        let o = oracle(sc, &tris, g.point(&view, px, py).unwrap(), (hit.mesh, hit.tri), px, py, li, n);
+        a.agreeing_checked += 1;
+        a.agreeing_off_oracle += (o != dc.vbuffers[li][i]) as usize;
+    }
     (a, dc)
 }
 
@@ -128,7 +172,8 @@ fn check(name: &str, sc: &Scene, n: u32) -> Agreement {
     let frac = a.equal_rt as f64 / a.receivers as f64;
     let off = a.off_oracle as f64 / a.receivers as f64;
     eprintln!(
-        "{name} {}x{} N={n}: {} receivers, {:.5} equal to rt, max |ΔV| {:.4}; of the {} differing, ssv-dc off the oracle {}, rt off it {}",
+        "{name} {}x{} N={n}: {} receivers, {:.5} equal to rt, max |ΔV| {:.4}; of the {} differing, ssv-dc off the oracle {}, rt off it {}; \
+         agreeing penumbra: {} off the oracle of {} checked ({} in all)",
         sc.camera.width,
         sc.camera.height,
         a.receivers,
@@ -136,12 +181,19 @@ fn check(name: &str, sc: &Scene, n: u32) -> Agreement {
         a.max_diff,
         a.receivers - a.equal_rt,
         a.off_oracle,
-        a.rt_off_oracle
+        a.rt_off_oracle,
+        a.agreeing_off_oracle,
+        a.agreeing_checked,
+        a.agreeing_penumbra
     );
     assert!(a.receivers > 1000, "{name}: too few receivers to say anything");
     assert!(off <= 1e-3, "{name}: ssv-dc is off the f64 oracle on {} pixels", a.off_oracle);
     assert!(frac >= 0.999, "{name}: only {frac} of receivers equal to rt:{n}");
     assert_eq!(a.far_rt_right, 0, "{name}: pixels differ from rt:{n} by more than 2/N where rt is right");
+    // Where the two agree, the oracle still has the last word (bound 0: measured 0 in every
+    // scene here), on enough penumbra to mean something.
+    assert!(a.agreeing_checked >= 100.min(a.agreeing_penumbra) && a.agreeing_penumbra >= 100, "{name}: {a:?}");
+    assert_eq!(a.agreeing_off_oracle, 0, "{name}: ssv-dc and rt:{n} agree off the f64 oracle ({a:?})");
     a
 }
 
