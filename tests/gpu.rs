@@ -87,11 +87,25 @@ fn diff(a: &[Vec3], b: &[Vec3], keep: impl Fn(usize) -> bool) -> (f64, f64, usiz
     (sum / n.max(1) as f64, max, n)
 }
 
-/// Per-stage tolerances of the issue. Both paths run the same f32 expressions on the same
-/// inputs; what differs is rounding the shader compiler may change (a fused multiply-add, the
-/// driver's atan2 for sphere lights): measured max differences are printed by the tests.
-const MAE_TOL: f64 = 1e-4;
-const MAX_TOL: f64 = 1e-2;
+/// Per-stage tolerances on the CPU's G-buffer. Both paths run the same f32 expressions on the
+/// same inputs; what differs is rounding the shader compiler may change (a fused multiply-add,
+/// the driver's atan2 for sphere lights). Measured on lavapipe (LLVM 15), 160×120: rect lights
+/// (textured and coverage-texture too) max 3.0e-7, sphere light max 3.1e-6, MAE ≤ 8.1e-8;
+/// `hard` and every 8-bit V-buffer bit-equal (asserted so, [`bit_equal`]).
+const MAE_TOL: f64 = 2e-7;
+const MAX_RECT: f64 = 6e-7;
+const MAX_SPHERE: f64 = 6e-6;
+
+/// The largest difference a stage may have for `sc`'s first light.
+fn max_tol(sc: &Scene) -> f64 {
+    if matches!(sc.lights[0].shape, penumbra::scene::LightShape::Sphere { .. }) { MAX_SPHERE } else { MAX_RECT }
+}
+
+/// The first pixel (and its values) where `a` and `b` differ in any bit, over `keep`.
+fn bit_equal(a: &[Vec3], b: &[Vec3], keep: impl Fn(usize) -> bool) -> Option<(usize, Vec3, Vec3)> {
+    let bits = |v: &Vec3| v.to_array().map(f32::to_bits);
+    a.iter().zip(b).enumerate().find(|(i, (x, y))| keep(*i) && bits(x) != bits(y)).map(|(i, (x, y))| (i, *x, *y))
+}
 
 #[test]
 fn depth_pass_matches_the_cpu() {
@@ -172,7 +186,15 @@ fn shadow_passes_on_the_cpu_g_buffer_match_the_cpu() {
                 let gpu = g.light(ctx, 0, &mut s_gpu).unwrap();
                 let (mae, max, n) = diff(&cpu, &gpu, |i| ctx.receiver[i]);
                 eprintln!("{name} {label}: MAE {mae:.2e}, max {max:.2e} over {n} px");
-                assert!(mae <= MAE_TOL && max <= MAX_TOL, "{name} {label}: MAE {mae:.2e}, max {max:.2e}");
+                if method == Method::Hard || bits == 8 {
+                    // The README's "bit-equal for hard and the 8-bit mode": pass 1 adds exact
+                    // ±1 steps; the 8-bit V-buffer rounds each contribution to 1/63 first.
+                    let d = bit_equal(&cpu, &gpu, |i| ctx.receiver[i]);
+                    assert!(d.is_none(), "{name} {label}: not bit-equal, (pixel, CPU, GPU) {d:?}");
+                } else {
+                    let max_tol = max_tol(&sc);
+                    assert!(mae <= MAE_TOL && max <= max_tol, "{name} {label}: MAE {mae:.2e} (bound {MAE_TOL:e}), max {max:.2e} (bound {max_tol:e})");
+                }
                 // The same work was done: pass-1 and pass-2 pixel counts, coverage evaluations.
                 assert_eq!(s_cpu.pixels_pass1, s_gpu.pixels_pass1, "{name} {label}: pass-1 pixels");
                 assert_eq!(s_cpu.pixels_pass2, s_gpu.pixels_pass2, "{name} {label}: pass-2 pixels");
@@ -211,11 +233,20 @@ fn whole_gpu_frames_match_the_cpu_outside_silhouettes() {
             let (mae, max, n) = diff(&cpu.vbuffers[0], &gpu.vbuffers[0], keep);
             let (imae, imax, _) = diff(&cpu.color, &gpu.color, keep);
             eprintln!("{name} {} {bits}-bit: V MAE {mae:.2e} max {max:.2e}; image MAE {imae:.2e} max {imax:.2e} over {n} px", m.label());
-            // The 8-bit V-buffer quantizes each contribution to 1/63: on the GPU's own depth a
-            // receiver point differs from the CPU's by rounding, which can move one
-            // contribution across a half level, so there the max is one level (1/63).
-            let max_tol = if *bits == 8 { 1.0 / 63.0 + 1e-6 } else { MAX_TOL };
-            assert!(mae <= MAE_TOL && max <= max_tol, "{name} {} {bits}-bit: V MAE {mae:.2e}, max {max:.2e}", m.label());
+            // On the GPU's own depth a receiver point differs from the CPU's by rounding, and so
+            // does V where the coverage is steep: measured V MAE ≤ 5.4e-7, max 1.1e-3 (default
+            // scene's ssv); `hard` bit-equal outside the mask (measured on all six scenes). The
+            // 8-bit V-buffer quantizes each contribution to 1/63, and that rounding can move one
+            // contribution across a half level: max one level (measured 1/63 on the default
+            // scene, 0 elsewhere), MAE 1.2e-6. The image: MAE ≤ 9.5e-8, max 1.4e-5.
+            let label = m.label();
+            if *m == Method::Hard {
+                let d = bit_equal(&cpu.vbuffers[0], &gpu.vbuffers[0], keep);
+                assert!(d.is_none(), "{name} hard: V not bit-equal outside the mask, (pixel, CPU, GPU) {d:?}");
+            }
+            let (mae_tol, max_tol) = if *bits == 8 { (3e-6, 1.0 / 63.0 + 1e-6) } else { (1.5e-6, 2.5e-3) };
+            assert!(mae <= mae_tol && max <= max_tol, "{name} {label} {bits}-bit: V MAE {mae:.2e} (bound {mae_tol:e}), max {max:.2e} (bound {max_tol:e})");
+            assert!(imae <= 2.5e-7 && imax <= 3e-5, "{name} {label} {bits}-bit: image MAE {imae:.2e} (bound 2.5e-7), max {imax:.2e} (bound 3e-5)");
             assert!(n * 10 > cpu.receiver.iter().filter(|&&r| r).count() * 8, "{name}: the mask must leave most receivers");
         }
     }
@@ -226,8 +257,8 @@ fn analytic_quad_case_is_exact_on_the_gpu() {
     if !gpu() {
         return;
     }
-    // tests/ssv.rs's physically exact case (a quad parallel to the rect light): max 1e-4 of the
-    // analytic visibility, as on the CPU.
+    // tests/ssv.rs's physically exact case (a quad parallel to the rect light): measured max
+    // 2.3e-7 of the analytic visibility (the CPU's is within the same f32 rounding), bound 1e-6.
     let light = down_light(Vec3::new(0.3, 3.0, 0.2), 1.2, 0.8);
     let q = [Vec3::new(-0.4, 1.5, -0.4), Vec3::new(-0.4, 1.5, 0.4), Vec3::new(0.4, 1.5, 0.4), Vec3::new(0.4, 1.5, -0.4)];
     let sc = scene(vec![ground(4.0), polygon(&q, material(true))], camera(128, 96), light.clone());
@@ -252,7 +283,7 @@ fn analytic_quad_case_is_exact_on_the_gpu() {
     }
     eprintln!("GPU: max |V - analytic| = {worst:.3e} over {pen} penumbra px");
     assert!(pen > 500, "the test must exercise the penumbra ({pen} px)");
-    assert!(worst < 1e-4, "max |V - analytic| = {worst}");
+    assert!(worst < 1e-6, "max |V - analytic| = {worst}");
 }
 
 #[test]
@@ -284,7 +315,12 @@ fn eye_inside_a_shadow_volume_matches_the_cpu() {
             assert_eq!(s.eye_volume_count, 1, "the eye is inside the box's shadow volume");
             let (mae, max, _) = diff(&cpu, &gpu, |i| ctx.receiver[i]);
             eprintln!("eye inside, {}: MAE {mae:.2e} max {max:.2e}", method.label());
-            assert!(mae <= MAE_TOL && max <= MAX_TOL, "{}: MAE {mae:.2e}, max {max:.2e}", method.label());
+            if method == Method::Hard {
+                let d = bit_equal(&cpu, &gpu, |i| ctx.receiver[i]);
+                assert!(d.is_none(), "eye inside, hard: not bit-equal, (pixel, CPU, GPU) {d:?}");
+            }
+            // Measured: hard 0, ssv MAE 2.2e-8, max 1.5e-7.
+            assert!(mae <= MAE_TOL && max <= MAX_RECT, "{}: MAE {mae:.2e}, max {max:.2e}", method.label());
             let dark = gpu.iter().filter(|v| v.x < 0.1).count();
             assert!(dark > 200, "the view must contain umbra ({dark} px)");
         }
@@ -358,7 +394,8 @@ fn large_light_texture_gives_the_cpu_v_buffer_on_the_gpu() {
             let gpu = penumbra::gpu::GpuShadows::new(vm).light(ctx, 0, &mut s_gpu).unwrap();
             let (mae, max, px) = diff(&cpu, &gpu, |i| ctx.receiver[i]);
             eprintln!("1024² light texture, {label}: MAE {mae:.2e}, max {max:.2e} over {px} px");
-            assert!(mae <= MAE_TOL && max <= MAX_TOL, "{label}: MAE {mae:.2e}, max {max:.2e}");
+            // Measured: MAE ≤ 7.9e-10, max 6.0e-8 (both).
+            assert!(mae <= MAE_TOL && max <= MAX_RECT, "{label}: MAE {mae:.2e}, max {max:.2e}");
             assert_eq!(s_cpu.coverage_texture_bytes, s_gpu.coverage_texture_bytes, "{label}: the same table size");
             // The light is not uniform in this view: a coloured penumbra, not a grey one.
             assert!(cpu.iter().any(|v| (v.x - v.z).abs() > 0.05), "{label}: the texture's colour shows in the V-buffer");
