@@ -303,9 +303,11 @@ fn vbuffer_of(text: &str, method: &str) -> Vec<f32> {
 
 #[test]
 fn the_quad_scene_far_from_the_origin_gives_the_same_vbuffer_with_every_method() {
-    // Tolerance 1e-3 MAE (the goal). The moved scene is rebased in f64 to its bounds
-    // centre, so its f32 coordinates differ from the original's only by that centre's shift
-    // (0.75 in y): the residual is f32 rounding of the shifted coordinates, ~1e-7 relative.
+    // The moved scene is rebased in f64 to its bounds centre, so its f32 coordinates differ
+    // from the original's only by that centre's shift (0.75 in y). These offsets and the
+    // scene's coordinates are exact in f64, so the rebase is exact and the f32 scene is the
+    // original's: the same bits, every method (measured: MAE 0 at every offset; the issue's
+    // goal was 1e-3 MAE, an f32 rounding residual would be ~1e-7).
     let methods = ["hard", "ssv", "ssv-tex:16:quad", "rt:16", "accum:16"];
     let base: Vec<Vec<f32>> = methods.iter().map(|m| vbuffer_of(&moved_quad_scene([0.0; 3], 48), m)).collect();
     for (m, b) in methods.iter().zip(&base) {
@@ -317,8 +319,9 @@ fn the_quad_scene_far_from_the_origin_gives_the_same_vbuffer_with_every_method()
         for (m, b) in methods.iter().zip(&base) {
             let v = vbuffer_of(&text, m);
             let mae = v.iter().zip(b).map(|(a, b)| (a - b).abs() as f64).sum::<f64>() / v.len() as f64;
-            eprintln!("offset {off:?} {m}: MAE {mae:.2e}");
-            assert!(mae < 1e-3, "offset {off:?} {m}: MAE {mae:.3e} against the scene at the origin");
+            let differ = v.iter().zip(b).filter(|(a, b)| a.to_bits() != b.to_bits()).count();
+            eprintln!("offset {off:?} {m}: MAE {mae:.2e}, {differ} pixels not bit-equal");
+            assert_eq!(differ, 0, "offset {off:?} {m}: MAE {mae:.3e} against the scene at the origin");
         }
     }
 }
@@ -431,6 +434,14 @@ fn inconsistent_winding_is_reported_and_orient_auto_repairs_it() {
         assert_eq!(g, f, "{m}: the repaired cube's V-buffer equals the good one's");
         let wrong = g.iter().zip(&b).filter(|(a, b)| (*a - *b).abs() > 0.1).count();
         eprintln!("{m}: half-flipped cube, {wrong} pixels off by more than 0.1 before repair");
+        // What the repair is for: the shadow volume methods count the flipped triangles' edges
+        // as silhouettes (measured 50 pixels for hard, 168 for ssv, of 1600), the ray tracer
+        // does not depend on winding (measured 0).
+        if m.starts_with("rt") {
+            assert_eq!(wrong, 0, "{m}: the ray tracer does not depend on winding");
+        } else {
+            assert!(wrong >= 25, "{m}: the half-flipped cube's shadow is wrong before repair ({wrong} pixels)");
+        }
     }
 }
 

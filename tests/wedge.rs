@@ -95,9 +95,9 @@ fn wedge_contains_every_penumbra_point() {
 fn f32_coverage_agrees_with_f64() {
     // Bound: coordinates are O(1..10); the kernel does ~3 clips of ≤ 7-vertex polygons; f32
     // rounding (6e-8 relative) amplified by the cancellation in the shoelace area of a light
-    // of area ≥ 0.0025 gives ≲ 1e-4; measured worst is printed.
+    // of area ≥ 0.0025 gives ≲ 1e-4 (see the measurement below).
     let mut r = Rng(42);
-    let mut worst = 0.0f64;
+    let (mut worst, mut worst_clear, mut clear) = (0.0f64, 0.0f64, 0usize);
     for i in 0..20000 {
         let c = case(&mut r, i % 3);
         let p = (c.quad.e0 + c.quad.e1).as_dvec3() * 0.5 + r.unit() * r.range(0.0, 3.0);
@@ -113,10 +113,25 @@ fn f32_coverage_agrees_with_f64() {
         }
         let c32 = rect_edge_coverage(c.light.hu, c.light.hv, pf, c.light.to_light(c.quad.e0), c.light.to_light(c.quad.e1), s);
         assert!((0.0..=1.0).contains(&c32));
-        worst = worst.max((c32 as f64 - c64).abs());
+        let e = (c32 as f64 - c64).abs();
+        worst = worst.max(e);
+        // The edge clear of p's level (both endpoints nearer the light by 10% of p's height):
+        // no clip where the projection from p diverges.
+        let (h0, h1) = (c.light.to_light(c.quad.e0)[2], c.light.to_light(c.quad.e1)[2]);
+        if h0.max(h1) < 0.9 * pf[2] {
+            worst_clear = worst_clear.max(e);
+            clear += 1;
+        }
     }
-    eprintln!("f32 vs f64 coverage: worst {worst:.3e}");
+    eprintln!("f32 vs f64 coverage: worst {worst:.3e}, edge clear of p's level {worst_clear:.3e}");
+    // Measured: 7.0e-4 in all, larger than the ≲ 1e-4 above: the worst cases are long edges
+    // (kind 2) crossing the plane through p parallel to the light, clipped where the
+    // projection from p diverges, which magnifies rounding by |p − e| / |h_p − h_e|. Bound
+    // 1e-3 there (1.4× the measurement); on edges clear of p's level
+    // measured 1.8e-6 (within the prediction; 2765 of the 20000 cases), bound 4e-6.
     assert!(worst < 1e-3, "worst {worst}");
+    assert!(clear > 2000, "{clear} cases with the edge clear of p's level");
+    assert!(worst_clear < 4e-6, "worst with the edge clear of p's level {worst_clear}");
 }
 
 #[test]
