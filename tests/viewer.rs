@@ -332,21 +332,42 @@ fn stale_results_are_dropped_and_newer_jobs_replace_pending_ones() {
     assert_eq!(st.dropped, 2);
     assert!(!st.idle());
 
-    // The worker's mailbox keeps only the newest job of a pane that has not started.
-    let mut worker = Worker::new(renderer.clone(), Arc::new(|| {}));
+    // The worker's mailbox keeps only the newest job of a pane that has not started. The pane's
+    // thread is held in its notify hook after the first job (not taking jobs, its mailbox
+    // empty), so the jobs submitted meanwhile meet in the mailbox whatever the scheduling: each
+    // after the first replaces the one before.
+    use std::sync::{Condvar, Mutex, mpsc};
+    let (entered_tx, entered_rx) = mpsc::channel::<()>();
+    let gate = Arc::new((Mutex::new(false), Condvar::new()));
+    let hook = {
+        let (entered_tx, gate) = (Mutex::new(entered_tx), gate.clone());
+        move || {
+            let _ = entered_tx.lock().unwrap().send(());
+            let (open, cv) = &*gate;
+            let _g = cv.wait_while(open.lock().unwrap(), |o| !*o).unwrap();
+        }
+    };
+    let mut worker = Worker::new(renderer.clone(), Arc::new(hook));
     let mut st = ViewState::new(renderer.params(), &options(&["rt:64"]));
     st.settle = Duration::ZERO; // a job for every view change, as fast as they come
     let first = st.jobs().remove(0);
     worker.submit(first);
+    // A liveness guard, not a timing: the first job (rt at its first rung, 1 sample) finishes.
+    entered_rx.recv_timeout(Duration::from_secs(600)).expect("the first job finished");
+    let mut submitted = 0;
     for k in 0..5 {
         st.orbit.rotate(10.0 + k as f32, 0.0);
         st.touch();
         for j in st.jobs() {
             worker.submit(j);
+            submitted += 1;
         }
     }
+    assert!(submitted >= 2, "{submitted} jobs submitted while the pane was held");
+    assert_eq!(worker.dropped(), submitted - 1, "every pending job but the newest was replaced");
+    *gate.0.lock().unwrap() = true;
+    gate.1.notify_all();
     drain(&mut st, &mut worker);
-    assert!(worker.dropped() >= 1, "pending jobs were replaced");
     assert!(st.panes[0].frames_received < 5 + state::ladder(64).len() as u64);
 }
 
