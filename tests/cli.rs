@@ -1,6 +1,8 @@
 //! End-to-end tests of the `penumbra` binary: takes command lines, checks exit codes, messages
 //! and the files written.
 
+#[path = "common/bounded.rs"]
+mod bounded;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -80,7 +82,10 @@ fn exr_outputs_need_the_exr_extension() {
     let dir = scratch("exrext");
     for flag in ["--exr", "--vbuffer"] {
         let bad = dir.join("v.png");
-        let out = penumbra(&["render", "--method", "rt:4096", flag, p(&bad), "-o", p(&dir.join("x.png"))]);
+        // rt:4096 at 512²: minutes if it ran; the check comes first (killed after 60 s if not).
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_penumbra"));
+        cmd.args(["render", "--method", "rt:4096", flag, p(&bad), "-o", p(&dir.join("x.png"))]);
+        let out = bounded::output_within(&mut cmd, std::time::Duration::from_secs(60));
         assert_eq!(out.status.code(), Some(1), "{flag}: {}", stderr(&out));
         let err = stderr(&out);
         assert!(err.contains(flag) && err.contains(".exr") && err.contains("v.png"), "{flag}: {err}");

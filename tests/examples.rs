@@ -4,6 +4,8 @@
 //! window or run for minutes by design. Also: output formats follow the extension, and bad
 //! output names fail before any rendering.
 
+#[path = "common/bounded.rs"]
+mod bounded;
 #[path = "common/skip.rs"]
 mod skip;
 use std::path::{Path, PathBuf};
@@ -124,8 +126,11 @@ fn bad_output_names_fail_before_rendering() {
     for (name, expect) in
         [("a.bmp", "unknown image extension '.bmp'"), ("missing_dir/x.png", "does not exist"), ("noext", "no file extension")]
     {
-        // rt:4096 at 512²: minutes if it ran. The check comes first, so this is instant.
-        let out = Command::new(bin()).args(["render", "--method", "rt:4096", "-o", name]).current_dir(&dir).output().unwrap();
+        // rt:4096 at 512²: minutes if it ran. The check comes first, so this is instant; killed
+        // (and failed) after 60 s if it did not.
+        let mut cmd = Command::new(bin());
+        cmd.args(["render", "--method", "rt:4096", "-o", name]).current_dir(&dir);
+        let out = bounded::output_within(&mut cmd, std::time::Duration::from_secs(60));
         assert_eq!(out.status.code(), Some(1), "{name}");
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(expect) && err.contains(name.split('/').next().unwrap()), "{name}: {err}");
