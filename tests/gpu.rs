@@ -402,3 +402,45 @@ fn large_light_texture_gives_the_cpu_v_buffer_on_the_gpu() {
         }
     });
 }
+
+/// A video light on the GPU (README: the GPU path covers video lights): whole frames of
+/// `fire_light.toml` at two times, each video frame's V-buffer on the GPU within the whole-frame
+/// bounds of the CPU's outside the silhouette mask, and the two frames' shadows differ (each
+/// backend follows the video).
+#[test]
+fn video_light_frames_match_the_cpu() {
+    if !gpu() {
+        return;
+    }
+    let sc = shipped("fire_light.toml", 96, 72);
+    assert!(sc.lights[0].video.is_some());
+    let r = Renderer::new(&sc).unwrap();
+    let mask = silhouette_mask(&rasterize(&sc, &View::new(&sc.camera), false).0);
+    for m in [Method::Hard, Method::Ssv, Method::parse("ssv-tex:8:nearest").unwrap()] {
+        let mut frames = Vec::new();
+        for time in [0.0, 0.5] {
+            let params = penumbra::FrameParams { time, ..r.params() };
+            let opts = RenderOptions { method: m.clone(), ..Default::default() };
+            let cpu = r.render(&params, &opts).unwrap();
+            let gpu = r.render(&params, &RenderOptions { backend: Backend::Gpu, ..opts }).unwrap();
+            let keep = |i: usize| cpu.receiver[i] && !mask[i];
+            let (mae, max, n) = diff(&cpu.vbuffers[0], &gpu.vbuffers[0], keep);
+            eprintln!("fire t = {time} {}: V MAE {mae:.2e} max {max:.2e} over {n} px", m.label());
+            if m == Method::Hard {
+                let d = bit_equal(&cpu.vbuffers[0], &gpu.vbuffers[0], keep);
+                assert!(d.is_none(), "fire t = {time} hard: V not bit-equal outside the mask, (pixel, CPU, GPU) {d:?}");
+            }
+            // Measured (lavapipe): MAE ≤ 2.9e-7, max ≤ 3.1e-5 (ssv, the textured light's
+            // coverage table), 2.1e-5 (ssv-tex); hard bit-equal.
+            assert!(mae <= 6e-7 && max <= 6e-5, "fire t = {time} {}: V MAE {mae:.2e}, max {max:.2e}", m.label());
+            frames.push((cpu, gpu));
+        }
+        if m != Method::Hard {
+            let (a, b) = (&frames[0], &frames[1]);
+            let (moved, ..) = diff(&a.0.vbuffers[0], &b.0.vbuffers[0], |i| a.0.receiver[i]);
+            let (moved_gpu, ..) = diff(&a.1.vbuffers[0], &b.1.vbuffers[0], |i| a.1.receiver[i]);
+            eprintln!("fire {}: V MAE between the video frames {moved:.2e} (CPU), {moved_gpu:.2e} (GPU)", m.label());
+            assert!(moved > 1e-3 && moved_gpu > 1e-3, "{}: the video frames must change V ({moved:e}, {moved_gpu:e})", m.label());
+        }
+    }
+}
