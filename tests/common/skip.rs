@@ -1,7 +1,8 @@
 //! Skips that say why, and that fail where a skip would hide a failure (issue 23). Under CI
-//! (`CI` set to 1, true or yes, any case, as CI services set it) a missing GPU adapter fails,
-//! and so does a missing third-party asset unless `PENUMBRA_ASSETS_OPTIONAL` (1, true or yes)
-//! says this machine has none. An asset that is there but does not load always fails.
+//! (`CI` set to 1, true or yes, any case, as CI services set it) a missing GPU adapter fails;
+//! a missing third-party asset fails where `PENUMBRA_REQUIRE_ASSETS` (1, true or yes) says the
+//! machine has them (`.ci/run` sets it when the assets folder exists), since a user's clone has
+//! none. An asset that is there but does not load always fails.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
@@ -30,12 +31,12 @@ pub fn assets_root() -> PathBuf {
     }
 }
 
-/// `path` (a third-party asset) is missing for `what`: fails under CI unless
-/// `PENUMBRA_ASSETS_OPTIONAL` is set, else prints why it is skipped.
+/// `path` (a third-party asset) is missing for `what`: fails where `PENUMBRA_REQUIRE_ASSETS`
+/// is set, else prints why it is skipped.
 pub fn missing_asset(what: &str, path: &Path) {
     assert!(
-        !under_ci() || truthy("PENUMBRA_ASSETS_OPTIONAL"),
-        "{what}: asset {} missing under CI (set PENUMBRA_ASSETS_OPTIONAL=1 where the third-party assets are not installed)",
+        !truthy("PENUMBRA_REQUIRE_ASSETS"),
+        "{what}: asset {} missing, and PENUMBRA_REQUIRE_ASSETS says this machine has the third-party assets",
         path.display()
     );
     eprintln!("skipped {what}: asset {} not present", path.display());
