@@ -20,7 +20,15 @@ const LC: Vec3 = Vec3::new(0.0, 3.0, 0.0);
 /// surface is ground, whose exact V the oracle gives).
 fn aa_scene(w: u32, h: u32) -> (Scene, Vec<DVec3>) {
     let q = [Vec3::new(-0.4, 1.5, -0.4), Vec3::new(-0.4, 1.5, 0.4), Vec3::new(0.4, 1.5, 0.4), Vec3::new(0.4, 1.5, -0.4)];
-    let cam = Camera { eye: Vec3::new(0.3, 1.2, 2.2), target: Vec3::new(0.0, 0.0, 0.0), up: Vec3::Y, fov_y: 50.0, width: w, height: h, near: 0.01 };
+    let cam = Camera {
+        eye: Vec3::new(0.3, 1.2, 2.2),
+        target: Vec3::new(0.0, 0.0, 0.0),
+        up: Vec3::Y,
+        fov_y: 50.0,
+        width: w,
+        height: h,
+        near: 0.01,
+    };
     let sc = scene(vec![ground(1.0), polygon(&q, material(true))], cam, down_light(LC, 1.0, 1.0));
     (sc, q.iter().map(|p| p.as_dvec3()).collect())
 }
@@ -70,9 +78,7 @@ fn aa_resolves_the_v_buffer_per_sample() {
         for y in 0..h {
             for x in 0..w {
                 let i = (y * w + x) as usize;
-                let vs: Vec<f64> = (0..n * n)
-                    .filter_map(|k| sub[(y * n + k / n) as usize * bw + (x * n + k % n) as usize])
-                    .collect();
+                let vs: Vec<f64> = (0..n * n).filter_map(|k| sub[(y * n + k / n) as usize * bw + (x * n + k % n) as usize]).collect();
                 assert_eq!(f.receiver[i], !vs.is_empty(), "{m}: pixel ({x}, {y}) receiver mask");
                 if vs.is_empty() {
                     continue;
@@ -86,7 +92,9 @@ fn aa_resolves_the_v_buffer_per_sample() {
                 }
             }
         }
-        eprintln!("--aa {n} {m}: max |V − per-sample oracle| {worst:.2e} ({edge} ground-edge px, {pen} penumbra px); 1 sample: {worst_centre:.2e}");
+        eprintln!(
+            "--aa {n} {m}: max |V − per-sample oracle| {worst:.2e} ({edge} ground-edge px, {pen} penumbra px); 1 sample: {worst_centre:.2e}"
+        );
         assert!(edge > 20 && pen > 200, "{m}: the view must hold ground edges ({edge} px) and penumbra ({pen} px)");
         assert!(worst <= tol, "{m}: --aa {n} V is {worst:.3e} off the mean of its sub-pixels' exact V (bound {tol:e})");
         // What the test tells apart: one sample per pixel is far off that mean (measured
@@ -146,7 +154,9 @@ fn compare_aa_renders_the_reference_and_every_method_the_same_way() {
     sc.camera.width = w;
     sc.camera.height = h;
     let r = Renderer::new(&sc).unwrap();
-    let lib = |m: &str, aa: u32| r.render_aa(&r.params(), &RenderOptions { method: Method::parse(m).unwrap(), ..Default::default() }, aa).unwrap();
+    let lib = |m: &str, aa: u32| {
+        r.render_aa(&r.params(), &RenderOptions { method: Method::parse(m).unwrap(), ..Default::default() }, aa).unwrap()
+    };
     let mean = |f: &Frame| f.vbuffers[0].iter().map(|v| (v.x + v.y + v.z) / 3.0).collect::<Vec<f32>>();
     let reports = [run(1), run(3)];
     for (report, aa) in reports.iter().zip([1, 3]) {
@@ -205,7 +215,12 @@ fn grate(k: usize, w: u32, h: u32) -> Scene {
     let mut meshes = vec![ground(3.0)];
     for i in 0..k {
         let x = -0.015 * (k as f32 - 1.0) + 0.03 * i as f32;
-        let q = [Vec3::new(x - 0.005, 1.5, -0.4), Vec3::new(x - 0.005, 1.5, 0.4), Vec3::new(x + 0.005, 1.5, 0.4), Vec3::new(x + 0.005, 1.5, -0.4)];
+        let q = [
+            Vec3::new(x - 0.005, 1.5, -0.4),
+            Vec3::new(x - 0.005, 1.5, 0.4),
+            Vec3::new(x + 0.005, 1.5, 0.4),
+            Vec3::new(x + 0.005, 1.5, -0.4),
+        ];
         meshes.push(polygon(&q, material(true)));
     }
     scene(meshes, camera(w, h), down_light(LC, 2.0, 1.0))
@@ -326,7 +341,8 @@ fn thread_count_does_not_change_a_bit() {
         let opts = RenderOptions { method: Method::parse(m).unwrap(), vbuffer_bits: bits, ..Default::default() };
         let gold = render_in(&sc, &opts, 0);
         assert!(gold.vbuffers[0].iter().any(|v| v.x > 0.01 && v.x < 0.99), "{name} {m}: a penumbra to compare");
-        let bits_of = |f: &Frame| f.vbuffers.iter().flatten().chain(&f.color).flat_map(|v| v.to_array().map(f32::to_bits)).collect::<Vec<u32>>();
+        let bits_of =
+            |f: &Frame| f.vbuffers.iter().flatten().chain(&f.color).flat_map(|v| v.to_array().map(f32::to_bits)).collect::<Vec<u32>>();
         for t in [1, 2, 3] {
             let f = render_in(&sc, &opts, t);
             assert!(bits_of(&f) == bits_of(&gold), "{name} {m} {bits}-bit: {t} threads differ from the sequential path");
@@ -343,7 +359,20 @@ fn vbuffer_bits_8_on_the_command_line() {
     let (w, h) = (64u32, 48u32);
     let exr = |bits: &str| {
         let v = dir.join(format!("v{bits}.exr"));
-        let args = ["render", scene.to_str().unwrap(), "--width", "64", "--height", "48", "--vbuffer-bits", bits, "--vbuffer", v.to_str().unwrap(), "-q", "-o"];
+        let args = [
+            "render",
+            scene.to_str().unwrap(),
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "--vbuffer-bits",
+            bits,
+            "--vbuffer",
+            v.to_str().unwrap(),
+            "-q",
+            "-o",
+        ];
         let o = Command::new(env!("CARGO_BIN_EXE_penumbra")).args(args).arg(dir.join(format!("c{bits}.png"))).output().unwrap();
         assert!(o.status.success(), "--vbuffer-bits {bits}: {}", String::from_utf8_lossy(&o.stderr));
         let (ew, eh, px) = penumbra::output::read_exr_rgb(&v).unwrap();
@@ -362,7 +391,11 @@ fn vbuffer_bits_8_on_the_command_line() {
     assert_eq!(worst(&v32, &l32), 0.0, "--vbuffer-bits 32 writes the float V-buffer");
     let d = worst(&v8, &v32);
     assert!(d > 1e-3, "the 8-bit V-buffer differs from the float one (max {d:e})");
-    let o = Command::new(env!("CARGO_BIN_EXE_penumbra")).args(["render", "--vbuffer-bits", "7", "-q", "-o"]).arg(dir.join("x.png")).output().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_penumbra"))
+        .args(["render", "--vbuffer-bits", "7", "-q", "-o"])
+        .arg(dir.join("x.png"))
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(2), "--vbuffer-bits 7: {}", String::from_utf8_lossy(&o.stderr));
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -91,7 +91,10 @@ struct Agreement {
     rt_off_oracle: usize,
     /// Pixels differing from rt by more than 2/N where rt is not off the oracle.
     far_rt_right: usize,
-    /// Penumbra pixels (0 < V < 1 in a channel) where ssv-dc equals rt.
+    /// Penumbra pixels (0 < V < 1 in a channel) where ssv-dc by edge updates alone
+    /// ([`penumbra::dc::Path::Updates`]) equals rt. (The automatic choice traces some pixels
+    /// with rt's own rays, and those share rt's errors by construction: rt against the oracle is
+    /// `rt_off_oracle`.)
     agreeing_penumbra: usize,
     /// Of those, the seeded sample checked against the oracle too (a shared error of the two,
     /// which use the same sampler, seeds and receiver points, is invisible to rt).
@@ -125,6 +128,12 @@ fn agreement(sc: &Scene, n: u32) -> (Agreement, Frame) {
     };
     let w = sc.camera.width;
     let mut agreeing = Vec::new();
+    // Every light by edge updates alone, for the agreeing-pixel sample.
+    let updates: Vec<Vec<Vec3>> = common::with_context(sc, |ctx| {
+        use penumbra::visibility::Visibility;
+        let m = penumbra::dc::DepthComplexity::new(n).with_path(penumbra::dc::Path::Updates);
+        (0..sc.lights.len()).map(|li| m.light(ctx, li, &mut Default::default()).unwrap()).collect()
+    });
     for li in 0..sc.lights.len() {
         for (i, ((x, y), &r)) in dc.vbuffers[li].iter().zip(&rt.vbuffers[li]).zip(&dc.receiver).enumerate() {
             if !r {
@@ -134,11 +143,12 @@ fn agreement(sc: &Scene, n: u32) -> (Agreement, Frame) {
             a.receivers += 1;
             let d = (*x - *y).abs().max_element();
             a.max_diff = a.max_diff.max(d);
+            let u = updates[li][i];
+            if u == *y && u.to_array().iter().any(|&c| c > 0.0 && c < 1.0) {
+                agreeing.push((li, i));
+            }
             if d == 0.0 {
                 a.equal_rt += 1;
-                if x.to_array().iter().any(|&c| c > 0.0 && c < 1.0) {
-                    agreeing.push((li, i));
-                }
                 continue;
             }
             let (px, py) = (i as u32 % w, i as u32 / w);
@@ -161,7 +171,7 @@ fn agreement(sc: &Scene, n: u32) -> (Agreement, Frame) {
         let hit = g.hit(px, py).unwrap();
         let o = oracle(sc, &tris, g.point(&view, px, py).unwrap(), (hit.mesh, hit.tri), px, py, li, n);
         a.agreeing_checked += 1;
-        a.agreeing_off_oracle += (o != dc.vbuffers[li][i]) as usize;
+        a.agreeing_off_oracle += (o != updates[li][i]) as usize;
     }
     (a, dc)
 }

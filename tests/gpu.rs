@@ -193,7 +193,10 @@ fn shadow_passes_on_the_cpu_g_buffer_match_the_cpu() {
                     assert!(d.is_none(), "{name} {label}: not bit-equal, (pixel, CPU, GPU) {d:?}");
                 } else {
                     let max_tol = max_tol(&sc);
-                    assert!(mae <= MAE_TOL && max <= max_tol, "{name} {label}: MAE {mae:.2e} (bound {MAE_TOL:e}), max {max:.2e} (bound {max_tol:e})");
+                    assert!(
+                        mae <= MAE_TOL && max <= max_tol,
+                        "{name} {label}: MAE {mae:.2e} (bound {MAE_TOL:e}), max {max:.2e} (bound {max_tol:e})"
+                    );
                 }
                 // The same work was done: pass-1 and pass-2 pixel counts, coverage evaluations.
                 assert_eq!(s_cpu.pixels_pass1, s_gpu.pixels_pass1, "{name} {label}: pass-1 pixels");
@@ -245,8 +248,14 @@ fn whole_gpu_frames_match_the_cpu_outside_silhouettes() {
                 assert!(d.is_none(), "{name} hard: V not bit-equal outside the mask, (pixel, CPU, GPU) {d:?}");
             }
             let (mae_tol, max_tol) = if *bits == 8 { (3e-6, 1.0 / 63.0 + 1e-6) } else { (1.5e-6, 2.5e-3) };
-            assert!(mae <= mae_tol && max <= max_tol, "{name} {label} {bits}-bit: V MAE {mae:.2e} (bound {mae_tol:e}), max {max:.2e} (bound {max_tol:e})");
-            assert!(imae <= 2.5e-7 && imax <= 3e-5, "{name} {label} {bits}-bit: image MAE {imae:.2e} (bound 2.5e-7), max {imax:.2e} (bound 3e-5)");
+            assert!(
+                mae <= mae_tol && max <= max_tol,
+                "{name} {label} {bits}-bit: V MAE {mae:.2e} (bound {mae_tol:e}), max {max:.2e} (bound {max_tol:e})"
+            );
+            assert!(
+                imae <= 2.5e-7 && imax <= 3e-5,
+                "{name} {label} {bits}-bit: image MAE {imae:.2e} (bound 2.5e-7), max {imax:.2e} (bound 3e-5)"
+            );
             assert!(n * 10 > cpu.receiver.iter().filter(|&&r| r).count() * 8, "{name}: the mask must leave most receivers");
         }
     }
