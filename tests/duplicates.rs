@@ -87,3 +87,34 @@ fn closed_box_stored_twice() {
     let sc = common::scene(vec![ground(4.0), b], camera(96, 96), down_light(Vec3::new(0.3, 3.0, 0.2), 1.2, 1.2));
     check("closed box ×2", &sc);
 }
+
+/// The winding warning counts winding, not copies: a face stored twice (cast once) and a
+/// triangle with a repeated vertex do not make a mesh "inconsistently wound"; one flipped face
+/// of a closed tetrahedron still does (its three edges).
+#[test]
+fn copies_are_not_a_winding_warning() {
+    let dir = std::env::temp_dir().join(format!("penumbra-dup-warn-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let tetra = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\n";
+    let cases = [
+        ("copies", format!("{tetra}f 2 3 4\nf 2 3 4\nf 1 3 2\n"), false),
+        ("repeated-vertex", format!("{tetra}f 2 3 4\nf 1 1 2\nf 2 1 1\nf 1 2 1\n"), false),
+        ("flipped", format!("{tetra}f 2 4 3\n"), true),
+    ];
+    for (name, obj, warns) in cases {
+        let file = dir.join(format!("{name}.obj"));
+        std::fs::write(&file, obj).unwrap();
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_penumbra"))
+            .args(["render", file.to_str().unwrap(), "--width", "16", "--height", "16", "-o"])
+            .arg(dir.join(format!("{name}.png")))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{name}: {err}");
+        assert_eq!(err.contains("inconsistent winding"), warns, "{name}: {err}");
+        if warns {
+            assert!(err.contains("has 3 edges"), "{name}: {err}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -231,26 +231,12 @@ impl Coverage for Exact {
                 let p = &tp.light;
                 *out = match packet {
                     None => [0.0; LANES],
-                    Some(e) if unscaled(l.hu, l.hv, e, tp.light_max) => rect_coverage_row_unscaled(
-                        l.hu,
-                        l.hv,
-                        e,
-                        TilePoints::pair(&p[0], k),
-                        TilePoints::pair(&p[1], k),
-                        TilePoints::pair(&p[2], k),
-                        s,
-                        inside,
-                    ),
-                    Some(e) => rect_coverage_row(
-                        l.hu,
-                        l.hv,
-                        e,
-                        TilePoints::pair(&p[0], k),
-                        TilePoints::pair(&p[1], k),
-                        TilePoints::pair(&p[2], k),
-                        s,
-                        inside,
-                    ),
+                    Some(e) => {
+                        // The per-row rescale check only where the tile's inputs may need it.
+                        let row = if unscaled(l.hu, l.hv, e, tp.light_max) { rect_coverage_row_unscaled } else { rect_coverage_row };
+                        let (x, y, z) = (TilePoints::pair(&p[0], k), TilePoints::pair(&p[1], k), TilePoints::pair(&p[2], k));
+                        row(l.hu, l.hv, e, x, y, z, s, inside)
+                    }
                 };
                 // Receivers far from a small light: f64 instead (rare; see `LightFrame::is_far`).
                 if tp.any_far {

@@ -829,7 +829,17 @@ impl Pending {
             }
         }
         if (from_file || orient) && !m.material.two_sided {
-            let n = super::weld::same_direction_edges(&m.topology);
+            // Copies of a face (cast once) and triangles with a repeated vertex are not winding.
+            let groups = super::weld::EdgeGroups::new(&m.topology);
+            let dup = super::weld::duplicate_triangles(&m.topology, &groups, false);
+            let kept: Vec<[u32; 3]> = m
+                .topology
+                .iter()
+                .zip(&dup)
+                .filter(|&(t, &d)| !d && t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
+                .map(|(t, _)| *t)
+                .collect();
+            let n = super::weld::same_direction_edges(&kept);
             if n > 0 {
                 eprintln!(
                     "warning: {}: mesh '{}' has {n} edges traversed twice in the same direction (inconsistent winding: \
