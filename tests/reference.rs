@@ -245,3 +245,46 @@ fn sphere_light_sane() {
     let soft = tiny.iter().zip(&s.ground).filter(|&(c, &g)| g && c.x > 0.01 && c.x < 0.99).count();
     assert!(soft < 60, "a tiny sphere gives a hard shadow ({soft} soft pixels)");
 }
+
+/// `rt::VerifiedOrigin` (one receiver point, many directions, the per-point cases looked up)
+/// gives `offset_ray_origin_verified`'s bits for every direction: random triangles, points
+/// near them with their error boxes, directions on both sides and within rounding of the
+/// triangle's plane (where the f32 and f64 sides can disagree).
+#[test]
+fn verified_origin_lookup_equals_per_ray() {
+    // xorshift64, as tests/common's Rng.
+    let mut state = 0x0001_f5e7u64;
+    let mut f = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut v = |s: f64| Vec3::new(((2.0 * f() - 1.0) * s) as f32, ((2.0 * f() - 1.0) * s) as f32, ((2.0 * f() - 1.0) * s) as f32);
+    let mut near_plane = 0;
+    for case in 0..2000 {
+        let scale = [1e-3, 1.0, 1e3, 1e6][case % 4];
+        let tri = [v(scale), v(scale), v(scale)];
+        let n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize_or_zero();
+        if n == Vec3::ZERO {
+            continue;
+        }
+        let p = (tri[0] + tri[1] + tri[2]) / 3.0;
+        let err = p.abs() * f32::EPSILON + Vec3::splat(f32::MIN_POSITIVE);
+        let mut o = rt::VerifiedOrigin::new(p, err, n, tri);
+        for k in 0..16 {
+            // Half the directions nearly in the plane: w = t + ε n with t tangent.
+            let w = if k % 2 == 0 {
+                v(1.0)
+            } else {
+                let t = v(1.0);
+                near_plane += 1;
+                (t - n * t.dot(n)) + n * (v(1.0).x * 1e-7)
+            };
+            let a = o.origin(w);
+            let b = rt::offset_ray_origin_verified(p, err, n, w, tri);
+            assert_eq!(a.to_array().map(f32::to_bits), b.to_array().map(f32::to_bits), "case {case} ray {k}: {w}");
+        }
+    }
+    assert!(near_plane > 1000);
+}

@@ -241,9 +241,15 @@ pub fn receiver_point(view: &View, x: u32, y: u32, tri: [Vec3; 3], fallback: Vec
 /// receiver triangle's plane in f64.
 #[inline]
 pub fn offset_ray_origin(p: Vec3, err: Vec3, n: Vec3, w: Vec3) -> Vec3 {
+    offset_ray_origin_to(p, err, n, w.dot(n) < 0.0)
+}
+
+/// [`offset_ray_origin`] with `w`'s side given: `back` where `w·n < 0`.
+#[inline]
+fn offset_ray_origin_to(p: Vec3, err: Vec3, n: Vec3, back: bool) -> Vec3 {
     let d = n.abs().dot(err);
     let mut offset = n * d;
-    if w.dot(n) < 0.0 {
+    if back {
         offset = -offset;
     }
     let mut po = p + offset;
@@ -262,19 +268,51 @@ pub fn offset_ray_origin(p: Vec3, err: Vec3, n: Vec3, w: Vec3) -> Vec3 {
 /// `p` and the triangle's first vertex (the error box is a bound, so the first try almost always
 /// holds; a plane nearly through the origin, with `p` of tiny coordinates, needs the widening).
 pub fn offset_ray_origin_verified(p: Vec3, err: Vec3, n: Vec3, w: Vec3, tri: [Vec3; 3]) -> Vec3 {
-    let [a, b, c] = tri.map(|p| p.as_dvec3());
-    let n64 = (b - a).cross(c - a);
-    let side = if w.as_dvec3().dot(n64) >= 0.0 { 1.0 } else { -1.0 };
-    let mut e = err;
-    let mut po = offset_ray_origin(p, e, n, w);
-    for _ in 0..64 {
-        if side * n64.dot(po.as_dvec3() - a) > 0.0 {
-            break;
-        }
-        e = e * 2.0 + p.abs().max(a.abs().as_vec3()) * f32::EPSILON + Vec3::splat(f32::MIN_POSITIVE);
-        po = offset_ray_origin(p, e, n, w);
+    VerifiedOrigin::new(p, err, n, tri).origin(w)
+}
+
+/// [`offset_ray_origin_verified`] for many directions `w` from one receiver point: its result
+/// depends on `w` only through two signs (of `w·n` in f32, which side [`offset_ray_origin`]
+/// moves to, and of `w·n₆₄` in f64, the side it is verified on), so each of the four cases is
+/// computed once per point and the others are looked up — the same bits as calling it per ray.
+pub struct VerifiedOrigin {
+    p: Vec3,
+    err: Vec3,
+    n: Vec3,
+    a: DVec3,
+    n64: DVec3,
+    memo: [Option<Vec3>; 4],
+}
+
+impl VerifiedOrigin {
+    pub fn new(p: Vec3, err: Vec3, n: Vec3, tri: [Vec3; 3]) -> Self {
+        let [a, b, c] = tri.map(|p| p.as_dvec3());
+        VerifiedOrigin { p, err, n, a, n64: (b - a).cross(c - a), memo: [None; 4] }
     }
-    po
+
+    /// The verified origin for a ray towards `w`.
+    #[inline]
+    pub fn origin(&mut self, w: Vec3) -> Vec3 {
+        let back = w.dot(self.n) < 0.0;
+        let front64 = w.as_dvec3().dot(self.n64) >= 0.0;
+        let k = 2 * back as usize + front64 as usize;
+        if let Some(o) = self.memo[k] {
+            return o;
+        }
+        let (p, n, a, n64) = (self.p, self.n, self.a, self.n64);
+        let side = if front64 { 1.0 } else { -1.0 };
+        let mut e = self.err;
+        let mut po = offset_ray_origin_to(p, e, n, back);
+        for _ in 0..64 {
+            if side * n64.dot(po.as_dvec3() - a) > 0.0 {
+                break;
+            }
+            e = e * 2.0 + p.abs().max(a.abs().as_vec3()) * f32::EPSILON + Vec3::splat(f32::MIN_POSITIVE);
+            po = offset_ray_origin_to(p, e, n, back);
+        }
+        self.memo[k] = Some(po);
+        po
+    }
 }
 
 /// The per-light part of [`visibility`]: what one pixel's `N` shadow rays need, so another
@@ -312,6 +350,7 @@ impl<'a> PixelRays<'a> {
         let n = (b - a).cross(c - a).normalize_or_zero();
         let mut rng = SplitMix64::new(pixel_seed(x, y, self.light_index, SEED));
         let (mut vis, mut wsum) = (Vec3::ZERO, Vec3::ZERO);
+        let mut origin = VerifiedOrigin::new(p, err, n, tri);
         for_each_stratified(self.nu, self.nv, &mut rng, |s, t| {
             let (l, wgt) = self.sampler.sample(p, s, t);
             wsum += wgt;
@@ -320,7 +359,7 @@ impl<'a> PixelRays<'a> {
                 let dir = (l - p).normalize_or_zero();
                 offset_ray_origin(p, err, dir, dir)
             } else {
-                offset_ray_origin_verified(p, err, n, l - p, tri)
+                origin.origin(l - p)
             };
             let d = l - o;
             if d.length_squared() == 0.0 || n.dot(d) * n.dot(l - p) < 0.0 {
