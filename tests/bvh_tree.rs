@@ -5,6 +5,8 @@
 //! `CwBvh::validate`) even on centres spaced so that SAH would peel one primitive per level,
 //! and its any-hit answers are the brute-force ones.
 
+mod common;
+
 use glam::Vec3A;
 use obvhs::{aabb::Aabb, cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh, ray::Ray, triangle::Triangle};
 use penumbra::reference::tree::{self, Builder};
@@ -20,13 +22,8 @@ fn fan(n: usize, h: f32) -> Vec<Triangle> {
 
 /// Shadow-ray-like segments from a ground square to a light square above the fan.
 fn rays(count: usize) -> Vec<Ray> {
-    let mut s = 0x9e3779b97f4a7c15u64;
-    let mut r = move || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 40) as f32 / (1u64 << 24) as f32
-    };
+    let mut g = common::Rng(0x9e3779b97f4a7c15);
+    let mut r = move || g.f() as f32;
     (0..count)
         .map(|_| {
             let o = Vec3A::new(r() * 1.4 - 0.7, 0.0, r() * 1.4 - 0.7);

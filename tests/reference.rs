@@ -3,6 +3,8 @@
 //! (rt vs [`rect_light_visibility_convex`]), determinism across thread counts, metrics, and
 //! agreement of the paper's accumulated reference (§5.1) with the ray tracer.
 
+mod common;
+
 use glam::{DVec3, Mat4, Vec3};
 use penumbra::metrics::{self, Metrics};
 use penumbra::raster::{GBuffer, View, rasterize};
@@ -252,15 +254,8 @@ fn sphere_light_sane() {
 /// triangle's plane (where the f32 and f64 sides can disagree).
 #[test]
 fn verified_origin_lookup_equals_per_ray() {
-    // xorshift64, as tests/common's Rng.
-    let mut state = 0x0001_f5e7u64;
-    let mut f = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let mut v = |s: f64| Vec3::new(((2.0 * f() - 1.0) * s) as f32, ((2.0 * f() - 1.0) * s) as f32, ((2.0 * f() - 1.0) * s) as f32);
+    let mut r = common::Rng(0x0001_f5e7);
+    let mut v = |s: f64| Vec3::new(r.range(-s, s) as f32, r.range(-s, s) as f32, r.range(-s, s) as f32);
     let mut near_plane = 0;
     for case in 0..2000 {
         let scale = [1e-3, 1.0, 1e3, 1e6][case % 4];
