@@ -396,6 +396,7 @@ fn vbuffer_bits_8_on_the_command_line() {
         .arg(dir.join("x.png"))
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(2), "--vbuffer-bits 7: {}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code() == Some(2) && err.contains("--vbuffer-bits") && !err.contains("panicked"), "--vbuffer-bits 7: {err}");
     std::fs::remove_dir_all(&dir).ok();
 }

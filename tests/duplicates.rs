@@ -93,8 +93,7 @@ fn closed_box_stored_twice() {
 /// of a closed tetrahedron still does (its three edges).
 #[test]
 fn copies_are_not_a_winding_warning() {
-    let dir = std::env::temp_dir().join(format!("penumbra-dup-warn-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::temp_dir("dup-warn");
     let tetra = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\n";
     let cases = [
         ("copies", format!("{tetra}f 2 3 4\nf 2 3 4\nf 1 3 2\n"), false),

@@ -547,7 +547,7 @@ fn fan_obj(n: usize, h: f32) -> String {
 /// Topology and scale mutations real files have (issue 20): a vertex of valence 1e5 (planar
 /// and as a cone apex), 1e5 copies of one face, 1e6 degenerate triangles, one mesh instanced
 /// 1e4 times by glTF nodes, 300 lights (a third of them textured). Each scene is loaded and
-/// rendered with `hard`, `ssv` and `rt:2` at 8² on its own thread (the fans' shadow-ray BVH
+/// rendered with `hard`, `ssv`, `rt:2`, `sm@64` and `pcss@64` at 8² on its own thread (the fans' shadow-ray BVH
 /// also built over all their triangles), under a deadline of 300 s per case, 60 s for the fans:
 /// generous for a loaded CI machine (each takes a few seconds on the 2-core VM), so only a hang
 /// or a return of the quadratic costs fails it. The V-buffers must be
@@ -579,7 +579,8 @@ fn topology_mutations_finish_within_a_deadline() {
     let quad = "[[object]]\nprimitive = \"quad\"\nsize = [0.8, 0.8]\ntranslate = [0.0, 1.5, 0.0]\n";
     // The fans: a few seconds on the 2-core VM (the BVH of 1e5 triangles sharing an apex took
     // 20-50 s with obvhs' PLOC, now built by binned SAH); 60 s fits a loaded CI machine and
-    // still fails the PLOC build's return there.
+    // catches a hang. A return to PLOC for such input is caught by tests/bvh_tree.rs (the
+    // builder chosen), not by this deadline.
     let (fan_deadline, deadline) = (Duration::from_secs(60), Duration::from_secs(300));
     let cases: Vec<(&str, Option<(&str, String)>, String, Duration)> = vec![
         ("valence 1e5 (planar fan)", Some(("fan.obj", fan_obj(n, 0.0))), topology_scene(&mesh("fan.obj"), ONE_LIGHT), fan_deadline),

@@ -497,9 +497,9 @@ fn shipped_scenes_load_and_validate() {
                 .lines()
                 .filter_map(|l| l.trim().strip_prefix("mesh = \""))
                 .filter_map(|l| l.split('"').next())
-                .find(|m| !m.strip_prefix("assets:").map_or(dir.join(m), |r| penumbra::scene::file::assets_dir().0.join(r)).exists());
-            if let Some(m) = missing {
-                let f = m.strip_prefix("assets:").map_or(dir.join(m), |r| penumbra::scene::file::assets_dir().0.join(r));
+                .map(|m| m.strip_prefix("assets:").map_or(dir.join(m), |r| penumbra::scene::file::assets_dir().0.join(r)))
+                .find(|f| !f.exists());
+            if let Some(f) = missing {
                 missing_asset(&p.display().to_string(), &f);
                 names.push(p.file_name().unwrap().to_string_lossy().into_owned());
                 continue;

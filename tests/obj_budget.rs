@@ -3,13 +3,10 @@
 //! the counts and the budget (as a glTF is from its headers, tests/robustness.rs); a file
 //! bigger than the whole budget is refused before it is read.
 
-use std::path::{Path, PathBuf};
+mod common;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("penumbra-obj-budget-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use common::temp_dir as tmp;
+use std::path::Path;
 
 /// A grid of `n × n` quads (2n² triangles, (n + 1)² vertices) at height 1.
 fn grid_obj(n: usize) -> String {

@@ -25,16 +25,6 @@ fn boxes(dir: &Path) -> PathBuf {
     p
 }
 
-/// The third-party assets folder, `None` (said; a failure under CI) where it is absent.
-fn assets() -> Option<PathBuf> {
-    let d = common::assets_root();
-    if d.is_dir() {
-        return Some(d);
-    }
-    common::missing_asset("third-party models", &d);
-    None
-}
-
 fn casters(s: &Scene) -> Aabb {
     penumbra::scene::open::caster_bounds(&s.meshes)
 }
@@ -210,11 +200,7 @@ fn assets_paths_and_missing_models_say_where_to_get_them() {
 /// the tree, whose bounds the README of the assets gives as about 3 × 3.7 × 2.9.
 #[test]
 fn gltf_parts_by_node_and_name() {
-    let Some(a) = assets() else {
-        eprintln!("skipped: ../shared/assets is absent");
-        return;
-    };
-    let palm = a.join("bevy-palmtree/PalmTree.gltf");
+    let Some(palm) = common::asset("PalmTree parts", "bevy-palmtree/PalmTree.gltf") else { return };
     let open = |select: Option<&str>, drop: Option<&str>| {
         SceneArgs { scene: Some(palm.clone()), select: select.map(Into::into), drop: drop.map(Into::into), ..Default::default() }
             .open()

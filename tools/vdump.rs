@@ -90,12 +90,16 @@ fn dump(out: &Path, backend: Backend) {
 
 /// Prints the files that differ or exist in one folder only; exit status 1 if any.
 fn compare(a: &Path, b: &Path) -> i32 {
-    let names = |d: &Path| -> std::collections::BTreeSet<String> {
-        std::fs::read_dir(d)
-            .map(|r| r.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().to_string()).collect())
-            .unwrap_or_default()
+    let names = |d: &Path| -> Option<std::collections::BTreeSet<String>> {
+        let set: std::collections::BTreeSet<String> =
+            std::fs::read_dir(d).ok()?.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().to_string()).collect();
+        (!set.is_empty()).then_some(set)
     };
-    let (na, nb) = (names(a), names(b));
+    // A mistyped or empty folder is an error, not "0 differ".
+    let (Some(na), Some(nb)) = (names(a), names(b)) else {
+        eprintln!("error: {} or {} is not a folder of dumps", a.display(), b.display());
+        return 2;
+    };
     let mut bad = 0;
     for n in na.union(&nb) {
         match (std::fs::read(a.join(n)), std::fs::read(b.join(n))) {

@@ -723,19 +723,12 @@ struct TileUpdates {
     start: [u32; TILE_PIXELS],
     end: [u32; TILE_PIXELS],
     traced: [bool; TILE_PIXELS],
-    /// Traced because the tile spent its test budget ([`tile_budget`]).
-    budget: [bool; TILE_PIXELS],
     updates: Vec<EdgeUpdate>,
 }
 
 impl TileUpdates {
-    const EMPTY: TileUpdates = TileUpdates {
-        start: [0; TILE_PIXELS],
-        end: [0; TILE_PIXELS],
-        traced: [false; TILE_PIXELS],
-        budget: [false; TILE_PIXELS],
-        updates: Vec::new(),
-    };
+    const EMPTY: TileUpdates =
+        TileUpdates { start: [0; TILE_PIXELS], end: [0; TILE_PIXELS], traced: [false; TILE_PIXELS], updates: Vec::new() };
     fn of(&self, i: usize) -> &[EdgeUpdate] {
         &self.updates[self.start[i] as usize..self.end[i] as usize]
     }
@@ -760,16 +753,8 @@ const EARLY: u64 = 2;
 
 /// The bounding box of the lanes of a row pair where `live[i] != 0` (`None`: no such lane).
 fn pair_box((x, y, z): (&[f32; LANES], &[f32; LANES], &[f32; LANES]), live: &[u32; LANES]) -> Option<Aabb> {
-    let mut b = Aabb::EMPTY;
-    let mut any = false;
-    for i in 0..LANES {
-        if live[i] != 0 {
-            let p = Vec3::new(x[i], y[i], z[i]);
-            b = Aabb { min: b.min.min(p), max: b.max.max(p) };
-            any = true;
-        }
-    }
-    any.then_some(b)
+    let b = Aabb::from_points((0..LANES).filter(|&i| live[i] != 0).map(|i| Vec3::new(x[i], y[i], z[i])));
+    (!b.is_empty()).then_some(b)
 }
 
 /// Can a point of box `b` be inside every plane (`n·p + w ≥ 0`)? Conservative: a plane rejects
@@ -876,7 +861,7 @@ impl LightPass<'_> {
             *l = *TilePoints::pair(&tp.valid, pair);
             *b = pair_box(rows(pair), l);
         }
-        let union = |boxes: &[Option<Aabb>]| boxes.iter().flatten().fold(None, |u: Option<Aabb>, b| Some(u.map_or(*b, |u| u.union(*b))));
+        let union = |boxes: &[Option<Aabb>]| boxes.iter().flatten().copied().reduce(Aabb::union);
         let mut tile_box = union(&boxes);
         let mut hits: Vec<Hit> = Vec::new();
         let mut count = [0u32; TILE_PIXELS];
@@ -1001,7 +986,8 @@ impl LightPass<'_> {
             let l = live[i / (2 * TILE)][i % (2 * TILE)] != 0;
             let trace = (count[i] > 0 && !l) || (cut && l);
             out.traced[i] = trace;
-            out.budget[i] = cut && l;
+            // (A live lane is a receiver: counted here, as the traced ones are when resolved.)
+            k.budget_pixels += (cut && l) as u64;
             traced_lanes[i / (2 * TILE)] |= (trace as u32) << (i % (2 * TILE));
             out.start[i] = total;
             out.end[i] = total;
@@ -1095,7 +1081,6 @@ impl LightPass<'_> {
                 }
                 if ups.traced[i] {
                     k.traced_pixels += 1;
-                    k.budget_pixels += ups.budget[i] as u64;
                     tile[i] = self.rays.map_or(Vec3::ONE, |r| r.pixel(x, y));
                     continue;
                 }
