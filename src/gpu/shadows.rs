@@ -125,10 +125,6 @@ impl GpuShadows {
         GpuShadows { front: FrontEnd::new(method), uploads: Mutex::new(Vec::new()) }
     }
 
-    pub fn method(&self) -> VolumeMethod {
-        self.front.method
-    }
-
     /// The GPU copy of the front end's coverage texture `ct`, uploaded on first use.
     fn upload(&self, gpu: &Gpu, ct: &Arc<CoverageTexture>) -> Result<Arc<wgpu::Buffer>> {
         let mut cache = self.uploads.lock().map_err(|_| Error::invalid("GPU coverage texture cache poisoned"))?;

@@ -107,7 +107,9 @@ pub fn estimate(scene: &Scene, opts: &RenderOptions) -> Estimate {
     // Edges of a caster mesh: at most 3 per triangle, ~1.5 for a closed one; bounded by 3.
     let edges = caster_tris * 3 / 2;
     let shadow_lights = if casters.is_empty() { 0 } else { scene.lights.len() as u64 };
-    let needs_adjacency = !matches!(opts.method, Method::Rt { .. });
+    // As the methods' `Visibility::needs_adjacency` say: the shadow volume methods and accum.
+    let needs_adjacency =
+        matches!(opts.method, Method::Hard | Method::Ssv | Method::SsvTex { .. } | Method::SsvDc { .. } | Method::Accum { .. });
     if needs_adjacency && shadow_lights > 0 {
         let per_tri = size_of::<[(u32, i8); 3]>() as u64 + 12;
         push("edge adjacency".into(), caster_tris * per_tri + edges * 8, caster_tris as f64 * ADJACENCY_S_PER_TRIANGLE);

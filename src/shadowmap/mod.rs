@@ -41,7 +41,7 @@ pub mod filter;
 use crate::error::{Error, Result};
 use crate::raster::View;
 use crate::raster::tiles::{TILE, TILE_PIXELS, TileGrid, TiledBuffer};
-use crate::scene::{Camera, Light, LightShape, Mesh, Scene};
+use crate::scene::{Camera, Light, Mesh, Scene};
 use crate::visibility::{FrameContext, Plan, Stats, Visibility};
 use glam::{DVec3, Vec3};
 use std::sync::{Arc, Mutex};
@@ -214,20 +214,12 @@ impl Layout {
     }
 }
 
-/// The rect light's unit normal (its emitting side), or `None` for a sphere light.
-fn light_normal(light: &Light) -> Option<Vec3> {
-    match light.shape {
-        LightShape::Rect { u, v } => Some(u.cross(v).normalize()),
-        LightShape::Sphere { .. } => None,
-    }
-}
-
 /// Chooses the map layout of `light` for `size`-texel faces (see the module doc). A rect light
 /// sees only what is in front of its plane: triangles wholly behind it are left out, and one
 /// that crosses the plane needs directions up to the plane's horizon, so a cube map.
 pub fn fit(scene: &Scene, light: &Light, size: u32) -> Layout {
     let l = light.center.as_dvec3();
-    let normal = light_normal(light).map(|n| n.as_dvec3());
+    let normal = light.emitting_normal().map(|n| n.as_dvec3());
     let depth = |p: DVec3| normal.map_or((p - l).length(), |n| (p - l).dot(n));
     let casters: Vec<&Mesh> = scene.meshes.iter().filter(|m| m.material.casts_shadow).collect();
     // Per caster vertex: whether it is a corner of a triangle with a corner in front of the
@@ -502,19 +494,6 @@ impl ShadowMap {
         let (idx, a, b) = f.texel(w, self.is_cube(), Stride::ONE)?;
         Some((i, idx, a, b))
     }
-
-    /// The depth along the face axis stored in the texel of direction `w` (+∞: no caster).
-    pub fn depth_toward(&self, w: Vec3) -> f32 {
-        match self.texel(w) {
-            Some((i, idx, _, _)) => self.faces[i].as_ref().map_or(f32::INFINITY, |f| f.depth(idx)),
-            None => f32::INFINITY,
-        }
-    }
-
-    /// Bytes of the depth faces.
-    pub fn bytes(&self) -> u64 {
-        self.faces.iter().flatten().map(|f| f.depth.data.len() as u64 * 4).sum()
-    }
 }
 
 /// Renders one face: the casters seen from `eye` along `axis` in a square frustum of half-width
@@ -564,7 +543,7 @@ fn render_face(
 /// sphere light the distance from the centre to the nearest caster triangle.
 pub fn nearest_caster_depth(scene: &Scene, light: &Light) -> f32 {
     let l = light.center.as_dvec3();
-    let normal = light_normal(light).map(|n| n.as_dvec3());
+    let normal = light.emitting_normal().map(|n| n.as_dvec3());
     let mut z = f64::INFINITY;
     for m in scene.meshes.iter().filter(|m| m.material.casts_shadow) {
         for t in 0..m.indices.len() {

@@ -26,9 +26,6 @@ impl SoftShadowVolumes {
     pub fn new(coverage: CoverageMode, vbuffer_bits: u8, kernel: Kernel) -> Self {
         SoftShadowVolumes { front: FrontEnd::new(VolumeMethod::soft(coverage, vbuffer_bits, kernel)) }
     }
-    pub fn method(&self) -> VolumeMethod {
-        self.front.method
-    }
 }
 
 /// Pass 1 of a light's quads: the V-buffer holding `1 − H`.
