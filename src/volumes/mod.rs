@@ -267,17 +267,22 @@ pub fn enclosed_light(ctx: &FrameContext, li: usize, stats: &mut Stats) -> Optio
 }
 
 /// Coverage textures already built, keyed by (n, light half sizes, texture identity): a video
-/// frame that repeats, or a still light over many frames, is not rebuilt.
+/// frame that repeats, or a still light over many frames, is not rebuilt. The entry holds its
+/// light texture, so the identity (`Arc::ptr_eq`) cannot be reused by another texture.
 #[derive(Default)]
 struct TextureCache {
-    entries: Vec<(usize, [u32; 2], usize, Arc<CoverageTexture>)>,
+    entries: Vec<(usize, [u32; 2], Option<Arc<LightTexture>>, Arc<CoverageTexture>)>,
 }
 
 impl TextureCache {
     fn get(&mut self, n: usize, frame: &LightFrame, tex: Option<&Arc<LightTexture>>) -> (Arc<CoverageTexture>, bool) {
-        let key_tex = tex.map_or(0, |t| Arc::as_ptr(t) as usize);
         let hs = [frame.hu.to_bits(), frame.hv.to_bits()];
-        if let Some(e) = self.entries.iter().find(|e| e.0 == n && e.1 == hs && e.2 == key_tex) {
+        let same = |e: &Option<Arc<LightTexture>>| match (e, tex) {
+            (Some(a), Some(b)) => Arc::ptr_eq(a, b),
+            (None, None) => true,
+            _ => false,
+        };
+        if let Some(e) = self.entries.iter().find(|e| e.0 == n && e.1 == hs && same(&e.2)) {
             return (e.3.clone(), false);
         }
         // Node sampling (samples on the light border and corners): clipped endpoints nearly
@@ -292,7 +297,7 @@ impl TextureCache {
         if self.entries.len() >= 8 {
             self.entries.remove(0);
         }
-        self.entries.push((n, hs, key_tex, t.clone()));
+        self.entries.push((n, hs, tex.cloned(), t.clone()));
         (t, true)
     }
 }
