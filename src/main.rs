@@ -59,6 +59,36 @@ Examples:
 
 /// Soft shadow volumes (Assarsson & Akenine-Möller 2003) on a CPU software rasterizer,
 /// with a ray-traced ground truth.
+/// `println!` that ends the process when standard output is a closed pipe
+/// (`penumbra render --plan | head`), where `println!` would panic: quietly, with the status a
+/// process killed by SIGPIPE reports (141); any other write error is printed.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout(), $($t)*) {
+            stdout_failed(e)
+        }
+    }};
+}
+
+/// `print!` as [`outln!`] does it.
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = write!(std::io::stdout(), $($t)*) {
+            stdout_failed(e)
+        }
+    }};
+}
+
+fn stdout_failed(e: std::io::Error) -> ! {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        std::process::exit(141);
+    }
+    eprintln!("error: cannot write to standard output: {e}");
+    std::process::exit(1)
+}
+
 #[derive(Parser, Debug)]
 #[command(name = "penumbra", version, about, after_help = MAIN_EXAMPLES)]
 struct Cli {
@@ -158,8 +188,11 @@ struct RenderArgs {
     /// images from points on the light), and the engines' methods on a shadow map from the light
     /// centre: `sm` (one tap, hard), `pcf:K` (K taps over a √K-texel square), `pcss:B:F`
     /// (percentage-closer soft shadows: B blocker-search taps, F filter taps; default 16:16).
-    #[arg(long, value_name = "METHOD", default_value = "ssv", value_parser = parse_method)]
-    method: Method,
+    /// `auto` (the default): `ssv-dc:64` on the CPU backend with the 32-bit V-buffer (rt:64's 64
+    /// light samples counted from the wedges, faster than rt:64; below ssv's error on 15 of the 17
+    /// scenes measured, at 1.3–9× its time), else `ssv`; `--plan` says which and why.
+    #[arg(long, value_name = "METHOD", default_value = "auto", value_parser = parse_method_arg)]
+    method: MethodArg,
 
     /// Shadow map side in texels (per cube face) for sm, pcf and pcss: 16 to 8192.
     #[arg(long, value_name = "N", value_parser = penumbra::shadowmap::parse_size)]
@@ -258,8 +291,28 @@ fn parse_kernel(s: &str) -> std::result::Result<penumbra::pass2::Kernel, String>
     }
 }
 
-fn parse_method(s: &str) -> std::result::Result<Method, String> {
-    Method::parse(s)
+/// `render --method`: a method, or `auto` ([`Method::auto`]).
+#[derive(Clone, Debug)]
+enum MethodArg {
+    Auto,
+    Fixed(Method),
+}
+
+impl MethodArg {
+    /// The method to render with, and the reason when `auto` chose it.
+    fn resolve(&self, backend: penumbra::pipeline::Backend, vbuffer_bits: u8) -> (Method, Option<&'static str>) {
+        match self {
+            MethodArg::Auto => {
+                let (m, why) = Method::auto(backend, vbuffer_bits);
+                (m, Some(why))
+            }
+            MethodArg::Fixed(m) => (m.clone(), None),
+        }
+    }
+}
+
+fn parse_method_arg(s: &str) -> std::result::Result<MethodArg, String> {
+    if s == "auto" { Ok(MethodArg::Auto) } else { Method::parse(s).map(MethodArg::Fixed).map_err(|e| format!("{e}, or auto")) }
 }
 
 fn main() -> ExitCode {
@@ -347,17 +400,17 @@ fn run_view(args: &ViewArgs) -> Result<()> {
     let opts = viewer::ViewOptions { methods, scale: args.scale, displays, overlays: args.overlays };
     if let Some(steps) = args.orbit_times {
         let (w, h) = ((scene.camera.width as f32 * args.scale).round(), (scene.camera.height as f32 * args.scale).round());
-        println!("{name}, {w}x{h}, {steps} orbit steps, {} rayon threads", rayon::current_num_threads());
+        outln!("{name}, {w}x{h}, {steps} orbit steps, {} rayon threads", rayon::current_num_threads());
         for t in viewer::orbit_times(&scene, opts, steps, 12.0)? {
             if t.frames_ms.is_empty() {
-                println!("  {:<20} no frames while moving (a refining pane waits for a still view)", t.pane);
+                outln!("  {:<20} no frames while moving (a refining pane waits for a still view)", t.pane);
                 continue;
             }
             let mut v = t.frames_ms.clone();
             v.sort_by(f64::total_cmp);
             let med = if v.is_empty() { f64::NAN } else { v[v.len() / 2] };
             let (lo, hi) = (v.first().copied().unwrap_or(f64::NAN), v.last().copied().unwrap_or(f64::NAN));
-            println!("  {:<20} frames {:>3}  median {med:>8.1} ms  min {lo:>8.1}  max {hi:>8.1}  ({:.1} fps)", t.pane, v.len(), 1e3 / med);
+            outln!("  {:<20} frames {:>3}  median {med:>8.1} ms  min {lo:>8.1}  max {hi:>8.1}  ({:.1} fps)", t.pane, v.len(), 1e3 / med);
         }
         return Ok(());
     }
@@ -389,10 +442,11 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         return Err(Error::invalid(format!("--vbuffer: {what} has no light, so there is no V-buffer to write")));
     }
 
-    let long_method = matches!(args.method, Method::Rt { .. } | Method::Accum { .. } | Method::SsvDc { .. });
+    let (method, auto) = args.method.resolve(args.backend, args.vbuffer_bits);
+    let long_method = matches!(method, Method::Rt { .. } | Method::Accum { .. } | Method::SsvDc { .. });
     let progress = !args.quiet && (args.progress || (long_method && std::io::stderr().is_terminal()));
     let opts = RenderOptions {
-        method: args.method.with_map_options(args.shadow_map, args.shadow_bias),
+        method: method.with_map_options(args.shadow_map, args.shadow_bias),
         sequential: args.threads == Some(1),
         progress,
         vbuffer_bits: args.vbuffer_bits,
@@ -400,8 +454,11 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         backend: args.backend,
     };
     if args.plan {
-        print!("{}", penumbra::plan(&scene, &opts));
-        print!("{}", penumbra::budget::estimate(&scene, &opts));
+        if let Some(why) = auto {
+            outln!("method: auto -> {} ({why})", method.label());
+        }
+        out!("{}", penumbra::plan(&scene, &opts));
+        out!("{}", penumbra::budget::estimate(&scene, &opts));
     }
     if let Some((a, b)) = args.frames
         && !args.quiet
@@ -433,33 +490,33 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         }
         None => once(),
     }
-    .map_err(|e| render_error(e, args))?;
+    .map_err(|e| render_error(e, args, &method))?;
     let render_time = render_start.elapsed();
 
     write_outputs(args, &frame)?;
 
     if args.stats {
-        print!("{}", stats_table(&frame.stats, render_time));
+        out!("{}", stats_table(&frame.stats, render_time));
         if args.backend == penumbra::pipeline::Backend::Gpu {
-            println!("  {:<34} {:>16}", "GPU adapter", gpu_adapter());
+            outln!("  {:<34} {:>16}", "GPU adapter", gpu_adapter());
         }
     }
 
     if !args.quiet {
-        println!(
+        outln!(
             "wrote {} ({}x{}, {}) in {} (render {})",
             args.output.display(),
             frame.width,
             frame.height,
-            args.method.label(),
+            if auto.is_some() { format!("{}, auto", method.label()) } else { method.label() },
             fmt_duration(start.elapsed()),
             fmt_duration(render_time)
         );
         if let Some(p) = &args.exr {
-            println!("wrote {}", p.display());
+            outln!("wrote {}", p.display());
         }
         if let Some(p) = &args.vbuffer {
-            println!("wrote {}", p.display());
+            outln!("wrote {}", p.display());
         }
     }
     Ok(())
@@ -606,11 +663,12 @@ fn frame_path(p: &Path, frame: u32) -> Result<PathBuf> {
 
 /// A rendering error that names no file: it is about the scene and the method chosen, so it
 /// names both (the scene file, or the built-in scene, and `--method`).
-fn render_error(e: Error, args: &RenderArgs) -> Error {
+fn render_error(e: Error, args: &RenderArgs, method: &Method) -> Error {
     match e {
         Error::Invalid { path: None, message } => {
             let file = args.scene.scene.clone().unwrap_or_else(|| PathBuf::from("(built-in default scene)"));
-            Error::invalid_in(file, format!("--method {}: {message}", args.method.label()))
+            let auto = if matches!(args.method, MethodArg::Auto) { " (auto)" } else { "" };
+            Error::invalid_in(file, format!("--method {}{auto}: {message}", method.label()))
         }
         other => other,
     }
@@ -639,7 +697,7 @@ fn run_frames(args: &RenderArgs, scene: &penumbra::Scene, opts: &RenderOptions, 
     for f in a..b {
         let t = Instant::now();
         params.time = f as f64 / fps as f64;
-        let frame = renderer.render_aa(&params, opts, args.aa).map_err(|e| render_error(e, args))?;
+        let frame = renderer.render_aa(&params, opts, args.aa).map_err(|e| render_error(e, args, &opts.method))?;
         times.push(t.elapsed());
         builds += frame.stats.times.iter().filter(|(n, _)| n == "setup").count();
         penumbra::output::write_image(&frame_path(&args.output, f)?, frame.width, frame.height, &frame.color)?;
@@ -659,7 +717,7 @@ fn run_frames(args: &RenderArgs, scene: &penumbra::Scene, opts: &RenderOptions, 
     }
     if !args.quiet {
         let mean = times.iter().map(|d| d.as_secs_f64()).sum::<f64>() / times.len() as f64 * 1e3;
-        println!(
+        outln!(
             "wrote {} frames ({}) in {}: {mean:.1} ms per frame (render, coverage texture rebuilds included), {} coverage texture builds",
             b - a,
             frame_path(&args.output, a)?.display(),

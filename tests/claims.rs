@@ -359,9 +359,12 @@ fn vbuffer_bits_8_on_the_command_line() {
     let (w, h) = (64u32, 48u32);
     let exr = |bits: &str| {
         let v = dir.join(format!("v{bits}.exr"));
+        // `--method ssv`: the 8-bit V-buffer is ssv's (the default, auto, is ssv-dc:64 at 32 bits).
         let args = [
             "render",
             scene.to_str().unwrap(),
+            "--method",
+            "ssv",
             "--width",
             "64",
             "--height",

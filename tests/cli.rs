@@ -117,6 +117,50 @@ fn bogus_method_is_refused_with_a_message() {
     assert!(stderr(&out).contains("sample count"), "{}", stderr(&out));
 }
 
+/// `--method auto`, the default: ssv-dc:64 on the CPU with the 32-bit V-buffer, ssv where only
+/// the soft shadow volume methods run (8-bit V-buffer); `--plan` says which and why, the summary
+/// line names it. (Its premise, ssv-dc:64 at or below ssv's error, is tested in tests/dc.rs.)
+#[test]
+fn auto_method_says_what_it_chose() {
+    let dir = scratch("auto");
+    let x = dir.join("x.png");
+    for (extra, chosen) in [(vec![], "ssv-dc:64"), (vec!["--method", "auto"], "ssv-dc:64"), (vec!["--vbuffer-bits", "8"], "ssv")] {
+        let mut args = vec!["render", "--width", "48", "--height", "32", "--plan", "-o", p(&x)];
+        args.extend(&extra);
+        let out = penumbra(&args);
+        assert!(out.status.success(), "{extra:?}: {}", stderr(&out));
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(stdout.contains(&format!("method: auto -> {chosen} (")), "{extra:?}:\n{stdout}");
+        assert!(stdout.contains(&format!("(48x32, {chosen}, auto)")), "{extra:?}:\n{stdout}");
+    }
+    // A method named is rendered as named, with no auto line.
+    let out = penumbra(&["render", "--width", "48", "--height", "32", "--plan", "--method", "ssv", "-o", p(&x)]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && !stdout.contains("method: auto") && stdout.contains("(48x32, ssv)"), "{stdout}");
+    let out = penumbra(&["render", "--method", "autox"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("or auto"), "{}", stderr(&out));
+}
+
+/// `penumbra render --plan | head`: a reader that closes the pipe early ends the process with
+/// SIGPIPE's status (141), no panic (`println!` panics on a closed stdout).
+#[test]
+fn closed_stdout_is_not_a_panic() {
+    use std::process::Stdio;
+    let dir = scratch("pipe");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_penumbra"))
+        .args(["render", "--width", "32", "--height", "24", "--plan", "--stats", "-o", p(&dir.join("x.png"))])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(out.status.code(), Some(141), "{err}");
+}
+
 #[test]
 fn render_help_mentions_options() {
     let out = penumbra(&["render", "--help"]);
@@ -181,7 +225,8 @@ fn frames_render_a_video_light_sequence_and_plan_is_printed() {
     let dir = scratch("frames");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/fire_light.toml");
     let out = dir.join("f_%02d.png");
-    let o = penumbra(&["render", p(&scene), "--frames", "0..3", "--width", "32", "--height", "24", "-o", p(&out), "--plan"]);
+    let o =
+        penumbra(&["render", p(&scene), "--frames", "0..3", "--width", "32", "--height", "24", "-o", p(&out), "--plan", "--method", "ssv"]);
     assert!(o.status.success(), "{}", stderr(&o));
     for k in 0..3 {
         assert!(dir.join(format!("f_{k:02}.png")).exists(), "frame {k} missing");

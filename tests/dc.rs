@@ -507,3 +507,26 @@ fn trace_threshold_matches_cost_model() {
         assert_eq!(trace_threshold(DcPath::Rays, n, true), 1);
     }
 }
+
+/// The premise of `render --method auto` choosing ssv-dc:64 ([`Method::auto`]): on the shipped
+/// scenes where ssv's §5.3 approximations differ most (fig17's large light, fig18's overlapping
+/// occluders, the default scene's three parts, the sphere light), ssv-dc:64's V-buffer MAE against
+/// rt:1024 is at or below ssv's. Measured at 96² (the message): fig17 0.16× ssv's MAE, fig18
+/// 1.05× (the close one; at 512² 1.07×, 0.00214 against 0.00201), default 0.28×, sphere light
+/// 0.23×; so the bound is 1.1× ssv's.
+#[test]
+fn auto_premise_ssv_dc_64_at_or_below_ssv_error() {
+    use penumbra::pass2::Kernel;
+    for f in ["fig17_box_large_light.toml", "fig18_overlap.toml", "default.toml", "sphere_light.toml"] {
+        let sc = scene_file(f, 96, 96);
+        let (auto, _) = Method::auto(penumbra::pipeline::Backend::Cpu, 32);
+        assert_eq!(auto, Method::SsvDc { samples: 64 });
+        let v = |m: Method| light_vbuffer(&sc, &*m.instantiate(32, Kernel::Packet, None)).0;
+        let reference = v(Method::Rt { samples: 1024 });
+        let mae =
+            |x: &[Vec3]| x.iter().zip(&reference).map(|(a, b)| (*a - *b).abs().element_sum() as f64 / 3.0).sum::<f64>() / x.len() as f64;
+        let (ssv, dc) = (mae(&v(Method::Ssv)), mae(&v(auto)));
+        eprintln!("{f}: V MAE against rt:1024, ssv {ssv:.5}, ssv-dc:64 {dc:.5} ({:.2}×)", dc / ssv);
+        assert!(ssv > 0.0 && dc <= 1.1 * ssv, "{f}: ssv-dc:64 {dc:.5} above 1.1 × ssv's {ssv:.5}");
+    }
+}

@@ -150,18 +150,20 @@ fn help_claims_hold() {
     let render = help(&["render", "--help"]);
     let compare = help(&["compare", "--help"]);
     let para = |text: &str, flag: &str| text.lines().find(|l| l.trim_start().starts_with(flag)).unwrap_or_default().to_string();
-    let methods: Vec<String> = para(&render, "--method <")
+    let mut methods: Vec<String> = para(&render, "--method <")
         .split('`')
         .skip(1)
         .step_by(2)
         .map(|m| m.replace(":N", ":4").replace("FILTER", "nearest").replace(":B:F", ":4:4").replace(":K", ":4"))
         .collect();
+    // The methods, then `auto` (the default) and what it chooses.
+    methods.truncate(methods.iter().position(|m| m == "auto").map_or(methods.len(), |i| i + 1));
     let bases: Vec<&str> = methods.iter().map(|m| m.split(':').next().unwrap()).collect();
-    assert_eq!(bases, ["hard", "ssv", "ssv-tex", "ssv-dc", "rt", "accum", "sm", "pcf", "pcss"], "{methods:?}");
+    assert_eq!(bases, ["hard", "ssv", "ssv-tex", "ssv-dc", "rt", "accum", "sm", "pcf", "pcss", "auto"], "{methods:?}");
     let compare_methods = para(&compare, "--methods <");
     let dir = scratch("claims");
     for (m, base) in methods.iter().zip(&bases) {
-        assert!(compare_methods.contains(&format!(" {base}")), "compare --methods help lacks {base}: {compare_methods}");
+        assert!(*base == "auto" || compare_methods.contains(&format!(" {base}")), "compare --methods help lacks {base}: {compare_methods}");
         let out = Command::new(bin())
             .args(["render", "--method", m, "--width", "16", "--height", "16", "-q", "-o", "x.png"])
             .current_dir(&dir)
@@ -184,9 +186,15 @@ fn help_claims_hold() {
     #[cfg(feature = "gpu")]
     if penumbra::gpu::available() {
         let fire = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/fire_light.toml");
-        for (m, ok) in
-            [("hard", true), ("ssv", true), ("ssv-tex:8:nearest", true), ("rt:4", false), ("accum:4", false), ("ssv-dc:4", false)]
-        {
+        for (m, ok) in [
+            ("hard", true),
+            ("ssv", true),
+            ("ssv-tex:8:nearest", true),
+            ("rt:4", false),
+            ("accum:4", false),
+            ("ssv-dc:4", false),
+            ("auto", true),
+        ] {
             let args = [
                 "render",
                 fire.to_str().unwrap(),

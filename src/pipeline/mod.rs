@@ -48,7 +48,34 @@ pub enum Method {
     Pcss { blocker: u32, filter: u32, map: crate::shadowmap::MapParams },
 }
 
+/// The samples of [`Method::auto`]'s `ssv-dc`.
+pub const AUTO_DC_SAMPLES: u32 = 64;
+
 impl Method {
+    /// What `render --method auto` (the default) renders, and why: `ssv-dc:64` where it can run
+    /// (the CPU backend, the 32-bit V-buffer), else `ssv`. Chosen from one `compare --runs 3`
+    /// per shipped scene and staged model against rt:1024 (issue 22; README "Which method"):
+    /// `ssv-dc:64` is `rt:64`'s 64-sample visibility, 1.3–27× faster than `rt:64`, at 1.3–9× `ssv`'s
+    /// time (0.8× on the fire light); its image error is below `ssv`'s on 15 of 17 scenes (to
+    /// 0.05× on the FlightHelmet, where `ssv`'s overlapping parts' coverage is added, and 0.15×
+    /// under fig17's large light: the paper's §5.3 approximations; fig18 about equal); above
+    /// it on fig6 (1.5×, both under 1e-3) and the Cornell box OBJ (2.4×: its one-sided
+    /// open walls, where the layer count is not the ray tracer's, `crate::dc`). The GPU backend
+    /// and the 8-bit V-buffer run the soft shadow volume methods only, so there it is `ssv`.
+    pub fn auto(backend: Backend, vbuffer_bits: u8) -> (Method, &'static str) {
+        if backend == Backend::Gpu {
+            (Method::Ssv, "the GPU backend runs the soft shadow volume methods only")
+        } else if vbuffer_bits != 32 {
+            (Method::Ssv, "the 8-bit V-buffer is soft shadow volumes' (paper §4.2)")
+        } else {
+            (
+                Method::SsvDc { samples: AUTO_DC_SAMPLES },
+                "rt:64's 64 light samples counted from the wedges, faster than rt:64; below ssv's error \
+                 where ssv's single-silhouette and overlap approximations (paper §5.3) cost most: \
+                 large lights, multi-part models",
+            )
+        }
+    }
     /// Parses `hard`, `ssv`, `rt:N`, `accum:N`, ...; the shadow-map methods take an optional
     /// `@SIZE[bBIAS]` suffix (map side and bias in texels, as their labels write them).
     pub fn parse(s: &str) -> std::result::Result<Method, String> {
