@@ -530,3 +530,39 @@ fn auto_premise_ssv_dc_64_at_or_below_ssv_error() {
         assert!(ssv > 0.0 && dc <= 1.1 * ssv, "{f}: ssv-dc:64 {dc:.5} above 1.1 × ssv's {ssv:.5}");
     }
 }
+
+/// Pass 2's coarse raster ([`penumbra::pass2::bin`]: one plane over a row of tiles at a time, in
+/// chunks of wedges binned in parallel) gives exactly the bins of the per-(wedge, tile) test it
+/// replaced (`Aabb::plane_range` of the tile's receiver box against every wedge plane, wedges in
+/// order), sequential and parallel, on the potential silhouette wedges of four scenes (thousands
+/// of wedges over 32×24 tiles each).
+#[test]
+fn wedge_bins_equal_the_per_tile_test() {
+    use penumbra::raster::tiles::{Bins, TileGrid};
+    for f in ["fig15_sphere_grid.toml", "default.toml", "fig18_overlap.toml", "fig13_sixteen_lights.toml"] {
+        let sc = scene_file(f, 512, 384);
+        common::with_context(&sc, |ctx| {
+            let edges = penumbra::dc::EdgeTriangles::new(ctx.scene, ctx.adjacency);
+            let cands = penumbra::dc::candidates(ctx.scene, ctx.adjacency, &edges, &ctx.scene.lights[0]);
+            let w = &cands.wedges;
+            let grid = TileGrid::new(ctx.view.width, ctx.view.height);
+            let (rects, bins) = penumbra::pass2::bin(w, ctx.view, ctx.tile_bounds, &grid, false).unwrap();
+            let (rects_seq, bins_seq) = penumbra::pass2::bin(w, ctx.view, ctx.tile_bounds, &grid, true).unwrap();
+            let bounds = penumbra::raster::union_of(ctx.tile_bounds).unwrap();
+            let rects_ref: Vec<_> = w.iter().map(|x| penumbra::pass2::wedge_rect(ctx.view, x, &bounds)).collect();
+            let reference = Bins::build_with(&grid, &rects_ref, |i, t| {
+                ctx.tile_bounds[t].is_some_and(|b| w[i].planes().iter().all(|pl| b.plane_range(pl.truncate(), pl.w).1 >= 0.0))
+            });
+            assert_eq!(rects, rects_ref, "{f}");
+            assert_eq!(rects_seq, rects_ref, "{f}");
+            assert!(
+                bins.entries() > 1000
+                    && bins.entries() < rects_ref.iter().flatten().map(|r| grid.tiles_overlapping(r).count()).sum::<usize>(),
+                "{f}: {} entries",
+                bins.entries()
+            );
+            assert_eq!(bins.lists, reference.lists, "{f}");
+            assert_eq!(bins_seq.lists, reference.lists, "{f}");
+        });
+    }
+}

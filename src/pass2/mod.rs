@@ -359,12 +359,93 @@ pub fn bin(
     } else {
         wedges.par_iter().map(|w| wedge_rect(view, w, bounds)).collect()
     };
-    // Tile culling: the tile's receivers must reach inside every plane of the wedge.
-    let bins = Bins::build_with(grid, &rects, |i, t| {
-        let Some(b) = &tile_bounds[t] else { return false };
-        wedges[i].planes().iter().all(|pl| b.plane_range(pl.truncate(), pl.w).1 >= 0.0)
-    });
+    // Tile culling: the tile's receivers must reach inside every plane of the wedge. Fixed
+    // chunks of consecutive wedges, each binned into its own per-tile lists, then every tile's
+    // chunk lists joined in chunk order: the lists in wedge order, whatever the threads.
+    let boxes = TileBoxes::new(tile_bounds);
+    let chunk = wedges.len().div_ceil(BIN_CHUNKS).max(1);
+    let bin_chunk = |(c, (ws, rs)): (usize, (&[Wedge], &[Option<PixelRect>]))| -> Vec<Vec<u32>> {
+        let mut lists = vec![Vec::new(); grid.tile_count()];
+        let mut keep = Vec::new();
+        for (k, (w, r)) in ws.iter().zip(rs).enumerate() {
+            let Some(r) = r else { continue };
+            for (row, tx0, tx1) in grid.tile_rows_overlapping(r) {
+                let (i0, i1) = (row + tx0, row + tx1);
+                keep.clear();
+                keep.resize(i1 - i0, true);
+                planes_accept_row(w.planes(), boxes.row(i0, i1), &mut keep);
+                for (t, _) in (i0..i1).zip(&keep).filter(|(_, k)| **k) {
+                    lists[t].push((c * chunk + k) as u32);
+                }
+            }
+        }
+        lists
+    };
+    let per_chunk: Vec<Vec<Vec<u32>>> = if sequential {
+        wedges.chunks(chunk).zip(rects.chunks(chunk)).enumerate().map(bin_chunk).collect()
+    } else {
+        wedges.par_chunks(chunk).zip(rects.par_chunks(chunk)).enumerate().map(bin_chunk).collect()
+    };
+    let join = |t: usize| per_chunk.iter().flat_map(|l| l[t].iter().copied()).collect::<Vec<u32>>();
+    let lists =
+        if sequential { (0..grid.tile_count()).map(join).collect() } else { (0..grid.tile_count()).into_par_iter().map(join).collect() };
+    let bins = Bins { lists };
     Some((rects, bins))
+}
+
+/// Chunks of consecutive wedges [`bin`] bins in parallel (each into its own per-tile lists).
+const BIN_CHUNKS: usize = 32;
+
+/// The tiles' receiver boxes as centre and half extent per axis, structure of arrays in tile
+/// order, for [`planes_accept_row`]: a tile without receivers has a NaN centre (rejected).
+struct TileBoxes {
+    c: [Vec<f32>; 3],
+    h: [Vec<f32>; 3],
+}
+
+impl TileBoxes {
+    fn new(tile_bounds: &[Option<Aabb>]) -> TileBoxes {
+        let mut c = [(); 3].map(|_| Vec::with_capacity(tile_bounds.len()));
+        let mut h = [(); 3].map(|_| Vec::with_capacity(tile_bounds.len()));
+        for b in tile_bounds {
+            // As `Aabb::plane_range` computes them.
+            let (bc, bh) = match b {
+                Some(b) => ((b.min + b.max) * 0.5, (b.max - b.min) * 0.5),
+                None => (Vec3::NAN, Vec3::ZERO),
+            };
+            for k in 0..3 {
+                c[k].push(bc[k]);
+                h[k].push(bh[k]);
+            }
+        }
+        TileBoxes { c, h }
+    }
+    fn row(&self, i0: usize, i1: usize) -> [&[f32]; 6] {
+        let [cx, cy, cz] = &self.c;
+        let [hx, hy, hz] = &self.h;
+        [&cx[i0..i1], &cy[i0..i1], &cz[i0..i1], &hx[i0..i1], &hy[i0..i1], &hz[i0..i1]]
+    }
+}
+
+/// Clears `keep[j]` where the box `j` of a row of tile boxes lies wholly outside one of `planes`:
+/// the box's maximum of `n·x + d` is `Aabb::plane_range`'s, bit for bit (the same operations in
+/// the same order, no fused multiply–add), so the bins are those of the per-tile test, one plane
+/// over a row of tiles at a time (SIMD over the tiles).
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
+fn planes_accept_row(planes: &[glam::Vec4], [cx, cy, cz, hx, hy, hz]: [&[f32]; 6], keep: &mut [bool]) {
+    let n = keep.len();
+    let (cx, cy, cz, hx, hy, hz) = (&cx[..n], &cy[..n], &cz[..n], &hx[..n], &hy[..n], &hz[..n]);
+    for p in planes {
+        let (ax, ay, az) = (p.x.abs(), p.y.abs(), p.z.abs());
+        for j in 0..n {
+            let mid = p.x * cx[j] + p.y * cy[j] + p.z * cz[j] + p.w;
+            let r = ax * hx[j] + ay * hy[j] + az * hz[j];
+            keep[j] &= mid + r >= 0.0;
+        }
+        if !keep.contains(&true) {
+            return;
+        }
+    }
 }
 
 /// Pass 2 over all tiles. For each receiver point inside a wedge, `apply(v, −m·s, coverage)`

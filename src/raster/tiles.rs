@@ -104,13 +104,17 @@ impl TileGrid {
         let c = self.coord(index);
         PixelRect { x0: c.x0, y0: c.y0, x1: c.x1, y1: c.y1 }
     }
-    /// Tile indices overlapped by a pixel rectangle, in row-major tile order.
-    pub fn tiles_overlapping(&self, r: &PixelRect) -> impl Iterator<Item = usize> + '_ {
+    /// The rows of tiles `r` overlaps: (index of the row's first tile, first and end column).
+    pub fn tile_rows_overlapping(&self, r: &PixelRect) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
         let tx0 = r.x0 / TILE as u32;
         let ty0 = r.y0 / TILE as u32;
         let tx1 = if r.is_empty() { tx0 } else { (r.x1 - 1) / TILE as u32 + 1 };
         let ty1 = if r.is_empty() { ty0 } else { (r.y1 - 1) / TILE as u32 + 1 };
-        (ty0..ty1).flat_map(move |ty| (tx0..tx1).map(move |tx| (ty * self.tiles_x + tx) as usize))
+        (ty0..ty1).map(move |ty| ((ty * self.tiles_x) as usize, tx0 as usize, tx1 as usize))
+    }
+    /// Tile indices overlapped by a pixel rectangle, in row-major tile order.
+    pub fn tiles_overlapping(&self, r: &PixelRect) -> impl Iterator<Item = usize> + '_ {
+        self.tile_rows_overlapping(r).flat_map(|(row, tx0, tx1)| row + tx0..row + tx1)
     }
 }
 
