@@ -366,16 +366,16 @@ pub fn bin(
     let chunk = wedges.len().div_ceil(BIN_CHUNKS).max(1);
     let bin_chunk = |(c, (ws, rs)): (usize, (&[Wedge], &[Option<PixelRect>]))| -> Vec<Vec<u32>> {
         let mut lists = vec![Vec::new(); grid.tile_count()];
-        let mut keep = Vec::new();
         for (k, (w, r)) in ws.iter().zip(rs).enumerate() {
             let Some(r) = r else { continue };
             for (row, tx0, tx1) in grid.tile_rows_overlapping(r) {
-                let (i0, i1) = (row + tx0, row + tx1);
-                keep.clear();
-                keep.resize(i1 - i0, true);
-                planes_accept_row(w.planes(), boxes.row(i0, i1), &mut keep);
-                for (t, _) in (i0..i1).zip(&keep).filter(|(_, k)| **k) {
-                    lists[t].push((c * chunk + k) as u32);
+                for i in (row + tx0..row + tx1).step_by(ACCEPT_LANES) {
+                    let mut keep = planes_accept(w.planes(), boxes.lanes(i));
+                    keep &= u32::MAX >> (32 - (row + tx1 - i).min(ACCEPT_LANES));
+                    while keep != 0 {
+                        lists[i + keep.trailing_zeros() as usize].push((c * chunk + k) as u32);
+                        keep &= keep - 1;
+                    }
                 }
             }
         }
@@ -396,8 +396,12 @@ pub fn bin(
 /// Chunks of consecutive wedges [`bin`] bins in parallel (each into its own per-tile lists).
 const BIN_CHUNKS: usize = 32;
 
+/// Tiles [`planes_accept`] tests at once.
+const ACCEPT_LANES: usize = 8;
+
 /// The tiles' receiver boxes as centre and half extent per axis, structure of arrays in tile
-/// order, for [`planes_accept_row`]: a tile without receivers has a NaN centre (rejected).
+/// order and padded by [`ACCEPT_LANES`], for [`planes_accept`]: a tile without receivers (and
+/// the padding) has a NaN centre, which every plane rejects.
 struct TileBoxes {
     c: [Vec<f32>; 3],
     h: [Vec<f32>; 3],
@@ -405,9 +409,10 @@ struct TileBoxes {
 
 impl TileBoxes {
     fn new(tile_bounds: &[Option<Aabb>]) -> TileBoxes {
-        let mut c = [(); 3].map(|_| Vec::with_capacity(tile_bounds.len()));
-        let mut h = [(); 3].map(|_| Vec::with_capacity(tile_bounds.len()));
-        for b in tile_bounds {
+        let n = tile_bounds.len() + ACCEPT_LANES;
+        let mut c = [(); 3].map(|_| Vec::with_capacity(n));
+        let mut h = [(); 3].map(|_| Vec::with_capacity(n));
+        for b in tile_bounds.iter().chain(std::iter::repeat_n(&None, ACCEPT_LANES)) {
             // As `Aabb::plane_range` computes them.
             let (bc, bh) = match b {
                 Some(b) => ((b.min + b.max) * 0.5, (b.max - b.min) * 0.5),
@@ -420,32 +425,34 @@ impl TileBoxes {
         }
         TileBoxes { c, h }
     }
-    fn row(&self, i0: usize, i1: usize) -> [&[f32]; 6] {
-        let [cx, cy, cz] = &self.c;
-        let [hx, hy, hz] = &self.h;
-        [&cx[i0..i1], &cy[i0..i1], &cz[i0..i1], &hx[i0..i1], &hy[i0..i1], &hz[i0..i1]]
+    /// Tiles `i..i + ACCEPT_LANES` (past a row's end: the next row's, or padding).
+    fn lanes(&self, i: usize) -> [&[f32; ACCEPT_LANES]; 6] {
+        fn l(v: &[f32], i: usize) -> &[f32; ACCEPT_LANES] {
+            v[i..i + ACCEPT_LANES].try_into().expect("padded")
+        }
+        [l(&self.c[0], i), l(&self.c[1], i), l(&self.c[2], i), l(&self.h[0], i), l(&self.h[1], i), l(&self.h[2], i)]
     }
 }
 
-/// Clears `keep[j]` where the box `j` of a row of tile boxes lies wholly outside one of `planes`:
-/// the box's maximum of `n·x + d` is `Aabb::plane_range`'s, bit for bit (the same operations in
-/// the same order, no fused multiply–add), so the bins are those of the per-tile test, one plane
-/// over a row of tiles at a time (SIMD over the tiles).
+/// Bit `j` set where box `j` of [`ACCEPT_LANES`] tile boxes reaches inside every one of
+/// `planes`: the box's maximum of `n·x + d` is `Aabb::plane_range`'s, bit for bit (the same
+/// operations in the same order, no fused multiply–add), so the bins are those of the per-tile
+/// test; SIMD over the tiles, stopping at the first plane that rejects them all.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
-fn planes_accept_row(planes: &[glam::Vec4], [cx, cy, cz, hx, hy, hz]: [&[f32]; 6], keep: &mut [bool]) {
-    let n = keep.len();
-    let (cx, cy, cz, hx, hy, hz) = (&cx[..n], &cy[..n], &cz[..n], &hx[..n], &hy[..n], &hz[..n]);
+fn planes_accept(planes: &[glam::Vec4], [cx, cy, cz, hx, hy, hz]: [&[f32; ACCEPT_LANES]; 6]) -> u32 {
+    let mut keep = [true; ACCEPT_LANES];
     for p in planes {
         let (ax, ay, az) = (p.x.abs(), p.y.abs(), p.z.abs());
-        for j in 0..n {
+        for j in 0..ACCEPT_LANES {
             let mid = p.x * cx[j] + p.y * cy[j] + p.z * cz[j] + p.w;
             let r = ax * hx[j] + ay * hy[j] + az * hz[j];
             keep[j] &= mid + r >= 0.0;
         }
-        if !keep.contains(&true) {
-            return;
+        if keep == [false; ACCEPT_LANES] {
+            return 0;
         }
     }
+    keep.iter().enumerate().fold(0, |m, (j, &k)| m | (k as u32) << j)
 }
 
 /// Pass 2 over all tiles. For each receiver point inside a wedge, `apply(v, −m·s, coverage)`
