@@ -55,7 +55,7 @@ impl Method {
     /// What `render --method auto` (the default) renders, and why: `ssv-dc:64` where it can run
     /// (the CPU backend, the 32-bit V-buffer), else `ssv`. Chosen from one `compare --runs 3`
     /// per shipped scene and staged model against rt:1024 (issue 22; README "Which method"):
-    /// `ssv-dc:64` is `rt:64`'s 64-sample visibility, 1.3–27× faster than `rt:64`, at 1.3–9× `ssv`'s
+    /// `ssv-dc:64` is `rt:64`'s 64-sample visibility, 1.4–27× faster than `rt:64`, at 1.3–9× `ssv`'s
     /// time (0.8× on the fire light); its image error is below `ssv`'s on 15 of 17 scenes (to
     /// 0.05× on the FlightHelmet, where `ssv`'s overlapping parts' coverage is added, and 0.15×
     /// under fig17's large light: the paper's §5.3 approximations; fig18 about equal); above
