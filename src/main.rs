@@ -21,7 +21,9 @@ Examples:
 const RENDER_EXAMPLES: &str = "\
 Examples:
   penumbra render
-      The built-in default scene with soft shadow volumes, to penumbra.png.
+      The built-in default scene, to penumbra.png, with --method auto (ssv-dc:64 on the CPU).
+  penumbra render --method ssv
+      The paper's soft shadow volumes, the fastest soft method.
   penumbra render scenes/fig6_simple.toml -o out.png --exr out.exr --width 1280 --height 720
       A scene file at 1280x720, as an sRGB PNG and a linear float32 EXR.
   penumbra render --method hard --stats
