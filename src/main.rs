@@ -59,8 +59,6 @@ Examples:
   penumbra compare model.obj --methods hard,ssv --reference rt:256 --out r
       Your own mesh, staged as `render` stages it.";
 
-/// Soft shadow volumes (Assarsson & Akenine-Möller 2003) on a CPU software rasterizer,
-/// with a ray-traced ground truth.
 /// `println!` that ends the process when standard output is a closed pipe
 /// (`penumbra render --plan | head`), where `println!` would panic: quietly, with the status a
 /// process killed by SIGPIPE reports (141); any other write error is printed.
@@ -91,6 +89,8 @@ fn stdout_failed(e: std::io::Error) -> ! {
     std::process::exit(1)
 }
 
+/// Soft shadow volumes (Assarsson & Akenine-Möller 2003) on a CPU software rasterizer,
+/// with a ray-traced ground truth.
 #[derive(Parser, Debug)]
 #[command(name = "penumbra", version, about, after_help = MAIN_EXAMPLES)]
 struct Cli {
@@ -126,7 +126,7 @@ enum Command {
 struct ViewArgs {
     #[command(flatten)]
     scene: penumbra::scene::open::SceneArgs,
-    /// Methods of the panes, left to right (1 to 4), comma-separated (as `render --method`).
+    /// Methods of the panes, left to right (1 to 4), comma-separated (as `render --method`, but not `auto`).
     #[arg(long, default_value = "ssv,rt:256", value_name = "A,B,...", value_parser = check_view_methods)]
     methods: String,
     /// Render resolution as a fraction of the scene camera's (0.25 to 2).
@@ -215,9 +215,9 @@ struct RenderArgs {
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=8))]
     aa: u32,
 
-    /// Pass 2's exact rect coverage kernel: `packet` (16 pixels per call, SIMD, chosen for the
-    /// running CPU at start) or `scalar` (one pixel per call: the gold path the packet kernel is
-    /// tested against; equal within 1e-5).
+    /// Pass 2's exact rect coverage kernel of `ssv` and `ssv-tex` (other methods have none):
+    /// `packet` (16 pixels per call, SIMD, chosen for the running CPU at start) or `scalar` (one
+    /// pixel per call: the gold path the packet kernel is tested against; equal within 1e-5).
     #[arg(long, value_name = "KERNEL", default_value = "packet", value_parser = parse_kernel)]
     kernel: penumbra::pass2::Kernel,
 
@@ -248,7 +248,7 @@ struct RenderArgs {
     #[arg(long)]
     plan: bool,
 
-    /// Show a progress bar (default: on for rt/accum when stderr is a terminal).
+    /// Show a progress bar (default: on for rt, accum and ssv-dc, so for the default auto on the CPU, when stderr is a terminal).
     #[arg(long, overrides_with = "quiet")]
     progress: bool,
 

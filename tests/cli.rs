@@ -172,17 +172,21 @@ fn render_help_mentions_options() {
     assert!(penumbra(&["--help"]).status.success());
 }
 
+/// The default method (auto: ssv-dc:64) and ssv give the same PNG on 1 and 3 threads.
 #[test]
 fn thread_count_does_not_change_the_image() {
     let dir = scratch("threads");
     let (a, b) = (dir.join("one.png"), dir.join("three.png"));
-    for (threads, path) in [("1", &a), ("3", &b)] {
-        let out = penumbra(&["render", "--width", "64", "--height", "48", "--threads", threads, "-q", "-o", p(path)]);
-        assert!(out.status.success(), "--threads {threads}: {}", stderr(&out));
+    for method in ["auto", "ssv"] {
+        for (threads, path) in [("1", &a), ("3", &b)] {
+            let args = ["render", "--method", method, "--width", "64", "--height", "48", "--threads", threads, "-q", "-o", p(path)];
+            let out = penumbra(&args);
+            assert!(out.status.success(), "--threads {threads}: {}", stderr(&out));
+        }
+        let (one, three) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+        assert!(!one.is_empty());
+        assert!(one == three, "{method}: --threads 1 and --threads 3 PNGs differ");
     }
-    let (one, three) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
-    assert!(!one.is_empty());
-    assert!(one == three, "--threads 1 and --threads 3 PNGs differ");
     let img = image::open(&a).unwrap();
     assert_eq!((img.width(), img.height()), (64, 48));
 }
@@ -272,7 +276,8 @@ fn kernel_option_selects_gold_or_packet_path() {
     let dir = scratch("kernel");
     let (a, b) = (dir.join("packet.png"), dir.join("scalar.png"));
     for (path, k) in [(&a, "packet"), (&b, "scalar")] {
-        let out = penumbra(&["render", "--width", "96", "--height", "64", "--kernel", k, "-q", "-o", p(path)]);
+        // `--method ssv`: the kernel is ssv's (the default, auto, is ssv-dc:64 here, which has none).
+        let out = penumbra(&["render", "--method", "ssv", "--width", "96", "--height", "64", "--kernel", k, "-q", "-o", p(path)]);
         assert!(out.status.success(), "stderr: {}", stderr(&out));
     }
     let (ia, ib) = (image::open(&a).unwrap().to_rgb8(), image::open(&b).unwrap().to_rgb8());

@@ -511,11 +511,11 @@ fn trace_threshold_matches_cost_model() {
 /// The premise of `render --method auto` choosing ssv-dc:64 ([`Method::auto`]): on the shipped
 /// scenes where ssv's §5.3 approximations differ most (fig17's large light, fig18's overlapping
 /// occluders, the default scene's three parts, the sphere light), ssv-dc:64's V-buffer MAE against
-/// rt:1024 is at or below ssv's. Measured at 96² (the message): fig17 0.16× ssv's MAE, fig18
+/// rt:1024 is below ssv's or, on fig18, within 10% of it. Measured at 96² (the message): fig17 0.16× ssv's MAE, fig18
 /// 1.05× (the close one; at 512² 1.07×, 0.00214 against 0.00201), default 0.28×, sphere light
 /// 0.23×; so the bound is 1.1× ssv's.
 #[test]
-fn auto_premise_ssv_dc_64_at_or_below_ssv_error() {
+fn auto_premise_ssv_dc_64_error_not_above_1_1_times_ssv() {
     use penumbra::pass2::Kernel;
     for f in ["fig17_box_large_light.toml", "fig18_overlap.toml", "default.toml", "sphere_light.toml"] {
         let sc = scene_file(f, 96, 96);
@@ -531,16 +531,16 @@ fn auto_premise_ssv_dc_64_at_or_below_ssv_error() {
     }
 }
 
-/// Pass 2's coarse raster ([`penumbra::pass2::bin`]: one plane over a row of tiles at a time, in
-/// chunks of wedges binned in parallel) gives exactly the bins of the per-(wedge, tile) test it
-/// replaced (`Aabb::plane_range` of the tile's receiver box against every wedge plane, wedges in
-/// order), sequential and parallel, on the potential silhouette wedges of four scenes (thousands
-/// of wedges over 32×24 tiles each).
+/// Pass 2's coarse raster ([`penumbra::pass2::bin`]: 8 tiles of a row per test, in chunks of
+/// wedges binned in parallel) gives exactly the bins of the per-(wedge, tile) test it replaced
+/// (`Aabb::plane_range` of the tile's receiver box against every wedge plane, wedges in order),
+/// sequential and parallel, on the potential silhouette wedges of four scenes (thousands of
+/// wedges over 30×23 tiles: rows that are not a multiple of 8, so the padding is read).
 #[test]
 fn wedge_bins_equal_the_per_tile_test() {
     use penumbra::raster::tiles::{Bins, TileGrid};
     for f in ["fig15_sphere_grid.toml", "default.toml", "fig18_overlap.toml", "fig13_sixteen_lights.toml"] {
-        let sc = scene_file(f, 512, 384);
+        let sc = scene_file(f, 472, 360);
         common::with_context(&sc, |ctx| {
             let edges = penumbra::dc::EdgeTriangles::new(ctx.scene, ctx.adjacency);
             let cands = penumbra::dc::candidates(ctx.scene, ctx.adjacency, &edges, &ctx.scene.lights[0]);

@@ -48,7 +48,7 @@
 //!   its undecided pixels' rays would ([`TILE_BUDGET`]) and traces those pixels: the worst
 //!   case is bounded by about twice `rt:N`'s rays, whatever the bin lists hold. The list is
 //!   tested in strided passes, so after each pass the spend is extrapolated to the whole list;
-//!   a tile on course to overrun its budget cuts there, not after spending all of it.
+//!   a tile that looks on course to overrun its budget cuts there, not after spending all of it.
 //! * **Pass 1 where it is read.** Pass 1's count is read only by a pixel that no wedge changes;
 //!   a tile whose pixels all take rays or updates never runs pass 1 ([`HardPass`]); the other
 //!   tiles run it exactly as [`crate::pass1::render`] does (the same bits).
@@ -698,8 +698,9 @@ const BOX_WORK: u64 = 4;
 /// much again (rent or buy), however many wedges its bin list holds: on the FlightHelmet a tile
 /// under the helmet has up to 43k wedges in its list and ~80% of its pixels trace anyway.
 /// The cut is also taken early, after any strided pass whose spend extrapolated over the whole
-/// list exceeds the budget (helmet ssv-dc:16, 1 thread, min of 5: 690 → 632 ms; the cut at 2×
-/// or ½× the extrapolation measured 637 and 625, the bunny unchanged within noise).
+/// list exceeds the budget, a heuristic that may also cut a tile that would have finished
+/// (helmet ssv-dc:16, 1 thread, min of 5: 690 → 632 ms; the cut at 2× or ½× the extrapolation
+/// measured 637 and 625, the bunny unchanged within noise).
 fn tile_budget(live: u64, n: usize) -> u64 {
     live * n as u64 * TILE_BUDGET
 }
@@ -963,10 +964,13 @@ impl LightPass<'_> {
             if threshold == u32::MAX || s + 1 == stride {
                 continue;
             }
-            // Extrapolated budget: after pass `s` of `stride` the tile has tested about
-            // (s+1)/stride of its wedges; when that share already cost more than its budget's
-            // share, the whole list would overrun it, so the tile traces now instead of
-            // spending the rest of the budget first (same choice, found earlier).
+            // Extrapolated budget (a heuristic): after pass `s` of `stride` the tile has tested
+            // about (s+1)/stride of its wedges; when that share already cost more than its
+            // budget's share, the whole list would likely overrun it, so the tile traces now
+            // instead of spending the rest of the budget first. Later passes are often cheaper
+            // (pixels saturate, the tile box shrinks), so it may cut a tile that would have
+            // finished; the traced pixels are rt:N's either way, and the worst case stays
+            // about twice the rays.
             if budget != u64::MAX && spent.saturating_mul(stride as u64) > budget.saturating_mul(s as u64 + 1) {
                 cut = true;
                 break 'passes;

@@ -363,14 +363,17 @@ pub fn bin(
     // chunks of consecutive wedges, each binned into its own per-tile lists, then every tile's
     // chunk lists joined in chunk order: the lists in wedge order, whatever the threads.
     let boxes = TileBoxes::new(tile_bounds);
-    let chunk = wedges.len().div_ceil(BIN_CHUNKS).max(1);
+    // At most BIN_CHUNKS chunks, fewer where the tiles are many (each chunk holds a list per
+    // tile: at most ~4M list headers) or the wedges few (at least 256 per chunk).
+    let chunks = BIN_CHUNKS.min((1 << 22) / grid.tile_count().max(1)).max(1);
+    let chunk = wedges.len().div_ceil(chunks).max(256);
     let bin_chunk = |(c, (ws, rs)): (usize, (&[Wedge], &[Option<PixelRect>]))| -> Vec<Vec<u32>> {
         let mut lists = vec![Vec::new(); grid.tile_count()];
         for (k, (w, r)) in ws.iter().zip(rs).enumerate() {
             let Some(r) = r else { continue };
             for (row, tx0, tx1) in grid.tile_rows_overlapping(r) {
                 for i in (row + tx0..row + tx1).step_by(ACCEPT_LANES) {
-                    let mut keep = planes_accept(w.planes(), boxes.lanes(i));
+                    let mut keep = planes_accept(w.planes(), boxes.valid(i), boxes.lanes(i));
                     keep &= u32::MAX >> (32 - (row + tx1 - i).min(ACCEPT_LANES));
                     while keep != 0 {
                         lists[i + keep.trailing_zeros() as usize].push((c * chunk + k) as u32);
@@ -401,10 +404,13 @@ const ACCEPT_LANES: usize = 8;
 
 /// The tiles' receiver boxes as centre and half extent per axis, structure of arrays in tile
 /// order and padded by [`ACCEPT_LANES`], for [`planes_accept`]: a tile without receivers (and
-/// the padding) has a NaN centre, which every plane rejects.
+/// the padding) is not `valid` and has a NaN centre, which every plane rejects too.
 struct TileBoxes {
     c: [Vec<f32>; 3],
     h: [Vec<f32>; 3],
+    /// Whether the tile has receivers (false in the padding): a wedge without planes reaches
+    /// exactly these.
+    valid: Vec<bool>,
 }
 
 impl TileBoxes {
@@ -412,7 +418,9 @@ impl TileBoxes {
         let n = tile_bounds.len() + ACCEPT_LANES;
         let mut c = [(); 3].map(|_| Vec::with_capacity(n));
         let mut h = [(); 3].map(|_| Vec::with_capacity(n));
+        let mut valid = Vec::with_capacity(n);
         for b in tile_bounds.iter().chain(std::iter::repeat_n(&None, ACCEPT_LANES)) {
+            valid.push(b.is_some());
             // As `Aabb::plane_range` computes them.
             let (bc, bh) = match b {
                 Some(b) => ((b.min + b.max) * 0.5, (b.max - b.min) * 0.5),
@@ -423,9 +431,13 @@ impl TileBoxes {
                 h[k].push(bh[k]);
             }
         }
-        TileBoxes { c, h }
+        TileBoxes { c, h, valid }
     }
     /// Tiles `i..i + ACCEPT_LANES` (past a row's end: the next row's, or padding).
+    /// Which of tiles `i..i + ACCEPT_LANES` have receivers.
+    fn valid(&self, i: usize) -> [bool; ACCEPT_LANES] {
+        self.valid[i..i + ACCEPT_LANES].try_into().expect("padded")
+    }
     fn lanes(&self, i: usize) -> [&[f32; ACCEPT_LANES]; 6] {
         fn l(v: &[f32], i: usize) -> &[f32; ACCEPT_LANES] {
             v[i..i + ACCEPT_LANES].try_into().expect("padded")
@@ -434,13 +446,13 @@ impl TileBoxes {
     }
 }
 
-/// Bit `j` set where box `j` of [`ACCEPT_LANES`] tile boxes reaches inside every one of
-/// `planes`: the box's maximum of `n·x + d` is `Aabb::plane_range`'s, bit for bit (the same
+/// Bit `j` set where tile `j` of [`ACCEPT_LANES`] has receivers (`valid`) whose box reaches
+/// inside every one of `planes`: the box's maximum of `n·x + d` is `Aabb::plane_range`'s, bit for bit (the same
 /// operations in the same order, no fused multiply–add), so the bins are those of the per-tile
 /// test; SIMD over the tiles, stopping at the first plane that rejects them all.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
-fn planes_accept(planes: &[glam::Vec4], [cx, cy, cz, hx, hy, hz]: [&[f32; ACCEPT_LANES]; 6]) -> u32 {
-    let mut keep = [true; ACCEPT_LANES];
+fn planes_accept(planes: &[glam::Vec4], valid: [bool; ACCEPT_LANES], [cx, cy, cz, hx, hy, hz]: [&[f32; ACCEPT_LANES]; 6]) -> u32 {
+    let mut keep = valid;
     for p in planes {
         let (ax, ay, az) = (p.x.abs(), p.y.abs(), p.z.abs());
         for j in 0..ACCEPT_LANES {
@@ -569,4 +581,30 @@ pub fn sphere_frame(c: Vec3, p: Vec3) -> LightFrame {
     let u = n.any_orthonormal_vector();
     let v = n.cross(u);
     LightFrame { lc: c, u_hat: u, v_hat: v, n: u.cross(v), hu: 0.0, hv: 0.0 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A wedge without planes (both pairs missing, `wedge::build`) reaches exactly the tiles with
+    /// receivers, as the per-tile test `tile_bounds[t].is_some_and(|b| planes.all(..))` says; a
+    /// plane keeps the tiles whose box reaches inside it, bit for bit as `Aabb::plane_range`.
+    #[test]
+    fn planes_accept_is_the_per_tile_test() {
+        let b = |lo: f32, hi: f32| Some(Aabb { min: Vec3::splat(lo), max: Vec3::splat(hi) });
+        let tiles = [b(0.0, 1.0), None, b(-2.0, -1.0), b(2.0, 3.0), None, b(0.5, 0.5), b(-1.0, 1e30), b(-0.0, 0.0), b(1.0, 2.0), None];
+        let boxes = TileBoxes::new(&tiles);
+        let planes = [glam::Vec4::new(1.0, 0.0, 0.0, -0.5), glam::Vec4::new(0.0, -1.0, 0.0, 2.5), glam::Vec4::new(0.6, 0.0, 0.8, 0.0)];
+        for ps in [&planes[..0], &planes[..1], &planes[1..2], &planes[..]] {
+            for i in 0..tiles.len() {
+                let got = planes_accept(ps, boxes.valid(i), boxes.lanes(i));
+                for j in 0..ACCEPT_LANES {
+                    let want =
+                        tiles.get(i + j).copied().flatten().is_some_and(|t| ps.iter().all(|p| t.plane_range(p.truncate(), p.w).1 >= 0.0));
+                    assert_eq!(got >> j & 1 == 1, want, "planes {ps:?}, tile {}", i + j);
+                }
+            }
+        }
+    }
 }

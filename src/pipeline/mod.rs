@@ -55,10 +55,11 @@ impl Method {
     /// What `render --method auto` (the default) renders, and why: `ssv-dc:64` where it can run
     /// (the CPU backend, the 32-bit V-buffer), else `ssv`. Chosen from one `compare --runs 3`
     /// per shipped scene and staged model against rt:1024 (issue 22; README "Which method"):
-    /// `ssv-dc:64` is `rt:64`'s 64-sample visibility, 1.4–27× faster than `rt:64`, at 1.3–9× `ssv`'s
+    /// `ssv-dc:64` is `rt:64`'s 64-sample visibility (exactly on closed meshes and two-sided sheets,
+    /// `crate::dc`), 1.4–27× faster than `rt:64`, at 1.3–9× `ssv`'s
     /// time (0.8× on the fire light); its image error is below `ssv`'s on 15 of 17 scenes (to
     /// 0.05× on the FlightHelmet, where `ssv`'s overlapping parts' coverage is added, and 0.15×
-    /// under fig17's large light: the paper's §5.3 approximations; fig18 about equal); above
+    /// under fig17's large light: the paper's §5.3 approximations; fig18 by 4%, its V MAE 7% above); above
     /// it on fig6 (1.5×, both under 1e-3) and the Cornell box OBJ (2.4×: its one-sided
     /// open walls, where the layer count is not the ray tracer's, `crate::dc`). The GPU backend
     /// and the 8-bit V-buffer run the soft shadow volume methods only, so there it is `ssv`.

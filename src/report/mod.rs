@@ -36,7 +36,7 @@ pub struct CompareArgs {
     pub reference: String,
 
     /// Comma-separated methods to measure: hard, ssv, ssv-tex:N:FILTER, ssv-dc:N, rt:N,
-    /// accum:N, sm, pcf:K, pcss:B:F (as `render --method`); append `+8bit` for the 8-bit
+    /// accum:N, sm, pcf:K, pcss:B:F (as `render --method`, but not `auto`); append `+8bit` for the 8-bit
     /// V-buffer (ssv, ssv-tex).
     #[arg(long, default_value = "hard,sm,pcf:16,pcss,ssv,ssv-dc:64,ssv-dc:256,rt:16,rt:64,rt:256,accum:64,accum:256", value_parser = check_method_list)]
     pub methods: String,
