@@ -336,8 +336,10 @@ pub fn bin(
     tile_bounds: &[Option<Aabb>],
     grid: &crate::raster::tiles::TileGrid,
 ) -> Option<(Vec<Option<QuadRaster>>, Bins)> {
+    use rayon::prelude::*;
     let receivers = crate::raster::union_of(tile_bounds)?;
-    let setups: Vec<Option<QuadRaster>> = quads.iter().map(|q| setup_quad(view, q, &receivers)).collect();
+    // Per quad, in order (as `Bins::build_with`'s tile culling, in rayon's pool).
+    let setups: Vec<Option<QuadRaster>> = quads.par_iter().map(|q| setup_quad(view, q, &receivers)).collect();
     let rects: Vec<Option<PixelRect>> = setups.iter().map(|s| s.map(|s| s.rect)).collect();
     let bins =
         Bins::build_with(grid, &rects, |i, t| quad_may_touch(setups[i].as_ref().unwrap(), &quads[i], &tile_bounds[t], &grid.rect(t)));
