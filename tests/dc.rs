@@ -332,6 +332,19 @@ fn bunny_if_present() {
     check("bunny", &scene_file("bunny.toml", 512, 512), 64);
 }
 
+/// The FlightHelmet (when the asset is present): 85 open parts (296 boundary edges), thin
+/// straps. Where ssv-dc:16 and rt:16 differ at 512² (16 of 209,575 receivers), the f64 oracle
+/// sides with ssv-dc on every one (measured: ssv-dc off it 0, rt off it 16: rays that rt's f32
+/// traversal lets through), so `check`'s bounds hold on the scene that is hardest for both.
+#[test]
+fn helmet_if_present() {
+    if asset("ssv-dc on the helmet", "khronos-flighthelmet/FlightHelmet.gltf").is_none() {
+        return;
+    }
+    let a = check("helmet", &scene_file("helmet.toml", 512, 512), 16);
+    assert_eq!(a.off_oracle, 0, "helmet: {a:?}");
+}
+
 /// The light sees into a caster through a gap between two others, with a receiver that is
 /// itself a caster (spheres on spheres): counts above 1 and back down.
 #[test]
