@@ -42,7 +42,8 @@ pub struct Stats {
     /// the cheaper way for them ([`crate::dc::Path`]).
     pub traced_pixels: u64,
     /// Depth complexity sampling: of [`Stats::traced_pixels`], those traced because their
-    /// tile's in-wedge tests reached the cost of its rays ([`crate::dc::TILE_BUDGET`]).
+    /// tile's in-wedge tests reached the cost of its rays ([`crate::dc::TILE_BUDGET`]), or its
+    /// bin list was too long to test within that cost (the list never built).
     pub budget_traced_pixels: u64,
     /// Bytes of depth and V-buffer read and written by the shadow passes (paper §5.2).
     pub shadow_bandwidth_bytes: u64,

@@ -548,7 +548,9 @@ fn auto_premise_ssv_dc_64_error_not_above_1_1_times_ssv() {
 /// wedges binned in parallel) gives exactly the bins of the per-(wedge, tile) test it replaced
 /// (`Aabb::plane_range` of the tile's receiver box against every wedge plane, wedges in order),
 /// sequential and parallel, on the potential silhouette wedges of four scenes (thousands of
-/// wedges over 30×23 tiles: rows that are not a multiple of 8, so the padding is read).
+/// wedges over 30×23 tiles: rows that are not a multiple of 8, so the padding is read); and
+/// with per-tile caps ([`penumbra::pass2::bin_capped`]), the flagged tiles are exactly those
+/// whose list is longer than their cap.
 #[test]
 fn wedge_bins_equal_the_per_tile_test() {
     use penumbra::raster::tiles::{Bins, TileGrid};
@@ -576,6 +578,33 @@ fn wedge_bins_equal_the_per_tile_test() {
             );
             assert_eq!(bins.lists, reference.lists, "{f}");
             assert_eq!(bins_seq.lists, reference.lists, "{f}");
+            // Capped (ssv-dc's pre-cut): caps around the median nonempty list length, varying
+            // per tile, and a cap of 0 on the first tile with a list: exactly the tiles whose
+            // list is longer than their cap are flagged, with empty lists; the others keep theirs.
+            let mut lens: Vec<usize> = reference.lists.iter().map(Vec::len).filter(|&n| n > 0).collect();
+            lens.sort();
+            let med = lens[lens.len() / 2] as u32;
+            let first = reference.lists.iter().position(|l| !l.is_empty()).unwrap();
+            let caps: Vec<u32> =
+                (0..grid.tile_count()).map(|t| if t == first { 0 } else { med / 2 + (t as u32 * 7919) % med.max(1) }).collect();
+            for seq in [false, true] {
+                let (_, capped, over) = penumbra::pass2::bin_capped(w, ctx.view, ctx.tile_bounds, &grid, seq, Some(&caps)).unwrap();
+                let mut flagged = 0;
+                for t in 0..grid.tile_count() {
+                    let long = reference.lists[t].len() > caps[t] as usize;
+                    assert_eq!(over[t], long, "{f} tile {t}: list {} cap {}", reference.lists[t].len(), caps[t]);
+                    if long {
+                        flagged += 1;
+                        assert!(capped.lists[t].is_empty(), "{f} tile {t}");
+                    } else {
+                        assert_eq!(capped.lists[t], reference.lists[t], "{f} tile {t}");
+                    }
+                }
+                assert!(flagged > 1 && flagged < lens.len(), "{f}: {flagged} of {} tiles flagged", lens.len());
+            }
+            let (_, uncapped, none) = penumbra::pass2::bin_capped(w, ctx.view, ctx.tile_bounds, &grid, false, None).unwrap();
+            assert_eq!(uncapped.lists, reference.lists, "{f}");
+            assert!(!none.contains(&true), "{f}");
         });
     }
 }

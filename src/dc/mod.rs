@@ -49,6 +49,10 @@
 //!   case is bounded by about twice `rt:N`'s rays, whatever the bin lists hold. The list is
 //!   tested in strided passes, so after each pass the spend is extrapolated to the whole list;
 //!   a tile that looks on course to overrun its budget cuts there, not after spending all of it.
+//!   A tile whose list is longer than its budget allows at any plausible cost per wedge
+//!   ([`PRE_CUT_WORK`]) is found while the lists are counted ([`pass2::bin_capped`]): its list
+//!   is never built, and its receivers trace untested (on the FlightHelmet such tiles hold
+//!   94–99% of the (wedge, tile) entries).
 //! * **Pass 1 where it is read.** Pass 1's count is read only by a pixel that no wedge changes;
 //!   a tile whose pixels all take rays or updates never runs pass 1 ([`HardPass`]); the other
 //!   tiles run it exactly as [`crate::pass1::render`] does (the same bits).
@@ -705,6 +709,20 @@ fn tile_budget(live: u64, n: usize) -> u64 {
     live * n as u64 * TILE_BUDGET
 }
 
+/// The longest bin list a tile of `live` receivers tests ([`pass2::bin_capped`]): at
+/// [`PRE_CUT_WORK`] per listed wedge, a longer one would spend the tile's budget
+/// ([`tile_budget`]), so the tile traces without building its list or testing it.
+fn tile_cap(live: u64, n: usize) -> u32 {
+    (tile_budget(live, n) / PRE_CUT_WORK).min(u32::MAX as u64) as u32
+}
+
+/// Work units a listed wedge costs at least in a tile its wedges crowd: its tile-box test, then
+/// the box tests and 32-lane tests of the row pairs its rectangle covers. On the FlightHelmet
+/// (512², issue 22) the tiles that spend their budget hold 8–44+ listed wedges per receiver at
+/// N = 16 (the median 36) and those that do not at most 6; at 96 a tile is cut at 8 per
+/// receiver for N = 16 and 32 for N = 64, and no tile that would have finished its tests is.
+const PRE_CUT_WORK: u64 = 96;
+
 /// Work units one shadow ray costs, for [`tile_budget`]: measured on the FlightHelmet at 512²
 /// (2-core AMD EPYC, AVX2, issue 22): ~4 ns per unit of in-wedge test work (113M units in
 /// ~0.45 s), ~190 ns per rt:16 ray, so ≈ 48. Swept 4–64 single-threaded (min of 5 runs, CPU
@@ -844,7 +862,9 @@ impl LightPass<'_> {
     /// Per wedge of the tile's bin list, the in-wedge test and the multiplicity of the tile's
     /// receivers (pass 2's packets); then per pixel the choice of [`Path`] from its number of
     /// candidate updates; then the edge updates of the pixels that count, grouped by pixel.
-    fn tile_updates(&self, tc: TileCoord, list: &[u32], rects: &[Option<PixelRect>], k: &mut DcCounts) -> TileUpdates {
+    /// `over`: the tile's bin list was left out as longer than its budget allows
+    /// ([`tile_cap`]): its receivers all trace, untested.
+    fn tile_updates(&self, tc: TileCoord, list: &[u32], rects: &[Option<PixelRect>], over: bool, k: &mut DcCounts) -> TileUpdates {
         let (cands, gt) = (self.cands, self.gbuf.pixels.tile(tc.index));
         let tp = TilePoints::new(self.view, self.gbuf, tc, None);
         let (mut ids_m, mut ids_t) = ([[u32::MAX; TILE]; TILE], [[u32::MAX; TILE]; TILE]);
@@ -884,8 +904,8 @@ impl LightPass<'_> {
         let live0: u64 = live.iter().map(|l| l.iter().filter(|&&v| v != 0).count() as u64).sum();
         let budget = if self.path == Path::Auto && threshold != u32::MAX { tile_budget(live0, self.n) } else { u64::MAX };
         let mut spent = 0u64;
-        let mut cut = false;
-        'passes: for s in 0..stride {
+        let mut cut = over;
+        'passes: for s in 0..if over { 0 } else { stride } {
             for &wi in list.iter().skip(s).step_by(stride) {
                 done += 1;
                 let Some(tb) = &tile_box else { break 'passes };
@@ -1220,12 +1240,20 @@ pub fn render(
         rect_plane,
     };
     let mut out = TiledBuffer::new(view.width, view.height, Vec3::ONE);
-    let binned = pass2::bin(&cands.wedges, view, tile_bounds, &out.grid, sequential);
+    // Where a tile's list would be too long to test within its budget, the tile traces and its
+    // list is never built.
+    let threshold = trace_threshold(path, pass.n, rays.is_some());
+    let caps: Option<Vec<u32>> = (path == Path::Auto && threshold != u32::MAX).then(|| {
+        (0..out.grid.tile_count()).map(|t| tile_cap(gbuf.pixels.tile(t).iter().filter(|g| g.is_hit()).count() as u64, pass.n)).collect()
+    });
+    let binned = pass2::bin_capped(&cands.wedges, view, tile_bounds, &out.grid, sequential, caps.as_deref());
     let counters = [(); 7].map(|_| AtomicU64::new(0));
     out.for_each_tile(sequential, |tc, tile| {
         let mut k = DcCounts::default();
         let ups = match &binned {
-            Some((rects, bins)) if !bins.lists[tc.index].is_empty() => pass.tile_updates(tc, &bins.lists[tc.index], rects, &mut k),
+            Some((rects, bins, over)) if over[tc.index] || !bins.lists[tc.index].is_empty() => {
+                pass.tile_updates(tc, &bins.lists[tc.index], rects, over[tc.index], &mut k)
+            }
             _ => TileUpdates::EMPTY,
         };
         pass.resolve_tile(tc, tile, &ups, &mut k);

@@ -352,6 +352,23 @@ pub fn bin(
     grid: &crate::raster::tiles::TileGrid,
     sequential: bool,
 ) -> Option<(Vec<Option<PixelRect>>, Bins)> {
+    bin_capped(wedges, view, tile_bounds, grid, sequential, None).map(|(r, b, _)| (r, b))
+}
+
+/// [`bin`] with a cap per tile on its list's length (`caps[t]`, ssv-dc's test budget in
+/// wedges): the lists are first only counted, and a tile whose list would be longer than its
+/// cap gets an empty list and `true` in the returned flags, without its entries ever being
+/// written (on the FlightHelmet such tiles hold 94–99% of the entries). Every other tile's list
+/// is [`bin`]'s. `None` caps: [`bin`], all flags false.
+#[allow(clippy::type_complexity)]
+pub fn bin_capped(
+    wedges: &[Wedge],
+    view: &View,
+    tile_bounds: &[Option<Aabb>],
+    grid: &crate::raster::tiles::TileGrid,
+    sequential: bool,
+    caps: Option<&[u32]>,
+) -> Option<(Vec<Option<PixelRect>>, Bins, Vec<bool>)> {
     use rayon::prelude::*;
     let bounds = &crate::raster::union_of(tile_bounds)?;
     let rects: Vec<Option<PixelRect>> = if sequential {
@@ -362,26 +379,87 @@ pub fn bin(
     // Tile culling: the tile's receivers must reach inside every plane of the wedge. Fixed
     // chunks of consecutive wedges, each binned into its own per-tile lists, then every tile's
     // chunk lists joined in chunk order: the lists in wedge order, whatever the threads.
-    let boxes = TileBoxes::new(tile_bounds);
+    let mut boxes = TileBoxes::new(tile_bounds);
     // At most BIN_CHUNKS chunks, fewer where the tiles are many (each chunk holds a list per
     // tile: at most ~4M list headers) or the wedges few (at least 256 per chunk).
     let chunks = BIN_CHUNKS.min((1 << 22) / grid.tile_count().max(1)).max(1);
     let chunk = wedges.len().div_ceil(chunks).max(256);
-    let bin_chunk = |(c, (ws, rs)): (usize, (&[Wedge], &[Option<PixelRect>]))| -> Vec<Vec<u32>> {
-        let mut lists = vec![Vec::new(); grid.tile_count()];
+    // Each accepted (wedge, tile) of a chunk, in wedge order: `emit(tile, wedge)`.
+    let for_each_accepted = |boxes: &TileBoxes, c: usize, ws: &[Wedge], rs: &[Option<PixelRect>], emit: &mut dyn FnMut(usize, u32)| {
         for (k, (w, r)) in ws.iter().zip(rs).enumerate() {
             let Some(r) = r else { continue };
             for (row, tx0, tx1) in grid.tile_rows_overlapping(r) {
                 for i in (row + tx0..row + tx1).step_by(ACCEPT_LANES) {
-                    let mut keep = planes_accept(w.planes(), boxes.valid(i), boxes.lanes(i));
+                    let valid = boxes.valid(i);
+                    if valid == [false; ACCEPT_LANES] {
+                        continue;
+                    }
+                    let mut keep = planes_accept(w.planes(), valid, boxes.lanes(i));
                     keep &= u32::MAX >> (32 - (row + tx1 - i).min(ACCEPT_LANES));
                     while keep != 0 {
-                        lists[i + keep.trailing_zeros() as usize].push((c * chunk + k) as u32);
+                        emit(i + keep.trailing_zeros() as usize, (c * chunk + k) as u32);
                         keep &= keep - 1;
                     }
                 }
             }
         }
+    };
+    // Capped: count first, then leave the tiles over their caps out of the lists. A tile is
+    // flagged as soon as its count passes its cap, and no later wedge tests it: its count
+    // stops only once flagged, so a tile is flagged exactly when its full count is over the
+    // cap, in whatever order the threads count.
+    // Only a tile that more wedge rectangles overlap than its cap can be over it (a count of
+    // rectangles per tile, by a 2D difference array): the others are never counted.
+    let mut over = vec![false; grid.tile_count()];
+    let maybe_over: Option<Vec<bool>> = caps.and_then(|caps| {
+        let m: Vec<bool> = rects_per_tile(&rects, grid).iter().zip(caps).map(|(&n, &cap)| n > cap as u64).collect();
+        m.contains(&true).then_some(m)
+    });
+    if let (Some(caps), Some(maybe_over)) = (caps, maybe_over) {
+        use std::sync::atomic::{AtomicBool, AtomicU32, Ordering::Relaxed};
+        let counts: Vec<AtomicU32> = (0..grid.tile_count()).map(|_| AtomicU32::new(0)).collect();
+        // Set: counted over its cap, or not worth counting (padding included).
+        let flags: Vec<AtomicBool> =
+            (0..grid.tile_count() + ACCEPT_LANES).map(|t| AtomicBool::new(!maybe_over.get(t).copied().unwrap_or(false))).collect();
+        let cap = |t: usize| caps.get(t).copied().unwrap_or(u32::MAX);
+        let count_chunk = |(ws, rs): (&[Wedge], &[Option<PixelRect>])| {
+            for (w, r) in ws.iter().zip(rs) {
+                let Some(r) = r else { continue };
+                for (row, tx0, tx1) in grid.tile_rows_overlapping(r) {
+                    for i in (row + tx0..row + tx1).step_by(ACCEPT_LANES) {
+                        let mut valid = boxes.valid(i);
+                        for (j, v) in valid.iter_mut().enumerate() {
+                            *v &= !flags[i + j].load(Relaxed);
+                        }
+                        if valid == [false; ACCEPT_LANES] {
+                            continue;
+                        }
+                        let mut keep = planes_accept(w.planes(), valid, boxes.lanes(i));
+                        keep &= u32::MAX >> (32 - (row + tx1 - i).min(ACCEPT_LANES));
+                        while keep != 0 {
+                            let t = i + keep.trailing_zeros() as usize;
+                            if counts[t].fetch_add(1, Relaxed) >= cap(t) {
+                                flags[t].store(true, Relaxed);
+                            }
+                            keep &= keep - 1;
+                        }
+                    }
+                }
+            }
+        };
+        if sequential {
+            wedges.chunks(chunk).zip(rects.chunks(chunk)).for_each(count_chunk);
+        } else {
+            wedges.par_chunks(chunk).zip(rects.par_chunks(chunk)).for_each(count_chunk);
+        }
+        for ((o, f), &m) in over.iter_mut().zip(&flags).zip(&maybe_over) {
+            *o = m && f.load(Relaxed);
+        }
+        boxes.leave_out(&over);
+    }
+    let bin_chunk = |(c, (ws, rs)): (usize, (&[Wedge], &[Option<PixelRect>]))| -> Vec<Vec<u32>> {
+        let mut lists = vec![Vec::new(); grid.tile_count()];
+        for_each_accepted(&boxes, c, ws, rs, &mut |t, w| lists[t].push(w));
         lists
     };
     let per_chunk: Vec<Vec<Vec<u32>>> = if sequential {
@@ -393,7 +471,35 @@ pub fn bin(
     let lists =
         if sequential { (0..grid.tile_count()).map(join).collect() } else { (0..grid.tile_count()).into_par_iter().map(join).collect() };
     let bins = Bins { lists };
-    Some((rects, bins))
+    Some((rects, bins, over))
+}
+
+/// How many of `rects` overlap each tile of `grid` (tile order), by a 2D difference array.
+fn rects_per_tile(rects: &[Option<PixelRect>], grid: &crate::raster::tiles::TileGrid) -> Vec<u64> {
+    let (tx, ty) = (grid.tiles_x as usize, grid.tiles_y as usize);
+    let mut d = vec![0i64; (tx + 1) * (ty + 1)];
+    for r in rects.iter().flatten().filter(|r| !r.is_empty()) {
+        let (x0, y0) = (r.x0 as usize / TILE, r.y0 as usize / TILE);
+        let (x1, y1) = (((r.x1 as usize - 1) / TILE + 1).min(tx), ((r.y1 as usize - 1) / TILE + 1).min(ty));
+        if x0 >= x1 || y0 >= y1 {
+            continue;
+        }
+        d[y0 * (tx + 1) + x0] += 1;
+        d[y0 * (tx + 1) + x1] -= 1;
+        d[y1 * (tx + 1) + x0] -= 1;
+        d[y1 * (tx + 1) + x1] += 1;
+    }
+    for y in 0..=ty {
+        for x in 1..=tx {
+            d[y * (tx + 1) + x] += d[y * (tx + 1) + x - 1];
+        }
+    }
+    for y in 1..=ty {
+        for x in 0..=tx {
+            d[y * (tx + 1) + x] += d[(y - 1) * (tx + 1) + x];
+        }
+    }
+    (0..tx * ty).map(|t| d[(t / tx) * (tx + 1) + t % tx] as u64).collect()
 }
 
 /// Chunks of consecutive wedges [`bin`] bins in parallel (each into its own per-tile lists).
@@ -433,8 +539,14 @@ impl TileBoxes {
         }
         TileBoxes { c, h, valid }
     }
-    /// Tiles `i..i + ACCEPT_LANES` (past a row's end: the next row's, or padding).
-    /// Which of tiles `i..i + ACCEPT_LANES` have receivers.
+    /// Marks the tiles flagged in `out` as without receivers (no wedge reaches them).
+    fn leave_out(&mut self, out: &[bool]) {
+        for (v, &o) in self.valid.iter_mut().zip(out) {
+            *v &= !o;
+        }
+    }
+    /// Which of tiles `i..i + ACCEPT_LANES` have receivers (past a row's end: the next row's,
+    /// or padding).
     fn valid(&self, i: usize) -> [bool; ACCEPT_LANES] {
         self.valid[i..i + ACCEPT_LANES].try_into().expect("padded")
     }
