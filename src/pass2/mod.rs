@@ -607,6 +607,7 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
             return;
         }
         let tp = TilePoints::new(view, gbuf, c, coverage.frame());
+        let tile_box = tile_bounds[c.index].as_ref();
         let (mut nt, mut ne) = (0u64, 0u64);
         let mut out = [coverage.zero(); LANES];
         for &wi in list {
@@ -616,6 +617,17 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
             let r = wr.intersect(&PixelRect { x0: c.x0, y0: c.y0, x1: c.x1, y1: c.y1 });
             let (i0, i1) = ((r.x0 - c.x0) as usize, (r.x1 - c.x0) as usize);
             let (lc, n) = (w.quad.anchor(), w.quad.n);
+            // The planes the tile's receivers are not all well inside of (the others would pass
+            // every lane: left out, the same decisions).
+            let mut kept = [glam::Vec4::ZERO; wedge::MAX_PLANES];
+            let mut nk = 0;
+            for pl in w.planes() {
+                if !tile_box.is_some_and(|b| box_well_inside(pl, b)) {
+                    kept[nk] = *pl;
+                    nk += 1;
+                }
+            }
+            let planes = &kept[..nk];
             // Row pairs (2k, 2k + 1) of the tile, each row's lanes limited to the wedge's
             // rectangle (a row outside it gets an empty range).
             let (ry0, ry1) = ((r.y0 - c.y0) as usize, (r.y1 - c.y0) as usize);
@@ -626,7 +638,7 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
                 let (mut inside, mut s) = ([0u32; LANES], [0.0f32; LANES]);
                 let p = &tp.world;
                 let (t, n_in) = classify_row_early(
-                    w.planes(),
+                    planes,
                     n,
                     lc,
                     TilePoints::pair(&p[0], k),
@@ -656,6 +668,18 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
         evals.fetch_add(ne, std::sync::atomic::Ordering::Relaxed);
     });
     Pass2Counts { pixels_tested: tested.into_inner(), evaluations: evals.into_inner() }
+}
+
+/// Is every point of `b` inside the plane `n·x + w ≥ 0` by far more than the f32 rounding of
+/// [`classify_row_early`]'s per-lane test? The box's minimum of `n·x + w` must exceed 1e-5 of
+/// the magnitudes in the sum (the lane test's rounding is ~5e-7 of them), so each receiver
+/// point in the box passes the plane's lane test, whose result it then cannot change.
+#[inline]
+fn box_well_inside(pl: &glam::Vec4, b: &Aabb) -> bool {
+    let (n, (c, h)) = (pl.truncate(), ((b.min + b.max) * 0.5, (b.max - b.min) * 0.5));
+    let (mid, r) = (n.dot(c) + pl.w, n.abs().dot(h));
+    let mag = n.abs().dot(c.abs() + h) + pl.w.abs();
+    mid - r > 1e-5 * mag
 }
 
 /// Levels of the 8-bit V-buffer's penumbra channels: 6 bits (§4.2).
