@@ -66,7 +66,7 @@ use crate::coverage::packet::LANES;
 use crate::error::Result;
 use crate::pass1::ShadowQuad;
 use crate::pass1::TilePoints;
-use crate::pass2::classify_row;
+use crate::pass2::classify_row_early;
 use crate::pass2::{self, Emitter, Wedge};
 use crate::raster::tiles::{PixelRect, TILE, TILE_PIXELS, TileCoord, TiledBuffer};
 use crate::raster::{GBuffer, View, receiver_point};
@@ -919,6 +919,17 @@ impl LightPass<'_> {
                 if !box_may_enter(w.planes(), tb) {
                     continue;
                 }
+                // The planes the live receivers are not all well inside of (the others pass
+                // every live lane: left out of the lane tests, the same decisions).
+                let mut kept = [glam::Vec4::ZERO; pass2::MAX_PLANES];
+                let mut nk = 0;
+                for pl in w.planes() {
+                    if !pass2::box_well_inside(pl, tb) {
+                        kept[nk] = *pl;
+                        nk += 1;
+                    }
+                }
+                let planes = &kept[..nk];
                 let r = wr.intersect(&tile_rect);
                 let (i0, i1) = ((r.x0 - tc.x0) as usize, (r.x1 - tc.x0) as usize);
                 let (ry0, ry1) = ((r.y0 - tc.y0) as usize, (r.y1 - tc.y0) as usize);
@@ -926,7 +937,7 @@ impl LightPass<'_> {
                 for pair in ry0 / 2..ry1.div_ceil(2) {
                     let Some(b) = &boxes[pair] else { continue };
                     spent += BOX_WORK;
-                    if !box_may_enter(w.planes(), b) {
+                    if !box_may_enter(planes, b) {
                         continue;
                     }
                     spent += LANES as u64;
@@ -934,8 +945,8 @@ impl LightPass<'_> {
                         if (ry0..ry1).contains(&row) { ((i0 + (row % 2) * TILE) as u32, (i1 + (row % 2) * TILE) as u32) } else { (0, 0) }
                     };
                     let (x, y, z) = rows(pair);
-                    let (tested, n_in) = classify_row(
-                        &w.planes,
+                    let (tested, n_in) = classify_row_early(
+                        planes,
                         w.quad.n,
                         w.quad.anchor(),
                         x,

@@ -675,7 +675,7 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
 /// the magnitudes in the sum (the lane test's rounding is ~5e-7 of them), so each receiver
 /// point in the box passes the plane's lane test, whose result it then cannot change.
 #[inline]
-fn box_well_inside(pl: &glam::Vec4, b: &Aabb) -> bool {
+pub(crate) fn box_well_inside(pl: &glam::Vec4, b: &Aabb) -> bool {
     let (n, (c, h)) = (pl.truncate(), ((b.min + b.max) * 0.5, (b.max - b.min) * 0.5));
     let (mid, r) = (n.dot(c) + pl.w, n.abs().dot(h));
     let mag = n.abs().dot(c.abs() + h) + pl.w.abs();
