@@ -49,7 +49,7 @@
 //!   case is bounded by about twice `rt:N`'s rays, whatever the bin lists hold. The list is
 //!   tested in strided passes, so after each pass the spend is extrapolated to the whole list;
 //!   a tile that looks on course to overrun its budget cuts there, not after spending all of it.
-//!   A tile whose list is longer than its budget allows at any plausible cost per wedge
+//!   A tile whose list is longer than its budget allows at a typical cost per wedge
 //!   ([`PRE_CUT_WORK`]) is found while the lists are counted ([`pass2::bin_capped`]): its list
 //!   is never built, and its receivers trace untested (on the FlightHelmet such tiles hold
 //!   94–99% of the (wedge, tile) entries).
@@ -710,14 +710,17 @@ fn tile_budget(live: u64, n: usize) -> u64 {
 }
 
 /// The longest bin list a tile of `live` receivers tests ([`pass2::bin_capped`]): at
-/// [`PRE_CUT_WORK`] per listed wedge, a longer one would spend the tile's budget
-/// ([`tile_budget`]), so the tile traces without building its list or testing it.
+/// [`PRE_CUT_WORK`] per listed wedge, a longer one would likely spend the tile's budget
+/// ([`tile_budget`]), so the tile traces without building its list or testing it (a
+/// heuristic, as the early cut is: the traced pixels are `rt:N`'s either way).
 fn tile_cap(live: u64, n: usize) -> u32 {
     (tile_budget(live, n) / PRE_CUT_WORK).min(u32::MAX as u64) as u32
 }
 
-/// Work units a listed wedge costs at least in a tile its wedges crowd: its tile-box test, then
-/// the box tests and 32-lane tests of the row pairs its rectangle covers. On the FlightHelmet
+/// Work units a listed wedge typically costs in a tile its wedges crowd: its tile-box test,
+/// then the box tests and 32-lane tests of the row pairs its rectangle covers (a wedge the live
+/// receivers' box rejects costs only its [`BOX_WORK`], so this is an estimate, not a bound;
+/// chosen from measurements). On the FlightHelmet
 /// (512², issue 22) the tiles that spend their budget hold 8–44+ listed wedges per receiver at
 /// N = 16 (the median 36) and those that do not at most 6; at 96 a tile is cut at 8 per
 /// receiver for N = 16 and 32 for N = 64, and no tile that would have finished its tests is.

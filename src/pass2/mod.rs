@@ -405,9 +405,10 @@ pub fn bin_capped(
         }
     };
     // Capped: count first, then leave the tiles over their caps out of the lists. A tile is
-    // flagged as soon as its count passes its cap, and no later wedge tests it: its count
-    // stops only once flagged, so a tile is flagged exactly when its full count is over the
-    // cap, in whatever order the threads count.
+    // flagged as soon as its count passes its cap, and a wedge tested after the flag is seen
+    // skips it (a thread may count it a few more times first): its count stops only once
+    // flagged, so a tile is flagged exactly when its full count is over the cap, in whatever
+    // order the threads count.
     // Only a tile that more wedge rectangles overlap than its cap can be over it (a count of
     // rectangles per tile, by a 2D difference array): the others are never counted.
     let mut over = vec![false; grid.tile_count()];
@@ -510,12 +511,13 @@ const ACCEPT_LANES: usize = 8;
 
 /// The tiles' receiver boxes as centre and half extent per axis, structure of arrays in tile
 /// order and padded by [`ACCEPT_LANES`], for [`planes_accept`]: a tile without receivers (and
-/// the padding) is not `valid` and has a NaN centre, which every plane rejects too.
+/// the padding) is not `valid` and has a NaN centre, which every plane rejects too; a tile
+/// [`TileBoxes::leave_out`] removes keeps its box but is not `valid` either.
 struct TileBoxes {
     c: [Vec<f32>; 3],
     h: [Vec<f32>; 3],
-    /// Whether the tile has receivers (false in the padding): a wedge without planes reaches
-    /// exactly these.
+    /// Whether the tile takes part: it has receivers and was not left out (false in the
+    /// padding). A wedge without planes reaches exactly these.
     valid: Vec<bool>,
 }
 
@@ -742,5 +744,43 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Where [`box_well_inside`] says a box is well inside a plane, every point of the box
+    /// passes the lane test `n·p + w ≥ 0` as [`classify_row_early`] evaluates it in f32 (corners
+    /// and random interior points; scales 1e-6 to 1e6, offsets placed around the margin); and
+    /// the test is not vacuous (both answers occur; with a margin of 0 it fails).
+    #[test]
+    fn a_box_well_inside_a_plane_passes_every_lane_test() {
+        let mut r = crate::reference::sampling::SplitMix64::new(0x22_0b0e);
+        let (mut yes, mut no) = (0, 0);
+        for k in 0..200_000 {
+            let scale = 10f32.powf(r.next_f32() * 12.0 - 6.0);
+            let n = (Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) - 0.5).normalize_or(Vec3::X) * (0.1 + 10.0 * r.next_f32());
+            let c = (Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) - 0.5) * 4.0 * scale;
+            let h = Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * scale * if k % 3 == 0 { 1e-3 } else { 1.0 };
+            let b = Aabb { min: c - h, max: c + h };
+            // w puts the box's minimum of n·x + w near the margin (1e-5 of the magnitudes).
+            let min = n.dot(c) - n.abs().dot(h);
+            let mag = n.abs().dot(c.abs() + h);
+            let w = -min + mag * 1e-5 * (r.next_f32() * 4.0 - 2.0);
+            let pl = glam::Vec4::new(n.x, n.y, n.z, w);
+            let lane = |p: Vec3| pl.x * p.x + pl.y * p.y + pl.z * p.z + pl.w >= 0.0;
+            let corners = (0..8).map(|i| Vec3::new([b.min.x, b.max.x][i & 1], [b.min.y, b.max.y][i >> 1 & 1], [b.min.z, b.max.z][i >> 2]));
+            if box_well_inside(&pl, &b) {
+                yes += 1;
+                for p in corners {
+                    assert!(lane(p), "{pl:?} {b:?}: corner {p:?} fails");
+                }
+                for _ in 0..4 {
+                    let t = Vec3::new(r.next_f32(), r.next_f32(), r.next_f32());
+                    let p = (b.min + (b.max - b.min) * t).clamp(b.min, b.max);
+                    assert!(lane(p), "{pl:?} {b:?}: point {p:?} fails");
+                }
+            } else {
+                no += 1;
+            }
+        }
+        assert!(yes > 10_000 && no > 10_000, "{yes} well inside, {no} not");
     }
 }
