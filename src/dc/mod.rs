@@ -924,15 +924,8 @@ impl LightPass<'_> {
                 }
                 // The planes the live receivers are not all well inside of (the others pass
                 // every live lane: left out of the lane tests, the same decisions).
-                let mut kept = [glam::Vec4::ZERO; pass2::MAX_PLANES];
-                let mut nk = 0;
-                for pl in w.planes() {
-                    if !pass2::box_well_inside(pl, tb) {
-                        kept[nk] = *pl;
-                        nk += 1;
-                    }
-                }
-                let planes = &kept[..nk];
+                let kept = pass2::PlanesLeft::not_well_inside(w.planes(), tb);
+                let planes = kept.planes();
                 let r = wr.intersect(&tile_rect);
                 let (i0, i1) = ((r.x0 - tc.x0) as usize, (r.x1 - tc.x0) as usize);
                 let (ry0, ry1) = ((r.y0 - tc.y0) as usize, (r.y1 - tc.y0) as usize);

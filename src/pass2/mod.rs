@@ -384,26 +384,6 @@ pub fn bin_capped(
     // tile: at most ~4M list headers) or the wedges few (at least 256 per chunk).
     let chunks = BIN_CHUNKS.min((1 << 22) / grid.tile_count().max(1)).max(1);
     let chunk = wedges.len().div_ceil(chunks).max(256);
-    // Each accepted (wedge, tile) of a chunk, in wedge order: `emit(tile, wedge)`.
-    let for_each_accepted = |boxes: &TileBoxes, c: usize, ws: &[Wedge], rs: &[Option<PixelRect>], emit: &mut dyn FnMut(usize, u32)| {
-        for (k, (w, r)) in ws.iter().zip(rs).enumerate() {
-            let Some(r) = r else { continue };
-            for (row, tx0, tx1) in grid.tile_rows_overlapping(r) {
-                for i in (row + tx0..row + tx1).step_by(ACCEPT_LANES) {
-                    let valid = boxes.valid(i);
-                    if valid == [false; ACCEPT_LANES] {
-                        continue;
-                    }
-                    let mut keep = planes_accept(w.planes(), valid, boxes.lanes(i));
-                    keep &= u32::MAX >> (32 - (row + tx1 - i).min(ACCEPT_LANES));
-                    while keep != 0 {
-                        emit(i + keep.trailing_zeros() as usize, (c * chunk + k) as u32);
-                        keep &= keep - 1;
-                    }
-                }
-            }
-        }
-    };
     // Capped: count first, then leave the tiles over their caps out of the lists. A tile is
     // flagged as soon as its count passes its cap, and a wedge tested after the flag is seen
     // skips it (a thread may count it a few more times first): its count stops only once
@@ -424,29 +404,12 @@ pub fn bin_capped(
             (0..grid.tile_count() + ACCEPT_LANES).map(|t| AtomicBool::new(!maybe_over.get(t).copied().unwrap_or(false))).collect();
         let cap = |t: usize| caps.get(t).copied().unwrap_or(u32::MAX);
         let count_chunk = |(ws, rs): (&[Wedge], &[Option<PixelRect>])| {
-            for (w, r) in ws.iter().zip(rs) {
-                let Some(r) = r else { continue };
-                for (row, tx0, tx1) in grid.tile_rows_overlapping(r) {
-                    for i in (row + tx0..row + tx1).step_by(ACCEPT_LANES) {
-                        let mut valid = boxes.valid(i);
-                        for (j, v) in valid.iter_mut().enumerate() {
-                            *v &= !flags[i + j].load(Relaxed);
-                        }
-                        if valid == [false; ACCEPT_LANES] {
-                            continue;
-                        }
-                        let mut keep = planes_accept(w.planes(), valid, boxes.lanes(i));
-                        keep &= u32::MAX >> (32 - (row + tx1 - i).min(ACCEPT_LANES));
-                        while keep != 0 {
-                            let t = i + keep.trailing_zeros() as usize;
-                            if counts[t].fetch_add(1, Relaxed) >= cap(t) {
-                                flags[t].store(true, Relaxed);
-                            }
-                            keep &= keep - 1;
-                        }
-                    }
+            let flagged = |t: usize| flags[t].load(Relaxed);
+            accepted_in_chunk(grid, &boxes, 0, ws, rs, flagged, |t, _| {
+                if counts[t].fetch_add(1, Relaxed) >= cap(t) {
+                    flags[t].store(true, Relaxed);
                 }
-            }
+            });
         };
         if sequential {
             wedges.chunks(chunk).zip(rects.chunks(chunk)).for_each(count_chunk);
@@ -460,7 +423,7 @@ pub fn bin_capped(
     }
     let bin_chunk = |(c, (ws, rs)): (usize, (&[Wedge], &[Option<PixelRect>]))| -> Vec<Vec<u32>> {
         let mut lists = vec![Vec::new(); grid.tile_count()];
-        for_each_accepted(&boxes, c, ws, rs, &mut |t, w| lists[t].push(w));
+        accepted_in_chunk(grid, &boxes, c * chunk, ws, rs, |_| false, |t, w| lists[t].push(w));
         lists
     };
     let per_chunk: Vec<Vec<Vec<u32>>> = if sequential {
@@ -475,14 +438,52 @@ pub fn bin_capped(
     Some((rects, bins, over))
 }
 
-/// How many of `rects` overlap each tile of `grid` (tile order), by a 2D difference array.
+/// Every accepted (wedge, tile) pair of one chunk of wedges (the first numbered `base`), in
+/// wedge order: `emit(tile, wedge)`. A tile is tested where it is `valid` and not `skip`ped
+/// ([`planes_accept`], 8 tiles of a row per call).
+#[inline]
+fn accepted_in_chunk(
+    grid: &crate::raster::tiles::TileGrid,
+    boxes: &TileBoxes,
+    base: usize,
+    ws: &[Wedge],
+    rs: &[Option<PixelRect>],
+    skip: impl Fn(usize) -> bool,
+    mut emit: impl FnMut(usize, u32),
+) {
+    for (k, (w, r)) in ws.iter().zip(rs).enumerate() {
+        let Some(r) = r else { continue };
+        for (row, tx0, tx1) in grid.tile_rows_overlapping(r) {
+            for i in (row + tx0..row + tx1).step_by(ACCEPT_LANES) {
+                let mut valid = boxes.valid(i);
+                for (j, v) in valid.iter_mut().enumerate() {
+                    *v &= !skip(i + j);
+                }
+                if valid == [false; ACCEPT_LANES] {
+                    continue;
+                }
+                let mut keep = planes_accept(w.planes(), valid, boxes.lanes(i));
+                keep &= u32::MAX >> (32 - (row + tx1 - i).min(ACCEPT_LANES));
+                while keep != 0 {
+                    emit(i + keep.trailing_zeros() as usize, (base + k) as u32);
+                    keep &= keep - 1;
+                }
+            }
+        }
+    }
+}
+
+/// How many of `rects` overlap each tile of `grid` (tile order), by a 2D difference array over
+/// the tile ranges [`crate::raster::tiles::TileGrid::tile_rows_overlapping`] gives.
 fn rects_per_tile(rects: &[Option<PixelRect>], grid: &crate::raster::tiles::TileGrid) -> Vec<u64> {
     let (tx, ty) = (grid.tiles_x as usize, grid.tiles_y as usize);
     let mut d = vec![0i64; (tx + 1) * (ty + 1)];
-    for r in rects.iter().flatten().filter(|r| !r.is_empty()) {
-        let (x0, y0) = (r.x0 as usize / TILE, r.y0 as usize / TILE);
-        let (x1, y1) = (((r.x1 as usize - 1) / TILE + 1).min(tx), ((r.y1 as usize - 1) / TILE + 1).min(ty));
-        if x0 >= x1 || y0 >= y1 {
+    for r in rects.iter().flatten() {
+        let mut rows = grid.tile_rows_overlapping(r);
+        let Some((first, x0, x1)) = rows.next() else { continue };
+        let last = rows.last().map_or(first, |(row, _, _)| row);
+        let (y0, y1) = (first / tx, last / tx + 1);
+        if x0 >= x1 {
             continue;
         }
         d[y0 * (tx + 1) + x0] += 1;
@@ -621,15 +622,8 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
             let (lc, n) = (w.quad.anchor(), w.quad.n);
             // The planes the tile's receivers are not all well inside of (the others would pass
             // every lane: left out, the same decisions).
-            let mut kept = [glam::Vec4::ZERO; wedge::MAX_PLANES];
-            let mut nk = 0;
-            for pl in w.planes() {
-                if !tile_box.is_some_and(|b| box_well_inside(pl, b)) {
-                    kept[nk] = *pl;
-                    nk += 1;
-                }
-            }
-            let planes = &kept[..nk];
+            let kept = tile_box.map_or_else(|| PlanesLeft::all(w.planes()), |b| PlanesLeft::not_well_inside(w.planes(), b));
+            let planes = kept.planes();
             // Row pairs (2k, 2k + 1) of the tile, each row's lanes limited to the wedge's
             // rectangle (a row outside it gets an empty range).
             let (ry0, ry1) = ((r.y0 - c.y0) as usize, (r.y1 - c.y0) as usize);
@@ -677,11 +671,37 @@ pub fn render<C: Coverage, T: Clone + Send + Sync>(
 /// the magnitudes in the sum (the lane test's rounding is ~5e-7 of them), so each receiver
 /// point in the box passes the plane's lane test, whose result it then cannot change.
 #[inline]
-pub(crate) fn box_well_inside(pl: &glam::Vec4, b: &Aabb) -> bool {
+fn box_well_inside(pl: &glam::Vec4, b: &Aabb) -> bool {
     let (n, (c, h)) = (pl.truncate(), ((b.min + b.max) * 0.5, (b.max - b.min) * 0.5));
     let (mid, r) = (n.dot(c) + pl.w, n.abs().dot(h));
     let mag = n.abs().dot(c.abs() + h) + pl.w.abs();
     mid - r > 1e-5 * mag
+}
+
+/// The planes of a wedge that its lane tests in a tile still need: those the tile's receiver
+/// box is not [`box_well_inside`] of.
+pub(crate) struct PlanesLeft {
+    planes: [glam::Vec4; wedge::MAX_PLANES],
+    n: usize,
+}
+
+impl PlanesLeft {
+    pub(crate) fn all(planes: &[glam::Vec4]) -> PlanesLeft {
+        let mut out = PlanesLeft { planes: [glam::Vec4::ZERO; wedge::MAX_PLANES], n: planes.len() };
+        out.planes[..planes.len()].copy_from_slice(planes);
+        out
+    }
+    pub(crate) fn not_well_inside(planes: &[glam::Vec4], b: &Aabb) -> PlanesLeft {
+        let mut out = PlanesLeft { planes: [glam::Vec4::ZERO; wedge::MAX_PLANES], n: 0 };
+        for pl in planes.iter().filter(|pl| !box_well_inside(pl, b)) {
+            out.planes[out.n] = *pl;
+            out.n += 1;
+        }
+        out
+    }
+    pub(crate) fn planes(&self) -> &[glam::Vec4] {
+        &self.planes[..self.n]
+    }
 }
 
 /// Levels of the 8-bit V-buffer's penumbra channels: 6 bits (§4.2).
