@@ -9,6 +9,7 @@
 use super::sampling::{LightSampler, SEED, SplitMix64, for_each_stratified, normalize, pixel_seed};
 use crate::raster::{GBuffer, View};
 use crate::scene::Scene;
+use crate::scene::hash::FastHash;
 use glam::{DVec3, Vec3, Vec3A};
 use obvhs::{cwbvh::CwBvh, ray::Ray, triangle::Triangle};
 use rayon::prelude::*;
@@ -142,7 +143,9 @@ pub fn build(scene: &Scene) -> ShadowBvh {
     let mut welded: Vec<WeldedTri> = Vec::new();
     let mut boxes: Vec<obvhs::aabb::Aabb> = Vec::new();
     // Raw position key -> (mesh, welded key) of its first occurrence.
-    let mut seen: std::collections::HashMap<[[u32; 3]; 3], (usize, [u32; 3])> = std::collections::HashMap::new();
+    let cap = caster_triangles(scene);
+    let mut seen: std::collections::HashMap<[[u32; 3]; 3], (usize, [u32; 3]), FastHash> =
+        std::collections::HashMap::with_capacity_and_hasher(cap, FastHash);
     let (mut removed, mut triangles) = (0, 0);
     for (mi, m) in scene.meshes.iter().enumerate().filter(|(_, m)| m.material.casts_shadow) {
         let two_sided = m.material.two_sided;

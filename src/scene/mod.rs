@@ -7,6 +7,7 @@
 pub mod bench;
 pub mod file;
 pub mod gltf;
+pub mod hash;
 pub mod limits;
 pub mod obj;
 pub mod open;

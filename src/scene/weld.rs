@@ -2,6 +2,7 @@
 //! welded topology (same triangles, indices replaced by one representative per group of equal
 //! positions) and area-weighted vertex normals.
 
+use crate::scene::hash::FastHash;
 use glam::Vec3;
 use std::collections::HashMap;
 
@@ -144,7 +145,7 @@ pub fn smooth_normals_split(positions: &[Vec3], indices: &[[u32; 3]], crease_deg
     let mut out_n = Vec::with_capacity(positions.len());
     let mut out_i = Vec::with_capacity(indices.len());
     let mut source = Vec::with_capacity(positions.len());
-    let mut key: HashMap<(u32, [u32; 3]), u32> = HashMap::with_capacity(positions.len());
+    let mut key: HashMap<(u32, [u32; 3]), u32, FastHash> = HashMap::with_capacity_and_hasher(positions.len(), FastHash);
     for (ti, t) in indices.iter().enumerate() {
         if !ok(t) {
             out_i.push(*t);
@@ -281,7 +282,7 @@ pub fn representatives(positions: &[Vec3]) -> Vec<u32> {
     let mut reps: Vec<u32> = (0..positions.len() as u32).collect();
     if !(eps > 0.0 && eps.is_finite()) {
         // Degenerate bounds (a single point, or nothing finite): weld exactly equal positions.
-        let mut exact: HashMap<[u32; 3], u32> = HashMap::with_capacity(positions.len());
+        let mut exact: HashMap<[u32; 3], u32, FastHash> = HashMap::with_capacity_and_hasher(positions.len(), FastHash);
         for (i, p) in positions.iter().enumerate() {
             if p.is_finite() {
                 // +0.0 so that -0.0 and 0.0 share a key.
@@ -330,42 +331,6 @@ pub fn representatives(positions: &[Vec3]) -> Vec<u32> {
         }
     }
     reps
-}
-
-/// A fast deterministic hasher for small integer keys (multiply–rotate; no DoS concern here).
-#[derive(Clone, Copy, Default)]
-struct FastHash;
-
-impl std::hash::BuildHasher for FastHash {
-    type Hasher = FastHasher;
-    fn build_hasher(&self) -> FastHasher {
-        FastHasher(0)
-    }
-}
-
-struct FastHasher(u64);
-
-impl std::hash::Hasher for FastHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.write_u64(b as u64);
-        }
-    }
-    fn write_u32(&mut self, v: u32) {
-        self.write_u64(v as u64);
-    }
-    fn write_i64(&mut self, v: i64) {
-        self.write_u64(v as u64);
-    }
-    fn write_usize(&mut self, v: usize) {
-        self.write_u64(v as u64);
-    }
-    fn write_u64(&mut self, v: u64) {
-        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
-    }
 }
 
 /// The welded topology: the same triangles as `indices`, each index replaced by the
