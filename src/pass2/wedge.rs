@@ -77,7 +77,7 @@ fn support(o: DVec3, n: DVec3, corners: &[DVec3; 4], tol: f64) -> Option<DVec3> 
         return None;
     }
     let n = n / nl;
-    let f: Vec<f64> = corners.iter().map(|c| n.dot(*c - o)).collect();
+    let f = corners.map(|c| n.dot(c - o));
     if f.iter().all(|&v| v <= tol) {
         Some(n)
     } else if f.iter().all(|&v| v >= -tol) {
@@ -89,23 +89,47 @@ fn support(o: DVec3, n: DVec3, corners: &[DVec3; 4], tol: f64) -> Option<DVec3> 
 
 /// The two planes containing the line through `o` along `d` and tangent to the sphere, normals
 /// oriented so the sphere is on the non-positive side; none if the line pierces the sphere.
-fn sphere_tangents(o: DVec3, d: DVec3, c: DVec3, r: f64) -> Vec<DVec3> {
+fn sphere_tangents(o: DVec3, d: DVec3, c: DVec3, r: f64) -> Option<[DVec3; 2]> {
     let dl = d.length();
     if !(dl > 0.0) {
-        return Vec::new();
+        return None;
     }
     let d = d / dl;
     let q = c - o;
     let qp = q - d * q.dot(d);
     let l = qp.length();
     if !(l > r * (1.0 + 1e-9)) {
-        return Vec::new();
+        return None;
     }
     let a = qp / l;
     let b = d.cross(a);
     let cos = -r / l;
     let sin = (1.0 - cos * cos).sqrt();
-    vec![a * cos + b * sin, a * cos - b * sin]
+    Some([a * cos + b * sin, a * cos - b * sin])
+}
+
+/// A wedge's planes while it is built, as (unit normal, point), on the stack: at most four
+/// through the top edge (one per light corner), the two sides and the near plane, so
+/// [`MAX_PLANES`] always holds them (a push past it would be dropped, as the f32 planes keep
+/// only the first `MAX_PLANES`).
+struct PlaneList {
+    p: [(DVec3, DVec3); MAX_PLANES],
+    n: usize,
+}
+
+impl PlaneList {
+    fn new() -> PlaneList {
+        PlaneList { p: [(DVec3::ZERO, DVec3::ZERO); MAX_PLANES], n: 0 }
+    }
+    fn push(&mut self, n: DVec3, o: DVec3) {
+        if self.n < MAX_PLANES {
+            self.p[self.n] = (n, o);
+            self.n += 1;
+        }
+    }
+    fn as_slice(&self) -> &[(DVec3, DVec3)] {
+        &self.p[..self.n]
+    }
 }
 
 /// Builds the wedge of `quad`'s edge for a light of either shape.
@@ -128,26 +152,28 @@ pub fn build_sphere(quad: &ShadowQuad, c: Vec3, r: f32) -> Wedge {
     let (d0, d1) = ((e0 - lc).length(), (e1 - lc).length());
     let (t0, t1) = if d0 > d1 { (lc + (e0 - lc) * (d1 / d0), e1) } else { (e0, lc + (e1 - lc) * (d0 / d1)) };
     let accept = |n: DVec3, o: DVec3| n.dot(e0 - o) >= -tol && n.dot(e1 - o) >= -tol;
-    let mut planes: Vec<(DVec3, DVec3)> = Vec::new();
-    let mut missing = 0u8;
-    let fb: Vec<DVec3> = sphere_tangents(t0, t1 - t0, lc, r).into_iter().filter(|&n| accept(n, t0)).collect();
-    missing += 2u8.saturating_sub(fb.len() as u8);
-    planes.extend(fb.into_iter().map(|n| (n, t0)));
+    let mut planes = PlaneList::new();
+    let mut missing = 2u8;
+    for n in sphere_tangents(t0, t1 - t0, lc, r).into_iter().flatten().filter(|&n| accept(n, t0)) {
+        planes.push(n, t0);
+        missing -= 1;
+    }
     for (o, other) in [(t0, t1), (t1, t0)] {
         let w = (other - o).cross(lc - o);
         let dir = (other - o).normalize_or_zero();
-        let best = sphere_tangents(o, w, lc, r).into_iter().filter(|&n| accept(n, o)).max_by(|a, b| a.dot(dir).total_cmp(&b.dot(dir)));
+        let best =
+            sphere_tangents(o, w, lc, r).into_iter().flatten().filter(|&n| accept(n, o)).max_by(|a, b| a.dot(dir).total_cmp(&b.dot(dir)));
         match best {
-            Some(n) => planes.push((n, o)),
+            Some(n) => planes.push(n, o),
             None => missing += 1,
         }
     }
     let mut out = [Vec4::ZERO; MAX_PLANES];
-    for (i, (n, o)) in planes.iter().enumerate() {
+    for (i, (n, o)) in planes.as_slice().iter().enumerate() {
         let d = -n.dot(*o) + 4.0 * f32::EPSILON as f64 * (scale + o.length());
         out[i] = Vec4::new(n.x as f32, n.y as f32, n.z as f32, d as f32);
     }
-    Wedge { quad: *quad, e0l: [0.0; 3], e1l: [0.0; 3], planes: out, n_planes: planes.len() as u8, missing }
+    Wedge { quad: *quad, e0l: [0.0; 3], e1l: [0.0; 3], planes: out, n_planes: planes.n as u8, missing }
 }
 
 /// Builds the wedge of `quad`'s edge for the rectangular light `light`.
@@ -160,12 +186,12 @@ pub fn build(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
     // Top edge: move the farther vertex towards the light centre to the nearer one's distance.
     let (d0, d1) = ((e0 - lc).length(), (e1 - lc).length());
     let (t0, t1) = if d0 > d1 { (lc + (e0 - lc) * (d1 / d0), e1) } else { (e0, lc + (e1 - lc) * (d0 / d1)) };
-    let mut planes: Vec<(DVec3, DVec3)> = Vec::with_capacity(MAX_PLANES); // (normal, point)
+    let mut planes = PlaneList::new();
     let mut missing = 0u8;
     let accept = |n: DVec3, o: DVec3| n.dot(e0 - o) >= -tol && n.dot(e1 - o) >= -tol;
-    let push_unique = |planes: &mut Vec<(DVec3, DVec3)>, n: DVec3, o: DVec3| {
-        if !planes.iter().any(|(m, q)| m.dot(n) > 1.0 - 1e-12 && m.dot(o - *q).abs() <= tol) {
-            planes.push((n, o));
+    let push_unique = |planes: &mut PlaneList, n: DVec3, o: DVec3| {
+        if !planes.as_slice().iter().any(|(m, q)| m.dot(n) > 1.0 - 1e-12 && m.dot(o - *q).abs() <= tol) {
+            planes.push(n, o);
         }
     };
     // Front and back: planes through the top edge and one light corner, light on one side.
@@ -175,9 +201,9 @@ pub fn build(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
         if let Some(n) = support(t0, dir.cross(*c - t0), &corners, tol)
             && accept(n, t0)
         {
-            let before = planes.len();
+            let before = planes.n;
             push_unique(&mut planes, n, t0);
-            fb += planes.len() - before;
+            fb += planes.n - before;
         }
     }
     missing += 2u8.saturating_sub(fb as u8);
@@ -207,11 +233,11 @@ pub fn build(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
     let nl = light.n.as_dvec3();
     let h_min = nl.dot(e0 - lc).min(nl.dot(e1 - lc));
     if h_min > 0.0 {
-        planes.push((nl, lc + nl * h_min));
+        planes.push(nl, lc + nl * h_min);
     }
     let mut out = [Vec4::ZERO; MAX_PLANES];
-    let n_planes = planes.len().min(MAX_PLANES);
-    for (i, (n, o)) in planes.iter().take(MAX_PLANES).enumerate() {
+    let n_planes = planes.n;
+    for (i, (n, o)) in planes.as_slice().iter().enumerate() {
         // Written in f32 with a margin of a few ulps of the scene scale, outwards: the wedge may
         // only grow by rounding, never shrink.
         let d = -n.dot(*o) + 4.0 * f32::EPSILON as f64 * (scale + o.length());
