@@ -458,6 +458,7 @@ impl Batch {
         self.lanes.base_color.set(i, base);
         self.len += 1;
     }
+    #[inline(always)]
     fn flush(&mut self, scene: &Scene, view: &View, light: &LightTerms, tile: &mut [Vec3]) {
         let n = self.len;
         if n == 0 {
@@ -601,6 +602,7 @@ struct Surfaces<'a> {
 }
 
 /// The direct term of one light over one tile.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "x86_64+sse4.1", "aarch64+neon"))]
 fn shade_tile(scene: &Scene, view: &View, light: &LightTerms, surf: &Surfaces, g: &[GPixel], c: &TileCoord, tile: &mut [Vec3]) {
     let albedo = surf.albedo.map(|a| a.tile(c.index));
     let cols = tile_columns(view, c);
