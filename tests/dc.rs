@@ -570,8 +570,10 @@ fn wedge_bins_equal_the_per_tile_test() {
             });
             assert_eq!(rects, rects_ref, "{f}");
             assert_eq!(rects_seq, rects_ref, "{f}");
+            // Non-vacuous: hundreds of entries per scene (fig18 has the fewest, 813, with the
+            // exact wedges; 1,000+ with §3.1's looser ones), and fewer than the rectangles alone.
             assert!(
-                bins.entries() > 1000
+                bins.entries() > 500
                     && bins.entries() < rects_ref.iter().flatten().map(|r| grid.tiles_overlapping(r).count()).sum::<usize>(),
                 "{f}: {} entries",
                 bins.entries()

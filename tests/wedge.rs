@@ -91,6 +91,45 @@ fn wedge_contains_every_penumbra_point() {
     assert_eq!(checked, 200_000);
 }
 
+/// The wedge is the exact penumbra volume, not just a bound: of the random points well inside
+/// it (by 1e-3 of the scale, past the f32 planes' rounding margin), essentially none has
+/// coverage 0 in f64 (exactly 0 only on the quad plane through the light centre, a null
+/// set). §3.1's wedge alone ([`wedge::build_paper`]), which `build` tightens, holds many
+/// such points: the test tells the two apart.
+#[test]
+fn wedge_is_the_exact_penumbra_volume() {
+    let mut r = Rng(0x5eed_0f_a9_7e11);
+    let (mut inside, mut zero, mut paper_inside, mut paper_zero) = (0u64, 0u64, 0u64, 0u64);
+    let well_inside = |w: &wedge::Wedge, p: DVec3| {
+        let m = 1e-3 * (1.0 + p.length());
+        w.planes().iter().all(|pl| pl.truncate().as_dvec3().dot(p) + pl.w as f64 >= m)
+    };
+    for i in 0..4000 {
+        let c = case(&mut r, i % 4);
+        let (w, wp) = (wedge::build(&c.quad, &c.light), wedge::build_paper(&c.quad, &c.light));
+        let mid = (c.quad.e0 + c.quad.e1).as_dvec3() * 0.5;
+        for _ in 0..100 {
+            let p = mid + r.unit() * r.range(0.0, 6.0);
+            let cov = coverage64(&c, p);
+            if well_inside(&w, p) {
+                inside += 1;
+                zero += (cov == 0.0) as u64;
+            }
+            if well_inside(&wp, p) {
+                paper_inside += 1;
+                paper_zero += (cov == 0.0) as u64;
+            }
+        }
+    }
+    let (f, fp) = (zero as f64 / inside as f64, paper_zero as f64 / paper_inside as f64);
+    eprintln!("coverage 0 inside the wedge: {zero} of {inside} ({f:.2e}); inside §3.1's: {paper_zero} of {paper_inside} ({fp:.3})");
+    // Measured: 0 of 50,953 points inside the wedge; 55% (63,706 of 115,467) of the points
+    // inside §3.1's.
+    assert!(inside > 20_000, "{inside} points inside the wedges");
+    assert!(f <= 1e-4, "{zero} of {inside} points well inside the wedge have coverage 0");
+    assert!(fp > 0.1, "§3.1's wedges: {paper_zero} of {paper_inside} (the test must tell them apart)");
+}
+
 #[test]
 fn f32_coverage_agrees_with_f64() {
     // Bound: coordinates are O(1..10); the kernel does ~3 clips of ≤ 7-vertex polygons; f32

@@ -2,20 +2,31 @@
 //! produces a convex bounding volume of the edge's exact penumbra volume (the swept cone
 //! {x + λ(x − l) : x on the edge, l on the light, λ ≥ 0}), as half-spaces `n·x + d ≥ 0`.
 //!
-//! Construction, as in the paper: the vertex farther from the light centre is moved towards it
-//! to the distance of the other (e0'); front and back planes contain the new top edge and are
-//! rotated about it until they barely touch the light; the right (left) plane contains e0' (e1)
-//! and the direction perpendicular to both the top edge and the direction to the light centre,
-//! rotated about that axis until it barely touches the light. Added: a near plane parallel to
-//! the light through the edge vertex nearest to it (no penumbra point lies between).
+//! Construction. The exact penumbra volume of a segment and a convex light is convex — the
+//! antipenumbra of the light through the edge as a window (Teller, "Computing the
+//! antipenumbra of an area light source", SIGGRAPH 1992) — and bounded by its separating
+//! planes: the two through the edge's line that touch the light at a corner (front and back),
+//! and, per side of the light, the plane through that side and the edge endpoint that puts
+//! the light and the other endpoint on opposite sides (of the two endpoints' planes about the
+//! side, only the one at the larger angle from the light can: at most four). Added: a near
+//! plane parallel to the light through the edge vertex nearest to it (no penumbra point lies
+//! between). Beyond the paper: its §3.1 wedge (`paper_planes`: the vertex farther from the
+//! light centre moved towards it to the distance of the other, front and back planes rotated
+//! about that top edge, side planes about its perpendicular, until they touch the light)
+//! bounds the same volume more loosely, built for hardware rasterization of its faces. Here
+//! the wedge is only tested per pixel, so the tighter planes cost nothing: of §3.1's in-wedge
+//! receiver points, 43% (FlightHelmet) and 35% (bunny) have coverage 0, and the exact planes
+//! leave all of them out (the same coverages elsewhere: pass 2's V-buffers bit-identical).
+//! §3.1's planes are added where the edge's line passes through the light (no front or back
+//! plane exists), since its moved top edge may miss it.
 //!
 //! Why each plane is a valid bound (so the wedge contains the penumbra volume whatever the edge
 //! does — the stiff cases of Figure 2 included): for an affine f with f ≤ 0 on the whole light
 //! and f ≥ 0 on the whole original edge, every cone point has
 //! `f(x + λ(x − l)) = (1 + λ) f(x) − λ f(l) ≥ 0`. Each candidate plane is built with the light
 //! on its non-positive side and accepted only if both original vertices are on the
-//! non-negative side (for planes through e0', f(e0) = (1 − k) f(l_c) ≥ 0 with k ≥ 1 holds
-//! automatically). A plane that cannot be built that way (the top edge's line pierces the
+//! non-negative side (for §3.1's planes through e0', f(e0) = (1 − k) f(l_c) ≥ 0 with k ≥ 1
+//! holds automatically). A plane that cannot be built that way (the edge's line pierces the
 //! light, degenerate axes) is left out and counted: the wedge is then looser, never wrong.
 //! Independent per edge, no shared planes between neighbours (the source of the old
 //! algorithm's robustness problems).
@@ -37,7 +48,8 @@ pub struct Wedge {
     pub e1l: [f32; 3],
     pub planes: [Vec4; MAX_PLANES],
     pub n_planes: u8,
-    /// Planes of the paper's four that could not be built (the wedge is looser there).
+    /// Front and back planes that could not be built (the edge's line passes through the light;
+    /// for a sphere light: §3.1's four planes): the wedge is looser there.
     pub missing: u8,
 }
 
@@ -140,8 +152,8 @@ pub fn build_for(quad: &ShadowQuad, emitter: &Emitter) -> Wedge {
     }
 }
 
-/// Sphere version of [`build`]: the same planes, tangent to the sphere instead of touching a
-/// corner (every plane has the whole ball, hence every disk the coverage uses, on its
+/// Sphere version of [`build`]: §3.1's planes (`paper_planes`), tangent to the sphere instead
+/// of touching a corner (every plane has the whole ball, hence every disk the coverage uses, on its
 /// non-positive side, so the same containment proof applies).
 pub fn build_sphere(quad: &ShadowQuad, c: Vec3, r: f32) -> Wedge {
     let lc = c.as_dvec3();
@@ -176,44 +188,30 @@ pub fn build_sphere(quad: &ShadowQuad, c: Vec3, r: f32) -> Wedge {
     Wedge { quad: *quad, e0l: [0.0; 3], e1l: [0.0; 3], planes: out, n_planes: planes.n as u8, missing }
 }
 
-/// Builds the wedge of `quad`'s edge for the rectangular light `light`.
-pub fn build(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
-    let lc = light.lc.as_dvec3();
-    let (e0, e1) = (quad.e0.as_dvec3(), quad.e1.as_dvec3());
-    let corners = light.corners();
-    let scale = (e0 - lc).length().max((e1 - lc).length()).max((light.hu.max(light.hv)) as f64);
-    let tol = 1e-9 * scale;
-    // Top edge: move the farther vertex towards the light centre to the nearer one's distance.
+/// §3.1's planes of the edge `e0 → e1` for a rect light with `corners` (light centre `lc`), each
+/// handed to `push` as (unit normal, point): the vertex farther from the light centre is moved
+/// towards it to the distance of the other (the top edge `t0 → t1`); front and back planes
+/// contain the top edge and touch the light at a corner; the right (left) plane contains `t0`
+/// (`t1`) and the direction perpendicular to both the top edge and the direction to the light
+/// centre, rotated about that axis until it touches the light. Only planes with the light on
+/// their non-positive side and both original vertices on the non-negative one are handed on.
+fn paper_planes(e0: DVec3, e1: DVec3, lc: DVec3, corners: &[DVec3; 4], tol: f64, mut push: impl FnMut(DVec3, DVec3)) {
+    let accept = |n: DVec3, o: DVec3| n.dot(e0 - o) >= -tol && n.dot(e1 - o) >= -tol;
     let (d0, d1) = ((e0 - lc).length(), (e1 - lc).length());
     let (t0, t1) = if d0 > d1 { (lc + (e0 - lc) * (d1 / d0), e1) } else { (e0, lc + (e1 - lc) * (d0 / d1)) };
-    let mut planes = PlaneList::new();
-    let mut missing = 0u8;
-    let accept = |n: DVec3, o: DVec3| n.dot(e0 - o) >= -tol && n.dot(e1 - o) >= -tol;
-    let push_unique = |planes: &mut PlaneList, n: DVec3, o: DVec3| {
-        if !planes.as_slice().iter().any(|(m, q)| m.dot(n) > 1.0 - 1e-12 && m.dot(o - *q).abs() <= tol) {
-            planes.push(n, o);
-        }
-    };
-    // Front and back: planes through the top edge and one light corner, light on one side.
     let dir = t1 - t0;
-    let mut fb = 0;
-    for c in &corners {
-        if let Some(n) = support(t0, dir.cross(*c - t0), &corners, tol)
+    for c in corners {
+        if let Some(n) = support(t0, dir.cross(*c - t0), corners, tol)
             && accept(n, t0)
         {
-            let before = planes.n;
-            push_unique(&mut planes, n, t0);
-            fb += planes.n - before;
+            push(n, t0);
         }
     }
-    missing += 2u8.saturating_sub(fb as u8);
-    // Right and left: through t0 (t1), containing w = top edge × direction to the light centre.
     for (o, other) in [(t0, t1), (t1, t0)] {
         let w = (other - o).cross(lc - o);
-        let mut got = false;
         let mut best: Option<(f64, DVec3)> = None;
-        for c in &corners {
-            if let Some(n) = support(o, w.cross(*c - o), &corners, tol) {
+        for c in corners {
+            if let Some(n) = support(o, w.cross(*c - o), corners, tol) {
                 // Keep the one facing along the edge (towards the other end), if valid.
                 let along = n.dot((other - o).normalize_or_zero());
                 if accept(n, o) && best.is_none_or(|(a, _)| along > a) {
@@ -222,11 +220,50 @@ pub fn build(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
             }
         }
         if let Some((_, n)) = best {
-            push_unique(&mut planes, n, o);
-            got = true;
+            push(n, o);
         }
-        if !got {
-            missing += 1;
+    }
+}
+
+/// Builds the wedge of `quad`'s edge for the rectangular light `light`: the planes of the exact
+/// penumbra volume (module docs), §3.1's construction as well where the edge's line passes
+/// through the light.
+pub fn build(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
+    let lc = light.lc.as_dvec3();
+    let (e0, e1) = (quad.e0.as_dvec3(), quad.e1.as_dvec3());
+    let corners = light.corners();
+    let scale = (e0 - lc).length().max((e1 - lc).length()).max((light.hu.max(light.hv)) as f64);
+    let tol = 1e-9 * scale;
+    let mut planes = PlaneList::new();
+    let accept = |n: DVec3, o: DVec3| n.dot(e0 - o) >= -tol && n.dot(e1 - o) >= -tol;
+    let push_unique = |planes: &mut PlaneList, n: DVec3, o: DVec3| {
+        if !planes.as_slice().iter().any(|(m, q)| m.dot(n) > 1.0 - 1e-12 && m.dot(o - *q).abs() <= tol) {
+            planes.push(n, o);
+        }
+    };
+    // Front and back: through the edge's line and a light corner, the whole light on one side.
+    let d = e1 - e0;
+    let mut fb = 0;
+    for c in &corners {
+        if let Some(n) = support(e0, d.cross(*c - e0), &corners, tol)
+            && accept(n, e0)
+        {
+            let before = planes.n;
+            push_unique(&mut planes, n, e0);
+            fb += planes.n - before;
+        }
+    }
+    let missing = 2u8.saturating_sub(fb as u8);
+    // Sides: through an endpoint and a side of the light, the light on one side and the other
+    // endpoint on the other (for each light side, one endpoint at most).
+    for o in [e0, e1] {
+        for i in 0..4 {
+            let (a, b) = (corners[i], corners[(i + 1) % 4]);
+            if let Some(n) = support(o, (a - o).cross(b - o), &corners, tol)
+                && accept(n, o)
+            {
+                push_unique(&mut planes, n, o);
+            }
         }
     }
     // Near plane: parallel to the light, through the edge vertex nearest to it.
@@ -235,8 +272,18 @@ pub fn build(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
     if h_min > 0.0 {
         planes.push(nl, lc + nl * h_min);
     }
+    // The edge's line passes through the light (no front or back plane): §3.1's planes too,
+    // whose moved top edge may miss it (the first MAX_PLANES planes are kept: any subset of
+    // valid planes is a valid bound).
+    if missing > 0 {
+        paper_planes(e0, e1, lc, &corners, tol, |n, o| push_unique(&mut planes, n, o));
+    }
+    finish(quad, light, &planes, scale, missing)
+}
+
+/// The wedge of `quad` for `light` from its planes (unit normal, point), written in f32.
+fn finish(quad: &ShadowQuad, light: &LightFrame, planes: &PlaneList, scale: f64, missing: u8) -> Wedge {
     let mut out = [Vec4::ZERO; MAX_PLANES];
-    let n_planes = planes.n;
     for (i, (n, o)) in planes.as_slice().iter().enumerate() {
         // Written in f32 with a margin of a few ulps of the scene scale, outwards: the wedge may
         // only grow by rounding, never shrink.
@@ -244,9 +291,28 @@ pub fn build(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
         out[i] = Vec4::new(n.x as f32, n.y as f32, n.z as f32, d as f32);
     }
     let w =
-        Wedge { quad: *quad, e0l: light.to_light(quad.e0), e1l: light.to_light(quad.e1), planes: out, n_planes: n_planes as u8, missing };
+        Wedge { quad: *quad, e0l: light.to_light(quad.e0), e1l: light.to_light(quad.e1), planes: out, n_planes: planes.n as u8, missing };
     debug_assert!(w.validate().is_ok(), "{:?}", w.validate());
     w
+}
+
+/// §3.1's wedge alone (`paper_planes` and the near plane; [`build`] adds its planes only where
+/// the edge's line passes through the light): the looser bound the tests measure [`build`]
+/// against.
+pub fn build_paper(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
+    let lc = light.lc.as_dvec3();
+    let (e0, e1) = (quad.e0.as_dvec3(), quad.e1.as_dvec3());
+    let corners = light.corners();
+    let scale = (e0 - lc).length().max((e1 - lc).length()).max((light.hu.max(light.hv)) as f64);
+    let tol = 1e-9 * scale;
+    let mut planes = PlaneList::new();
+    paper_planes(e0, e1, lc, &corners, tol, |n, o| planes.push(n, o));
+    let nl = light.n.as_dvec3();
+    let h_min = nl.dot(e0 - lc).min(nl.dot(e1 - lc));
+    if h_min > 0.0 {
+        planes.push(nl, lc + nl * h_min);
+    }
+    finish(quad, light, &planes, scale, 0)
 }
 
 /// In-wedge and side tests of one packet: of the lanes in `ranges` (two half-open lane ranges,
