@@ -157,8 +157,10 @@ fn area(hu: f32, hv: f32, inv_area: f32, a: [f32; 3], b: [f32; 3], s: f32) -> f3
 /// The packet kernel over [`LANES`] points (`px, py, hp`: light frame; `s`: plane sides ±1) for
 /// the lanes with `live[i] != 0` (the others give 0), [`GROUP`] lanes at a time. Two stages: a
 /// group with a live lane projects the edge and takes the exact reject, and only if some live
-/// lane of the group survives does it measure the area (about 45% of in-wedge points are
-/// rejected, in runs of whole rows).
+/// lane of the group survives does it measure the area (inside §3.1's wedges about 45% of the
+/// in-wedge points were rejected, in runs of whole rows; inside the exact wedges of
+/// [`crate::pass2::wedge::build`] almost none are, but the reject stays: it is part of the
+/// coverage's definition, bit for bit).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn row_body(
