@@ -229,11 +229,7 @@ fn paper_planes(e0: DVec3, e1: DVec3, lc: DVec3, corners: &[DVec3; 4], tol: f64,
 /// penumbra volume (module docs), §3.1's construction as well where the edge's line passes
 /// through the light.
 pub fn build(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
-    let lc = light.lc.as_dvec3();
-    let (e0, e1) = (quad.e0.as_dvec3(), quad.e1.as_dvec3());
-    let corners = light.corners();
-    let scale = (e0 - lc).length().max((e1 - lc).length()).max((light.hu.max(light.hv)) as f64);
-    let tol = 1e-9 * scale;
+    let RectEdge { lc, e0, e1, corners, scale, tol } = RectEdge::new(quad, light);
     let mut planes = PlaneList::new();
     let accept = |n: DVec3, o: DVec3| n.dot(e0 - o) >= -tol && n.dot(e1 - o) >= -tol;
     let push_unique = |planes: &mut PlaneList, n: DVec3, o: DVec3| {
@@ -266,11 +262,8 @@ pub fn build(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
             }
         }
     }
-    // Near plane: parallel to the light, through the edge vertex nearest to it.
-    let nl = light.n.as_dvec3();
-    let h_min = nl.dot(e0 - lc).min(nl.dot(e1 - lc));
-    if h_min > 0.0 {
-        planes.push(nl, lc + nl * h_min);
+    if let Some((n, o)) = near_plane(light, e0, e1) {
+        planes.push(n, o);
     }
     // The edge's line passes through the light (no front or back plane): §3.1's planes too,
     // whose moved top edge may miss it (the first MAX_PLANES planes are kept: any subset of
@@ -300,19 +293,41 @@ fn finish(quad: &ShadowQuad, light: &LightFrame, planes: &PlaneList, scale: f64,
 /// the edge's line passes through the light): the looser bound the tests measure [`build`]
 /// against.
 pub fn build_paper(quad: &ShadowQuad, light: &LightFrame) -> Wedge {
-    let lc = light.lc.as_dvec3();
-    let (e0, e1) = (quad.e0.as_dvec3(), quad.e1.as_dvec3());
-    let corners = light.corners();
-    let scale = (e0 - lc).length().max((e1 - lc).length()).max((light.hu.max(light.hv)) as f64);
-    let tol = 1e-9 * scale;
+    let RectEdge { lc, e0, e1, corners, scale, tol } = RectEdge::new(quad, light);
     let mut planes = PlaneList::new();
     paper_planes(e0, e1, lc, &corners, tol, |n, o| planes.push(n, o));
-    let nl = light.n.as_dvec3();
-    let h_min = nl.dot(e0 - lc).min(nl.dot(e1 - lc));
-    if h_min > 0.0 {
-        planes.push(nl, lc + nl * h_min);
+    if let Some((n, o)) = near_plane(light, e0, e1) {
+        planes.push(n, o);
     }
     finish(quad, light, &planes, scale, 0)
+}
+
+/// A rect light's wedge inputs in f64: the light centre, the edge, the light's corners, the
+/// scene scale and the plane tests' tolerance (1e-9 of it).
+struct RectEdge {
+    lc: DVec3,
+    e0: DVec3,
+    e1: DVec3,
+    corners: [DVec3; 4],
+    scale: f64,
+    tol: f64,
+}
+
+impl RectEdge {
+    fn new(quad: &ShadowQuad, light: &LightFrame) -> RectEdge {
+        let lc = light.lc.as_dvec3();
+        let (e0, e1) = (quad.e0.as_dvec3(), quad.e1.as_dvec3());
+        let scale = (e0 - lc).length().max((e1 - lc).length()).max((light.hu.max(light.hv)) as f64);
+        RectEdge { lc, e0, e1, corners: light.corners(), scale, tol: 1e-9 * scale }
+    }
+}
+
+/// The near plane (unit normal, point): parallel to the light, through the edge vertex nearest
+/// to it (no penumbra point lies between); none when that vertex is not in front of the light.
+fn near_plane(light: &LightFrame, e0: DVec3, e1: DVec3) -> Option<(DVec3, DVec3)> {
+    let (lc, nl) = (light.lc.as_dvec3(), light.n.as_dvec3());
+    let h_min = nl.dot(e0 - lc).min(nl.dot(e1 - lc));
+    (h_min > 0.0).then(|| (nl, lc + nl * h_min))
 }
 
 /// In-wedge and side tests of one packet: of the lanes in `ranges` (two half-open lane ranges,
