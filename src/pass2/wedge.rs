@@ -120,10 +120,10 @@ fn sphere_tangents(o: DVec3, d: DVec3, c: DVec3, r: f64) -> Option<[DVec3; 2]> {
     Some([a * cos + b * sin, a * cos - b * sin])
 }
 
-/// A wedge's planes while it is built, as (unit normal, point), on the stack: at most four
-/// through the top edge (one per light corner), the two sides and the near plane, so
-/// [`MAX_PLANES`] always holds them (a push past it would be dropped, as the f32 planes keep
-/// only the first `MAX_PLANES`).
+/// A wedge's planes while it is built, as (unit normal, point), on the stack. A rect light's
+/// exact wedge has at most 7 (front, back, four sides, near); a push past [`MAX_PLANES`] (§3.1's
+/// fallback planes, or near-duplicates of a degenerate edge) is dropped, which keeps the wedge
+/// valid: every plane bounds the penumbra volume on its own, so any subset does.
 struct PlaneList {
     p: [(DVec3, DVec3); MAX_PLANES],
     n: usize,
