@@ -67,16 +67,17 @@ fn oracle(sc: &Scene, tris: &[([DVec3; 3], (u32, u32))], frame_p: Vec3, own: (u3
     let sampler = LightSampler::new(&sc.lights[li]);
     let (nu, nv) = sampler.grid(n);
     let mut rng = SplitMix64::new(pixel_seed(x, y, li, SEED));
-    let (mut vis, mut wsum) = (Vec3::ZERO, Vec3::ZERO);
+    let (mut vis, mut wsum, mut seen) = (Vec3::ZERO, Vec3::ZERO, 0u32);
     for_each_stratified(nu, nv, &mut rng, |s, t| {
         let (l, w) = sampler.sample(frame_p, s, t);
         wsum += w;
         let (pd, ld) = (frame_p.as_dvec3(), l.as_dvec3());
         if !tris.iter().any(|(tr, id)| *id != own && crosses(pd, ld, tr)) {
             vis += w;
+            seen += 1;
         }
     });
-    normalize(vis, wsum)
+    normalize(vis, wsum, seen as f32 / (nu * nv) as f32, sc.lights[li].dark_channels())
 }
 
 #[derive(Debug)]
@@ -230,6 +231,29 @@ fn fig15_sphere_grid() {
 #[test]
 fn default_scene() {
     file("default.toml");
+}
+/// The video-textured fire light at 16 samples, at its second video frame: some pixels' samples
+/// all land on texels without blue, though the light emits blue. ssv-dc and rt:16 must agree
+/// there too, blue included (`sampling::normalize`: such a channel gets the unweighted visible
+/// fraction). Measured: 0 of 16,384 pixels differ; when rt took 1 there (and ssv-dc's untouched
+/// umbra pixels 0), 42 did (0.26%, over the 0.1% this allows).
+#[test]
+fn video_light_with_texels_missing_a_channel() {
+    use penumbra::pipeline::Renderer;
+    let sc = load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join("fire_light.toml")).unwrap();
+    let r = Renderer::new(&sc).unwrap();
+    let mut p = r.params();
+    (p.camera.width, p.camera.height, p.time) = (128, 128, 0.35);
+    let run = |m: Method| r.render(&p, &RenderOptions { method: m, ..Default::default() }).unwrap();
+    let (dc, rt) = (run(Method::SsvDc { samples: 16 }), run(Method::Rt { samples: 16 }));
+    let (vd, vr) = (&dc.vbuffers[0], &rt.vbuffers[0]);
+    // Receivers in a blue umbra (rt's blue 0 with some sample weight on other channels) are what
+    // the rule is about: the test needs them.
+    let dark_blue = vr.iter().filter(|v| v.z == 0.0).count();
+    let differ = vd.iter().zip(vr).filter(|(a, b)| a != b).count();
+    eprintln!("fire light 128² N=16: {differ} of {} pixels differ from rt, {dark_blue} with blue 0", vr.len());
+    assert!(dark_blue > 1000, "{dark_blue} pixels in blue umbra");
+    assert!(differ as f64 <= 1e-3 * vr.len() as f64, "{differ} of {} pixels differ from rt:16", vr.len());
 }
 #[test]
 fn sphere_light() {

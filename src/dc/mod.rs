@@ -1184,6 +1184,7 @@ impl LightPass<'_> {
             sc.d.resize(n, self.bvh.count(qw, p.as_dvec3(), own));
             apply_updates(&mut sc.d, &sc.sig, &sc.tau, ups);
         }
+        let visible = sc.d.iter().filter(|&&d| d == 0).count();
         if self.textured {
             let (mut vis, mut wsum) = (Vec3::ZERO, Vec3::ZERO);
             for (&d, &w) in sc.d.iter().zip(&sc.w) {
@@ -1192,10 +1193,10 @@ impl LightPass<'_> {
                     vis += w;
                 }
             }
-            normalize(vis, wsum)
+            // `dark` holds 1 in the channels the light does not emit.
+            normalize(vis, wsum, visible as f32 / n as f32, self.dark.cmpgt(Vec3::ZERO))
         } else {
-            let visible = sc.d.iter().filter(|&&d| d == 0).count();
-            normalize(Vec3::splat(visible as f32), Vec3::splat(n as f32))
+            normalize(Vec3::splat(visible as f32), Vec3::splat(n as f32), visible as f32 / n as f32, glam::BVec3::FALSE)
         }
     }
 }

@@ -66,6 +66,8 @@ pub fn visibility_with(
     let mut bytes = 0u64;
     let n = gbuf.width as usize * gbuf.height as usize;
     let mut vis = vec![Vec3::ZERO; n];
+    // The unweighted visible sum too, for a channel none of the samples carries (`normalize`).
+    let mut seen = vec![0f32; n];
     let mut wsum = Vec3::ZERO;
     let bar = crate::output::progress_bar(progress, set.len() as u64, &format!("accum:{samples}"));
     for &(point, w) in &set {
@@ -73,12 +75,15 @@ pub fn visibility_with(
         let (hard, b) = crate::pass1::point_light_visibility_with(scene, adjacency, bounds, view, gbuf, point, sequential);
         bytes += b;
         debug_assert_eq!(hard.len(), n);
-        for (acc, &h) in vis.iter_mut().zip(&hard) {
+        for ((acc, s), &h) in vis.iter_mut().zip(&mut seen).zip(&hard) {
             *acc += w * h;
+            *s += h;
         }
         bar.inc(1);
     }
     bar.finish_and_clear();
     let mask = gbuf.receiver_mask();
-    (vis.iter().zip(&mask).map(|(&v, &m)| if m { normalize(v, wsum) } else { Vec3::ONE }).collect(), bytes)
+    let (dark, count) = (scene.lights[light_index].dark_channels(), set.len().max(1) as f32);
+    let value = |((&v, &s), &m): ((&Vec3, &f32), &bool)| if m { normalize(v, wsum, s / count, dark) } else { Vec3::ONE };
+    (vis.iter().zip(&seen).zip(&mask).map(value).collect(), bytes)
 }

@@ -328,6 +328,8 @@ pub struct PixelRays<'a> {
     sampler: LightSampler,
     nu: u32,
     nv: u32,
+    /// The channels the light does not emit ([`normalize`]).
+    dark: glam::BVec3,
 }
 
 // The light sample's own rounding is a few ulps of its coordinates; the segment stops short of
@@ -339,7 +341,8 @@ impl<'a> PixelRays<'a> {
     pub fn new(scene: &'a Scene, view: &'a View, gbuf: &'a GBuffer, light_index: usize, samples: u32) -> Self {
         let sampler = LightSampler::new(&scene.lights[light_index]);
         let (nu, nv) = sampler.grid(samples.max(1));
-        PixelRays { scene, view, gbuf, light_index, sampler, nu, nv }
+        let dark = scene.lights[light_index].dark_channels();
+        PixelRays { scene, view, gbuf, light_index, sampler, nu, nv, dark }
     }
 
     /// The visible fraction at pixel `(x, y)` (`None` on background): `N` shadow rays from the
@@ -352,7 +355,7 @@ impl<'a> PixelRays<'a> {
         let [a, b, c] = tri;
         let n = (b - a).cross(c - a).normalize_or_zero();
         let mut rng = SplitMix64::new(pixel_seed(x, y, self.light_index, SEED));
-        let (mut vis, mut wsum) = (Vec3::ZERO, Vec3::ZERO);
+        let (mut vis, mut wsum, mut seen) = (Vec3::ZERO, Vec3::ZERO, 0u32);
         let mut origin = VerifiedOrigin::new(p, err, n, tri);
         for_each_stratified(self.nu, self.nv, &mut rng, |s, t| {
             let (l, wgt) = self.sampler.sample(p, s, t);
@@ -368,13 +371,15 @@ impl<'a> PixelRays<'a> {
             if d.length_squared() == 0.0 || n.dot(d) * n.dot(l - p) < 0.0 {
                 // The light sample lies within the offset of p: nothing between them.
                 vis += wgt;
+                seen += 1;
                 return;
             }
             if !bvh.occluded(o, d, 0.0, TMAX) {
                 vis += wgt;
+                seen += 1;
             }
         });
-        Some(normalize(vis, wsum))
+        Some(normalize(vis, wsum, seen as f32 / (self.nu * self.nv) as f32, self.dark))
     }
 }
 

@@ -12,7 +12,9 @@
 //!   2D distribution proportional to texel luminance (marginal over rows, conditional over
 //!   columns), so bright texels get more samples; each sample carries weight
 //!   `w_c = L_c / lum` and `V_c = Σ visible·w_c / Σ w_c` (self-normalized: an unoccluded point
-//!   gets exactly 1; a channel that is black over the whole texture gets V = 1).
+//!   gets exactly 1; a channel that is black over the whole texture gets V = 1; a channel the
+//!   texture emits but none of the pixel's samples carries gets the unweighted visible fraction,
+//!   [`normalize`]).
 //! * **Sphere** (`center`, `radius`): the visible fraction of the disk of the same radius through
 //!   the centre, perpendicular to `center - p` (the sphere's "projected disk" as seen from `p`),
 //!   sampled uniformly by area with the stratified concentric (Shirley–Chiu) mapping. The frame of
@@ -251,11 +253,24 @@ impl LightSampler {
     }
 }
 
-/// `Σ vis·w / Σ w` per channel; channels with `Σ w = 0` get 1.
+/// `Σ vis·w / Σ w` per channel: the visible fraction of the sampled radiance. A channel whose
+/// sampled weights sum to 0 gets `visible`, the unweighted fraction of the samples that are
+/// visible (0 in umbra, 1 in full light: a textured light's samples can all land on texels
+/// without, say, blue, and the pixel is still in umbra or lit), except a `dark` channel, one
+/// the light does not emit at all ([`Light::dark_channels`]), which gets 1 (nothing to shadow,
+/// as the shadow volume methods have it).
 #[inline]
-pub fn normalize(sum_visible: Vec3, sum_weight: Vec3) -> Vec3 {
-    let f = |a: f32, b: f32| if b > 0.0 { (a / b).clamp(0.0, 1.0) } else { 1.0 };
-    Vec3::new(f(sum_visible.x, sum_weight.x), f(sum_visible.y, sum_weight.y), f(sum_visible.z, sum_weight.z))
+pub fn normalize(sum_visible: Vec3, sum_weight: Vec3, visible: f32, dark: glam::BVec3) -> Vec3 {
+    let f = |a: f32, b: f32, d: bool| {
+        if b > 0.0 {
+            (a / b).clamp(0.0, 1.0)
+        } else if d {
+            1.0
+        } else {
+            visible.clamp(0.0, 1.0)
+        }
+    };
+    Vec3::new(f(sum_visible.x, sum_weight.x, dark.x), f(sum_visible.y, sum_weight.y, dark.y), f(sum_visible.z, sum_weight.z, dark.z))
 }
 
 #[cfg(test)]

@@ -100,6 +100,8 @@ struct Tapper<'a> {
     /// Per face slot, `1 − (bias × texel size + 1e-5)`: a texel is a blocker when its depth is
     /// below the receiver's times this.
     keep: [f32; 6],
+    /// The channels the light does not emit (`normalize`).
+    dark: glam::BVec3,
 }
 
 impl Tapper<'_> {
@@ -159,7 +161,7 @@ pub(super) fn vbuffer(ctx: &FrameContext, li: usize, map: &ShadowMap, lookup: Lo
             keep[i] = 1.0 - (bias * f.texel_tan() + 1e-5);
         }
     }
-    let tapper = Tapper { map, keep };
+    let tapper = Tapper { map, keep, dark: light.dark_channels() };
     let shape = match light.shape {
         LightShape::Rect { u, v } => Shape::Rect { u, v, n: u.cross(v).normalize() },
         LightShape::Sphere { radius } => Shape::Sphere { radius },
@@ -309,7 +311,7 @@ fn pcss(
     // The penumbra estimate: filter over the light seen through the blocker depth.
     let kf = (d_r / d_b - 1.0).max(0.0);
     let stride = Stride::for_kernel(kf * ext / r.dist, filter_taps.points.len() as u32, texel, n);
-    let (mut vis, mut wsum) = (Vec3::ZERO, Vec3::ZERO);
+    let (mut vis, mut wsum, mut seen, mut taps) = (Vec3::ZERO, Vec3::ZERO, 0u32, 0u32);
     for (s, q) in filter_taps.shifted(fx, fy) {
         let wgt = match texture {
             None => Vec3::ONE,
@@ -320,11 +322,13 @@ fn pcss(
             }
         };
         wsum += wgt;
+        taps += 1;
         if t.blocked(r, r.pl + light_point(s, q) * kf, stride).is_none() {
             vis += wgt;
+            seen += 1;
         }
     }
-    normalize(vis, wsum)
+    normalize(vis, wsum, seen as f32 / taps.max(1) as f32, t.dark)
 }
 
 #[cfg(test)]
