@@ -66,24 +66,33 @@ pub fn visibility_with(
     let mut bytes = 0u64;
     let n = gbuf.width as usize * gbuf.height as usize;
     let mut vis = vec![Vec3::ZERO; n];
-    // The unweighted visible sum too, for a channel none of the samples carries (`normalize`).
-    let mut seen = vec![0f32; n];
-    let mut wsum = Vec3::ZERO;
+    let wsum = set.iter().fold(Vec3::ZERO, |s, &(_, w)| s + w);
+    // A channel the light emits but none of the samples carries gets the unweighted visible
+    // fraction (`normalize`): only then is the unweighted sum kept.
+    let dark = scene.lights[light_index].dark_channels();
+    let mut seen = (wsum.cmple(Vec3::ZERO) & !dark).any().then(|| vec![0f32; n]);
     let bar = crate::output::progress_bar(progress, set.len() as u64, &format!("accum:{samples}"));
     for &(point, w) in &set {
-        wsum += w;
         let (hard, b) = crate::pass1::point_light_visibility_with(scene, adjacency, bounds, view, gbuf, point, sequential);
         bytes += b;
         debug_assert_eq!(hard.len(), n);
-        for ((acc, s), &h) in vis.iter_mut().zip(&mut seen).zip(&hard) {
+        for (acc, &h) in vis.iter_mut().zip(&hard) {
             *acc += w * h;
-            *s += h;
+        }
+        if let Some(seen) = &mut seen {
+            for (s, &h) in seen.iter_mut().zip(&hard) {
+                *s += h;
+            }
         }
         bar.inc(1);
     }
     bar.finish_and_clear();
     let mask = gbuf.receiver_mask();
-    let (dark, count) = (scene.lights[light_index].dark_channels(), set.len().max(1) as f32);
-    let value = |((&v, &s), &m): ((&Vec3, &f32), &bool)| if m { normalize(v, wsum, s / count, dark) } else { Vec3::ONE };
-    (vis.iter().zip(&seen).zip(&mask).map(value).collect(), bytes)
+    let count = set.len().max(1) as f32;
+    let value = |(i, (&v, &m)): (usize, (&Vec3, &bool))| {
+        // (Without `seen`, every channel has weight or is dark: the fraction is not read.)
+        let visible = seen.as_ref().map_or(1.0, |s| s[i] / count);
+        if m { normalize(v, wsum, visible, dark) } else { Vec3::ONE }
+    };
+    (vis.iter().zip(&mask).enumerate().map(value).collect(), bytes)
 }

@@ -311,7 +311,7 @@ fn pcss(
     // The penumbra estimate: filter over the light seen through the blocker depth.
     let kf = (d_r / d_b - 1.0).max(0.0);
     let stride = Stride::for_kernel(kf * ext / r.dist, filter_taps.points.len() as u32, texel, n);
-    let (mut vis, mut wsum, mut seen, mut taps) = (Vec3::ZERO, Vec3::ZERO, 0u32, 0u32);
+    let (mut vis, mut wsum, mut seen) = (Vec3::ZERO, Vec3::ZERO, 0u32);
     for (s, q) in filter_taps.shifted(fx, fy) {
         let wgt = match texture {
             None => Vec3::ONE,
@@ -322,13 +322,12 @@ fn pcss(
             }
         };
         wsum += wgt;
-        taps += 1;
         if t.blocked(r, r.pl + light_point(s, q) * kf, stride).is_none() {
             vis += wgt;
             seen += 1;
         }
     }
-    normalize(vis, wsum, seen as f32 / taps.max(1) as f32, t.dark)
+    normalize(vis, wsum, seen as f32 / filter_taps.points.len().max(1) as f32, t.dark)
 }
 
 #[cfg(test)]
